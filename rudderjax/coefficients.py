@@ -1,0 +1,378 @@
+"""The model's coefficient sets: named, tabulated pytrees that ``jax.grad`` reaches.
+
+One :class:`InflowCoefficients` per force direction (the paper keeps K_m, eta and delta0 -- and in
+its figures also zeta and k_H -- separately for the longitudinal and the lateral force), one
+:class:`TorqueCoefficients`, the thrust wake w_T(eps*), grouped in :class:`Coefficients`, and one
+such set per under-keel clearance in :class:`CoefficientsByUKC`.
+
+Every tabulated function has a *null value* that reproduces the simpler model exactly:
+
+=================  ============================  =====================================
+coefficient        argument, equation            null value (effect switched off)
+=================  ============================  =====================================
+K_m                delta, (4.18), Fig. 5         constant
+zeta               eps*, (4.19)                  constant
+w_T                eps*, (4.2), (4.18)           constant
+eta                scalar, (4.21)                D_P / b
+delta0             scalar, (2.3)-(2.4)           0
+k_Hv               beta, (4.22)                  constant
+k_Hr               gamma, (4.22)                 constant (= k_Hv)
+uplift             eps*, sec. 4.4.3, Q4 only     1
+c_P_eps            eps*, (5.2)-(5.3)             0
+c_P_alpha          alpha, (5.12)                 0
+F_Q_beta           beta, (5.3)                   0
+F_Q_gamma          gamma, (5.3)                  0
+F_Q_eps            eps*, (5.12)                  0
+=================  ============================  =====================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .io import InputError
+from .tables import Table
+
+__all__ = [
+    "InflowCoefficients",
+    "TorqueCoefficients",
+    "Coefficients",
+    "CoefficientsByUKC",
+    "MMGParameters",
+    "KCS_MMG",
+    "UKC_LEVELS",
+    "null_coefficients",
+    "default_coefficients",
+    "mirror_coefficients",
+    "save_coefficients",
+    "load_coefficients",
+]
+
+UKC_LEVELS = (1.0, 0.5, 0.2, 0.1)
+
+
+class InflowCoefficients(eqx.Module):
+    """Coefficients of the rudder inflow for one force direction.
+
+    Attributes:
+        K_m: jet contraction K_m(delta) [-], table over the rudder angle.
+        zeta: wake ratio zeta(eps*) = (1 - w_R)/(1 - w_T) [-], eq. (4.19).
+        eta: share of the rudder in the propeller jet [-], eq. (4.21).
+        delta0: neutral rudder angle [rad], eq. (2.4).
+        k_Hv: flow straightening for drift k_Hv(beta) [-], eq. (4.22).
+        k_Hr: flow straightening for yaw k_Hr(gamma) [-], eq. (4.22).
+        uplift: vortex-ring multiplier on K_m over eps*, used in quadrant 4 only (sec. 4.4.3).
+    """
+
+    K_m: Table
+    zeta: Table
+    eta: jnp.ndarray
+    delta0: jnp.ndarray
+    k_Hv: Table
+    k_Hr: Table
+    uplift: Table
+
+
+class TorqueCoefficients(eqx.Module):
+    """Coefficients of the rudder torque models (5.3) and (5.12).
+
+    Attributes:
+        c_P_eps: shift of the centre of pressure with propeller loading c_P(eps*) [chords], (5.2).
+        c_P_alpha: shift of the centre of pressure over the inflow angle c_P(alpha) [chords], (5.12).
+        F_Q_beta: drift torque coefficient F_Q(beta) [-], (5.3).
+        F_Q_gamma: yaw torque coefficient F_Q(gamma) [-], (5.3).
+        F_Q_eps: propulsion torque coefficient F_Q(eps*) [-], (5.12).
+    """
+
+    c_P_eps: Table
+    c_P_alpha: Table
+    F_Q_beta: Table
+    F_Q_gamma: Table
+    F_Q_eps: Table
+
+
+class Coefficients(eqx.Module):
+    """A full coefficient set for one under-keel clearance.
+
+    Attributes:
+        w_T: wake factor for the thrust w_T(eps*) [-] (shared by both force directions).
+        longitudinal: inflow coefficients used for F_X.
+        lateral: inflow coefficients used for F_Y (and hence for the torque).
+        torque: torque coefficients.
+    """
+
+    w_T: Table
+    longitudinal: InflowCoefficients
+    lateral: InflowCoefficients
+    torque: TorqueCoefficients
+
+
+class CoefficientsByUKC(eqx.Module):
+    """One :class:`Coefficients` per under-keel clearance (fraction of draft: 1.0, 0.5, 0.2, 0.1)."""
+
+    ukc: tuple = eqx.field(static=True)
+    sets: tuple
+
+    def __check_init__(self):
+        if len(self.ukc) != len(self.sets) or len(self.ukc) == 0:
+            raise ValueError("CoefficientsByUKC needs one coefficient set per ukc value")
+
+    def __getitem__(self, ukc: float) -> Coefficients:
+        for value, s in zip(self.ukc, self.sets):
+            if np.isclose(value, float(ukc)):
+                return s
+        raise KeyError(f"no coefficient set for ukc = {ukc}; available: {list(self.ukc)}")
+
+    def replace(self, ukc: float, coefficients: Coefficients) -> "CoefficientsByUKC":
+        sets = tuple(coefficients if np.isclose(v, ukc) else s for v, s in zip(self.ukc, self.sets))
+        return CoefficientsByUKC(ukc=self.ukc, sets=sets)
+
+
+@dataclasses.dataclass(frozen=True)
+class MMGParameters:
+    """Published first-quadrant MMG rudder interaction values that seed the defaults.
+
+    Attributes:
+        epsilon: wake ratio at the rudder vs the propeller, (1 - w_R)/(1 - w_P).
+        kappa: propeller slipstream factor in u_R.
+        one_minus_wP: 1 - effective wake fraction at the propeller.
+        gamma_R_pos: flow straightening for beta_R > 0.
+        gamma_R_neg: flow straightening for beta_R <= 0.
+        l_R_prime: effective lever of the flow straightening for yaw, / L_pp.
+    """
+
+    epsilon: float
+    kappa: float
+    one_minus_wP: float
+    gamma_R_pos: float
+    gamma_R_neg: float
+    l_R_prime: float
+
+
+# KCS (SIMMAN 2008, Yoshimura et al.), as transcribed in rudderjax/data/kcs-kp505-mmg/.
+KCS_MMG = MMGParameters(
+    epsilon=0.956, kappa=0.633, one_minus_wP=0.645, gamma_R_pos=0.492, gamma_R_neg=0.338, l_R_prime=-0.755
+)
+
+
+def _const(v):
+    return Table.constant(v)
+
+
+def _deg_table(pairs, name):
+    k, v = zip(*pairs)
+    return Table.from_degrees(k, v, name=name)
+
+
+def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: float = 0.0, k_H: float = 0.5) -> Coefficients:
+    """The plain model: constant K_m, zeta, w_T and one constant k_H, no uplift, no torque terms."""
+    inflow = InflowCoefficients(
+        K_m=_const(K_m),
+        zeta=_const(zeta),
+        eta=np.asarray(float(eta)),
+        delta0=np.asarray(0.0),
+        k_Hv=_const(k_H),
+        k_Hr=_const(k_H),
+        uplift=_const(1.0),
+    )
+    zero = _const(0.0)
+    return Coefficients(
+        w_T=_const(w_T),
+        longitudinal=inflow,
+        lateral=inflow,
+        torque=TorqueCoefficients(c_P_eps=zero, c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero),
+    )
+
+
+def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_MMG) -> CoefficientsByUKC:
+    """Illustrative four-quadrant defaults derived from first-quadrant MMG values.
+
+    Derivation (README, "Default coefficients"):
+      * w_T = 1 - (1 - w_P) ahead (eps* in [10, 170] deg), 0 astern (eps* in [-170, -10] deg; the
+        paper: "the wake factor for the thrust in the fourth quadrant ... is mostly zero"), linear
+        in between across the bollard-pull points where the wake has no effect on u_R.
+      * zeta = epsilon_MMG ahead and 1 astern (no hull wake ahead of a rudder moving astern),
+        with the same transitions: (4.19) and comparing (9.4) with the MMG u_R.
+      * K_m = kappa epsilon_MMG, constant in delta: comparing (9.4) with the MMG u_R, the MMG kappa
+        is K_m/zeta.
+      * eta = D_P / b.
+      * k_Hv(beta) = gamma_R+ (beta > 0) and gamma_R- (beta < 0) for |beta| <= 20 deg, rising
+        linearly to 1 at |beta| = 120 deg and 1 astern (the paper: k_H -> 1 when sailing astern);
+        the two signs joined linearly over -5..5 deg (v = 0 there, so v_R is continuous).
+      * k_Hr(gamma) = -2 l_R' k_Hv(gamma): matching (4.22) with the MMG v_R = -gamma_R (v + l_R' L r).
+      * uplift(eps*): 1 except for a bump over -25 deg < eps* < 0 (vortex-ring region, sec. 4.4.2)
+        peaking at 1.5 at eps* = -12.5 deg. Illustrative: the paper's Fig. 13 values are not given.
+      * c_P(eps*): forward shift of the centre of pressure with propeller loading (sec. 5.1, Fig. 16):
+        0 at eps* = 90 and -90 deg (no propeller action), -0.15 chord at bollard pull (eps* = 0),
+        0 in quadrants 2 and 3. Illustrative.
+      * F_Q(beta), F_Q(gamma), F_Q(eps*), c_P(alpha), delta0: null (0).
+    The same set is used for every ukc (the MMG values are deep-water values).
+    """
+    ahead = 1.0 - mmg.one_minus_wP
+    w_T = _deg_table([(-180, 0.0), (-170, 0.0), (-10, 0.0), (10, ahead), (170, ahead)], "w_T")
+    zeta = _deg_table([(-180, 1.0), (-170, 1.0), (-10, 1.0), (10, mmg.epsilon), (170, mmg.epsilon)], "zeta")
+    k_Hv = _deg_table(
+        [(-180, 1.0), (-120, 1.0), (-20, mmg.gamma_R_neg), (-5, mmg.gamma_R_neg), (5, mmg.gamma_R_pos),
+         (20, mmg.gamma_R_pos), (120, 1.0)],
+        "k_Hv",
+    )
+    lever = -2.0 * mmg.l_R_prime
+    k_Hr = Table(knots=np.asarray(k_Hv.knots), values=np.asarray(k_Hv.values) * np.where(
+        np.abs(np.asarray(k_Hv.knots)) < np.deg2rad(120), lever, 1.0))
+    uplift = _deg_table([(-180, 1.0), (-25, 1.0), (-20, 1.2), (-12.5, 1.5), (-5, 1.25), (0, 1.0)], "uplift")
+    inflow = InflowCoefficients(
+        K_m=_const(mmg.kappa * mmg.epsilon),
+        zeta=zeta,
+        eta=np.asarray(D_P / height),
+        delta0=np.asarray(0.0),
+        k_Hv=k_Hv,
+        k_Hr=k_Hr,
+        uplift=uplift,
+    )
+    c_P_eps = _deg_table(
+        [(-180, 0.0), (-90, 0.0), (-45, -0.08), (-15, -0.12), (0, -0.15), (20, -0.10), (45, -0.05), (90, 0.0)],
+        "c_P_eps",
+    )
+    zero = _const(0.0)
+    torque = TorqueCoefficients(c_P_eps=c_P_eps, c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero)
+    one = Coefficients(w_T=w_T, longitudinal=inflow, lateral=inflow, torque=torque)
+    return CoefficientsByUKC(ukc=UKC_LEVELS, sets=tuple(one for _ in UKC_LEVELS))
+
+
+def _mirror_inflow(c: InflowCoefficients) -> InflowCoefficients:
+    return InflowCoefficients(
+        K_m=c.K_m.mirrored(),
+        zeta=c.zeta,
+        eta=c.eta,
+        delta0=-np.asarray(c.delta0),
+        k_Hv=c.k_Hv.mirrored(),
+        k_Hr=c.k_Hr.mirrored(),
+        uplift=c.uplift,
+    )
+
+
+def mirror_coefficients(c):
+    """The starboard-side set of a twin configuration from the portside one (Appendix 2).
+
+    zeta_SS(eps*) = zeta_PS(eps*); K_m,SS(delta) = K_m,PS(-delta); k_Hv,SS(beta) = k_Hv,PS(-beta);
+    k_Hr,SS(gamma) = k_Hr,PS(-gamma); delta0,SS = -delta0,PS. The torque tables follow from the
+    mirror symmetry of the torque itself (F_Q -> -F_Q): F_Q,SS(beta) = -F_Q,PS(-beta),
+    F_Q,SS(gamma) = -F_Q,PS(-gamma), F_Q,SS(eps*) = -F_Q,PS(eps*), c_P,SS(alpha) = c_P,PS(-alpha).
+    """
+    if isinstance(c, CoefficientsByUKC):
+        return CoefficientsByUKC(ukc=c.ukc, sets=tuple(mirror_coefficients(s) for s in c.sets))
+    t = c.torque
+    torque = TorqueCoefficients(
+        c_P_eps=t.c_P_eps,
+        c_P_alpha=t.c_P_alpha.mirrored(),
+        F_Q_beta=t.F_Q_beta.mirrored(odd=True),
+        F_Q_gamma=t.F_Q_gamma.mirrored(odd=True),
+        F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-np.asarray(t.F_Q_eps.values)),
+    )
+    return Coefficients(
+        w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque
+    )
+
+
+# ------------------------------------------------------------------------------------------
+# JSON files: the format the fit writes and the forcemap/sweep commands accept.
+
+_FORMAT = "rudderjax-coefficients"
+_SCALARS_DEG = {"delta0"}
+
+
+def _module_to_json(m):
+    if isinstance(m, Table):
+        return {"knots_deg": [float(x) for x in m.knots_deg()], "values": [float(x) for x in np.asarray(m.values)]}
+    out = {}
+    for f in dataclasses.fields(m):
+        v = getattr(m, f.name)
+        if isinstance(v, eqx.Module):
+            out[f.name] = _module_to_json(v)
+        elif f.name in _SCALARS_DEG:
+            out[f.name + "_deg"] = float(np.rad2deg(np.asarray(v)))
+        else:
+            out[f.name] = float(np.asarray(v))
+    return out
+
+
+def save_coefficients(path, coefficients: CoefficientsByUKC) -> Path:
+    """Write a coefficient file (JSON; tables as knots in degrees and values)."""
+    path = Path(path)
+    doc = {
+        "format": _FORMAT,
+        "version": 1,
+        "ukc": {f"{u:g}": _module_to_json(s) for u, s in zip(coefficients.ukc, coefficients.sets)},
+    }
+    path.write_text(json.dumps(doc, indent=1))
+    return path
+
+
+def _json_to_module(cls, doc, path, where):
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: key {where!r} must be a table (object), got {type(doc).__name__}")
+    if cls is Table:
+        for key in ("knots_deg", "values"):
+            if key not in doc:
+                raise InputError(f"{path}: missing key {where}.{key}")
+        try:
+            return Table.from_degrees(doc["knots_deg"], doc["values"], name=f"{path}: {where}")
+        except (TypeError, ValueError) as e:
+            raise InputError(f"{path}: key {where}: {e}") from None
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        sub = _FIELD_TYPES.get((cls, f.name))
+        key = f.name + "_deg" if f.name in _SCALARS_DEG else f.name
+        if key not in doc:
+            raise InputError(f"{path}: missing key {where}.{key}")
+        if sub is not None:
+            kwargs[f.name] = _json_to_module(sub, doc[key], path, f"{where}.{key}")
+        else:
+            v = doc[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise InputError(f"{path}: key {where}.{key} must be a finite number, got {v!r}")
+            kwargs[f.name] = np.asarray(np.deg2rad(v) if f.name in _SCALARS_DEG else float(v))
+    unknown = set(doc) - {f.name + "_deg" if f.name in _SCALARS_DEG else f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise InputError(f"{path}: unknown key(s) {sorted(unknown)} in {where}")
+    return cls(**kwargs)
+
+
+_FIELD_TYPES = {
+    **{(InflowCoefficients, n): Table for n in ("K_m", "zeta", "k_Hv", "k_Hr", "uplift")},
+    **{(TorqueCoefficients, n): Table for n in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps")},
+    (Coefficients, "w_T"): Table,
+    (Coefficients, "longitudinal"): InflowCoefficients,
+    (Coefficients, "lateral"): InflowCoefficients,
+    (Coefficients, "torque"): TorqueCoefficients,
+}
+
+
+def load_coefficients(path) -> CoefficientsByUKC:
+    """Read a coefficient file written by :func:`save_coefficients` (or by hand)."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path}: not valid JSON (line {e.lineno}, column {e.colno}): {e.msg}") from None
+    if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
+        raise InputError(f"{path}: key 'format' must be {_FORMAT!r}")
+    if "ukc" not in doc or not isinstance(doc["ukc"], dict) or not doc["ukc"]:
+        raise InputError(f"{path}: missing key 'ukc' (one coefficient set per under-keel clearance)")
+    ukcs, sets = [], []
+    for key, sub in doc["ukc"].items():
+        try:
+            u = float(key)
+        except ValueError:
+            raise InputError(f"{path}: key ukc.{key}: not a number") from None
+        ukcs.append(u)
+        sets.append(_json_to_module(Coefficients, sub, path, f"ukc.{key}"))
+    return CoefficientsByUKC(ukc=tuple(ukcs), sets=tuple(sets))

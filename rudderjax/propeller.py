@@ -1,0 +1,221 @@
+"""Propeller thrust coefficient C_T(eps) over the full -180..180 deg range, and thrust, eq. (4.1).
+
+The paper writes the thrust with the loading angle eps (4.2) instead of the advance ratio J, so that
+nothing is infinite when n crosses zero:
+
+    T_P = 0.7^2/8 pi^3 rho n^2 D_P^4 C_T(eps) (1 + tan^2 eps)                     (4.1)
+        = pi/8 rho D_P^2 C_T(eps) [(0.7 pi n D_P)^2 + ((1 - w_T) u)^2]
+
+which is exactly the four-quadrant C_T* of the Wageningen B-series (Roddy, Hess & Faller 2006) with
+its hydrodynamic pitch angle beta = eps; and 8 K_T/(pi J^2) = C_T/sin^2 eps (9.3).
+
+Jet part and locked-propeller drag
+----------------------------------
+The momentum-theory inflow of the paper assumes C_T(+-90 deg) = 0 (9.10)-(9.11): a propeller at
+n = 0 adds no jet. A real propeller at n = 0 has a drag, C_T*(+-90 deg) = -0.85 for the B5-75. We
+split every curve into
+
+    C_T,total(eps) = C_T(eps) + C_drag(sign eps) sin^2 eps
+
+where C_drag(+) = C_T,total(+90 deg) and C_drag(-) = C_T,total(-90 deg). The drag term is the
+locked-rotor drag coefficient times the share V_A^2/V_r^2 = sin^2 eps of the dynamic pressure, so it
+is zero at bollard pull (eps = 0, 180 deg), continuous with a continuous slope there, and the jet
+part C_T honours C_T(+-90 deg) = 0 exactly. :class:`ThrustCurve` keeps both: the inflow uses
+``curve(eps)`` (the jet part), the thrust (4.1) uses ``curve.total(eps)`` (what a dynamometer
+measures, needed for the thrust identity).
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from importlib import resources
+from pathlib import Path
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .kinematics import loading_angle
+from .tables import Table
+
+__all__ = [
+    "ThrustCurve",
+    "wageningen_series",
+    "wageningen_ct_star",
+    "wageningen_curve",
+    "curve_from_eps_table",
+    "curve_from_kt_table",
+    "load_thrust_curve",
+    "thrust",
+]
+
+_EPS_GRID_DEG = np.arange(-180.0, 180.0, 0.5)
+
+
+class ThrustCurve(eqx.Module):
+    """C_T(eps) as a periodic table, split into jet part and locked-propeller drag.
+
+    Attributes:
+        jet: Table of the jet part C_T(eps), zero at eps = +-90 deg.
+        drag_ahead: C_drag for eps > 0 (ship moving ahead), = C_T,total(+90 deg).
+        drag_astern: C_drag for eps < 0, = C_T,total(-90 deg).
+        name: where the curve came from (static, for reports).
+    """
+
+    jet: Table
+    drag_ahead: jnp.ndarray
+    drag_astern: jnp.ndarray
+    name: str = eqx.field(static=True, default="custom")
+
+    def __call__(self, eps):
+        """Jet part C_T(eps) used by the inflow (4.4)-(4.13); ``eps`` in rad."""
+        return self.jet(eps)
+
+    def total(self, eps):
+        """Total C_T(eps) including the locked-propeller drag, used for the thrust (4.1)."""
+        drag = jnp.where(jnp.sin(eps) >= 0, self.drag_ahead, self.drag_astern)
+        return self.jet(eps) + drag * jnp.sin(eps) ** 2
+
+
+def thrust(curve: ThrustCurve, u, n, *, rho, D_P, w_T=0.0):
+    """Propeller thrust T_P [N], eq. (4.1), written without tan(eps) so that n = 0 is finite.
+
+    Args:
+        curve: the propeller's thrust curve (its total C_T is used).
+        u: surge velocity [m/s]; n: propeller rate [1/s]; rho: water density [kg/m^3];
+        D_P: propeller diameter [m]; w_T: wake factor for the thrust [-].
+    """
+    u_P = (1.0 - w_T) * u
+    n_D = 0.7 * jnp.pi * n * D_P
+    eps = loading_angle(u, n, D_P=D_P, w_T=w_T)
+    return jnp.pi / 8.0 * rho * D_P**2 * curve.total(eps) * (n_D**2 + u_P**2)
+
+
+# --------------------------------------------------------------------------------------------
+# Wageningen B-series, four quadrants (Roddy, Hess & Faller 2006, via ShipSIM; package data)
+
+
+def _wageningen_rows():
+    path = resources.files("rudderjax") / "data" / "wageningen-b-4q" / "wageningen_b_4q_fourier_roddy2006.csv"
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def wageningen_series() -> list[tuple[str, float]]:
+    """The (series, P/D) pairs available as built-in curves."""
+    seen = []
+    for row in _wageningen_rows():
+        key = (row["series"], float(row["P_D"]))
+        if key not in seen:
+            seen.append(key)
+    return seen
+
+
+def wageningen_ct_star(series: str, P_D: float, beta_rad) -> np.ndarray:
+    """C_T*(beta) of the Wageningen B-series: (1/100) sum_k A_T(k) cos k beta + B_T(k) sin k beta."""
+    rows = [r for r in _wageningen_rows() if r["series"] == series and np.isclose(float(r["P_D"]), P_D)]
+    if not rows:
+        avail = ", ".join(f"{s}:{p:g}" for s, p in wageningen_series())
+        raise ValueError(f"no Wageningen B-series curve {series} P/D={P_D:g}; available: {avail}")
+    k = np.array([int(r["k"]) for r in rows])
+    a = np.array([float(r["A_T"]) for r in rows])
+    b = np.array([float(r["B_T"]) for r in rows])
+    beta = np.asarray(beta_rad, dtype=float)[..., None]
+    return (a * np.cos(k * beta) + b * np.sin(k * beta)).sum(-1) / 100.0
+
+
+def _split(eps_deg, ct_total, name) -> ThrustCurve:
+    eps = np.deg2rad(eps_deg)
+    drag_ahead = float(np.interp(90.0, eps_deg, ct_total))
+    drag_astern = float(np.interp(-90.0, eps_deg, ct_total))
+    drag = np.where(np.sin(eps) >= 0, drag_ahead, drag_astern)
+    jet = ct_total - drag * np.sin(eps) ** 2
+    return ThrustCurve(
+        jet=Table.from_degrees(eps_deg, jet, name=name),
+        drag_ahead=np.asarray(drag_ahead),
+        drag_astern=np.asarray(drag_astern),
+        name=name,
+    )
+
+
+def wageningen_curve(series: str = "B5-75", P_D: float = 1.0) -> ThrustCurve:
+    """Built-in four-quadrant curve of a Wageningen B-series propeller, tabulated every 0.5 deg."""
+    ct = wageningen_ct_star(series, P_D, np.deg2rad(_EPS_GRID_DEG))
+    return _split(_EPS_GRID_DEG, ct, f"wageningen:{series}:{P_D:g}")
+
+
+def curve_from_eps_table(eps_deg, C_T, *, name="table") -> ThrustCurve:
+    """A user curve given as total C_T over eps [deg] covering the whole -180..180 range."""
+    eps_deg = np.asarray(eps_deg, float)
+    C_T = np.asarray(C_T, float)
+    if eps_deg.min() > -180.0 + 1e-9 or eps_deg.max() < 180.0 - 1e-9:
+        # A periodic table needs the whole circle; a partial one would silently wrap.
+        raise ValueError(f"{name}: eps_deg must cover -180..180 deg, got {eps_deg.min()}..{eps_deg.max()}")
+    return _split(eps_deg, C_T, name)
+
+
+def curve_from_kt_table(J, K_T, *, proxy: ThrustCurve, taper_deg: float = 30.0, name="kt-table") -> ThrustCurve:
+    """A first-quadrant K_T(J) table turned into C_T(eps) and continued to four quadrants by a proxy.
+
+    In the table's range, C_T = 8 K_T / (pi (J^2 + (0.7 pi)^2)) at eps = arctan(J / (0.7 pi))
+    (from (4.1) with w_T = 0 and J = u_P/(nD)). Outside it the proxy's curve is used, plus the
+    table-minus-proxy difference at the nearer end of the table, faded to zero with a cos^2 taper
+    over ``taper_deg`` so that the curve is continuous; the difference is zero beyond the taper
+    (in particular at +-90 deg and in quadrants 2 and 3).
+    """
+    J = np.asarray(J, float)
+    K_T = np.asarray(K_T, float)
+    if J.ndim != 1 or J.size < 2 or np.any(J < 0):
+        raise ValueError(f"{name}: J must be a 1-D table of non-negative advance ratios")
+    order = np.argsort(J, kind="stable")
+    J, K_T = J[order], K_T[order]
+    # Repeated J (the KP505 table has two rows at J = 0.70): average them rather than pick one.
+    uJ, inv = np.unique(J, return_inverse=True)
+    uK = np.bincount(inv, weights=K_T) / np.bincount(inv)
+    eps_tab = np.rad2deg(np.arctan(uJ / (0.7 * np.pi)))
+    ct_tab = 8.0 * uK / (np.pi * (uJ**2 + (0.7 * np.pi) ** 2))
+    eps = _EPS_GRID_DEG
+    ct_proxy = np.asarray(proxy.total(np.deg2rad(eps)))
+    ct_proxy_tab = np.asarray(proxy.total(np.deg2rad(eps_tab)))
+    diff_tab = ct_tab - ct_proxy_tab
+    lo, hi = eps_tab[0], eps_tab[-1]
+    diff = np.interp(eps, eps_tab, diff_tab)
+    below = eps < lo
+    above = eps > hi
+    t_lo = np.clip((lo - eps) / taper_deg, 0.0, 1.0)
+    t_hi = np.clip((eps - hi) / taper_deg, 0.0, 1.0)
+    diff = np.where(below, diff_tab[0] * np.cos(0.5 * np.pi * t_lo) ** 2, diff)
+    diff = np.where(above, diff_tab[-1] * np.cos(0.5 * np.pi * t_hi) ** 2, diff)
+    return _split(eps, ct_proxy + diff, f"{name}+{proxy.name}")
+
+
+_WAGENINGEN_RE = re.compile(r"^wageningen:(?P<series>B\d-\d+):(?P<pd>[0-9.]+)$")
+
+
+def load_thrust_curve(spec: str, *, base_dir: Path | None = None, proxy: str | None = None) -> ThrustCurve:
+    """Resolve a curve spec: ``"wageningen:B5-75:1.0"``, or a CSV path (relative to ``base_dir``).
+
+    A CSV with columns ``eps_deg,C_T`` is a four-quadrant table; one with ``J,KT`` (or ``J,K_T``)
+    is a first-quadrant open-water table continued by ``proxy`` (a Wageningen spec).
+    """
+    m = _WAGENINGEN_RE.match(spec.strip())
+    if m:
+        return wageningen_curve(m["series"], float(m["pd"]))
+    if spec.startswith("wageningen"):
+        raise ValueError(f"malformed curve name {spec!r}; expected e.g. 'wageningen:B5-75:1.0'")
+    path = Path(spec)
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    from .io import read_numeric_csv
+
+    table = read_numeric_csv(path, required=None)
+    cols = set(table)
+    if {"eps_deg", "C_T"} <= cols:
+        return curve_from_eps_table(table["eps_deg"], table["C_T"], name=path.name)
+    kt_col = "KT" if "KT" in cols else "K_T" if "K_T" in cols else None
+    if "J" in cols and kt_col:
+        if proxy is None:
+            raise ValueError(f"{path}: a K_T(J) table needs a four-quadrant proxy (C_T_proxy = 'wageningen:...')")
+        return curve_from_kt_table(table["J"], table[kt_col], proxy=load_thrust_curve(proxy), name=path.name)
+    raise ValueError(f"{path}: expected columns 'eps_deg,C_T' or 'J,KT', found {sorted(cols)}")
