@@ -1,0 +1,57 @@
+"""Command line: ``rudderjax forcemap --ship kcs --out DIR``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .io import InputError
+
+__all__ = ["main"]
+
+
+def _forcemap(args) -> int:
+    import numpy as np
+
+    from .coefficients import load_coefficients
+    from .forcemap import force_map, write_force_map
+    from .ship import load_ship
+
+    ship = load_ship(args.ship)
+    coefficients = load_coefficients(args.coefficients) if args.coefficients else None
+    delta = np.arange(-args.delta_max, args.delta_max + 1e-9, args.delta_step)
+    eps = np.arange(-180.0, 180.0 + 1e-9, args.eps_step)
+    print(f"rudderjax forcemap: {ship.name}, {delta.size} rudder angles x {eps.size} loading angles, ukc {args.ukc}")
+    ds = force_map(ship, coefficients, delta_deg=delta, eps_star_deg=eps, ukc=args.ukc, torque_model=args.torque_model)
+    nc, png = write_force_map(ds, args.out)
+    print(f"wrote {nc}\nwrote {png}")
+    for name in ("F_X", "F_Y", "F_Q"):
+        v = ds[name].values
+        print(f"  {name}: {v.min():+.4g} .. {v.max():+.4g} {ds[name].attrs['units']}")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    fm = sub.add_parser("forcemap", help="four-quadrant force map over delta x eps* (beta = gamma = 0)")
+    fm.add_argument("--ship", default="kcs", help="built-in ship (kcs, kcs-full) or a ship TOML file")
+    fm.add_argument("--coefficients", default=None, help="coefficient file (JSON); default: the ship's")
+    fm.add_argument("--ukc", type=float, default=1.0, help="under-keel clearance, fraction of draft (default 1.0)")
+    fm.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12"])
+    fm.add_argument("--delta-max", type=float, default=35.0, help="largest |delta| [deg] (default 35)")
+    fm.add_argument("--delta-step", type=float, default=1.0, help="delta step [deg]")
+    fm.add_argument("--eps-step", type=float, default=2.0, help="eps* step [deg]")
+    fm.add_argument("--out", required=True, help="output folder (forcemap.nc, forcemap.png)")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "forcemap":
+            return _forcemap(args)
+    except InputError as e:
+        print(f"rudderjax: error: {e}", file=sys.stderr)
+        return 2
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
