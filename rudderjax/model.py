@@ -6,9 +6,11 @@ discovery, steering) call :func:`rudder_forces` or :func:`evaluate`.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients
@@ -83,7 +85,7 @@ def _inflow(c: InflowCoefficients, *, u, v, r, n, delta, ship, w_T, C_T, eps_sta
     return flow_at_rudder(u_R, v_R, delta=delta, delta0=c.delta0)
 
 
-@eqx.filter_jit
+@functools.partial(jax.jit, static_argnames=("torque_model",))
 def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torque_model: str = "5.3") -> RudderForces:
     """The model at operating points (u [m/s], v [m/s], r [rad/s], n [1/s], delta [rad]), broadcasting.
 
