@@ -129,7 +129,7 @@ class CoefficientsByUKC(eqx.Module):
                 return s
         raise KeyError(f"no coefficient set for ukc = {ukc}; available: {list(self.ukc)}")
 
-    def replace(self, ukc: float, coefficients: Coefficients) -> "CoefficientsByUKC":
+    def replace(self, ukc: float, coefficients: Coefficients) -> CoefficientsByUKC:
         sets = tuple(coefficients if np.isclose(v, ukc) else s for v, s in zip(self.ukc, self.sets))
         return CoefficientsByUKC(ukc=self.ukc, sets=sets)
 
@@ -170,7 +170,9 @@ def _deg_table(pairs, name):
     return Table.from_degrees(k, v, name=name)
 
 
-def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: float = 0.0, k_H: float = 0.5) -> Coefficients:
+def null_coefficients(
+    *, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: float = 0.0, k_H: float = 0.5
+) -> Coefficients:
     """The plain model: constant K_m, zeta, w_T and one constant k_H, no uplift, no torque terms."""
     inflow = InflowCoefficients(
         K_m=_const(K_m),
@@ -218,13 +220,22 @@ def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_
     w_T = _deg_table([(-180, 0.0), (-170, 0.0), (-10, 0.0), (10, ahead), (170, ahead)], "w_T")
     zeta = _deg_table([(-180, 1.0), (-170, 1.0), (-10, 1.0), (10, mmg.epsilon), (170, mmg.epsilon)], "zeta")
     k_Hv = _deg_table(
-        [(-180, 1.0), (-120, 1.0), (-20, mmg.gamma_R_neg), (-5, mmg.gamma_R_neg), (5, mmg.gamma_R_pos),
-         (20, mmg.gamma_R_pos), (120, 1.0)],
+        [
+            (-180, 1.0),
+            (-120, 1.0),
+            (-20, mmg.gamma_R_neg),
+            (-5, mmg.gamma_R_neg),
+            (5, mmg.gamma_R_pos),
+            (20, mmg.gamma_R_pos),
+            (120, 1.0),
+        ],
         "k_Hv",
     )
     lever = -2.0 * mmg.l_R_prime
-    k_Hr = Table(knots=np.asarray(k_Hv.knots), values=np.asarray(k_Hv.values) * np.where(
-        np.abs(np.asarray(k_Hv.knots)) < np.deg2rad(120), lever, 1.0))
+    k_Hr = Table(
+        knots=np.asarray(k_Hv.knots),
+        values=np.asarray(k_Hv.values) * np.where(np.abs(np.asarray(k_Hv.knots)) < np.deg2rad(120), lever, 1.0),
+    )
     uplift = _deg_table([(-180, 1.0), (-25, 1.0), (-20, 1.2), (-12.5, 1.5), (-5, 1.25), (0, 1.0)], "uplift")
     inflow = InflowCoefficients(
         K_m=_const(mmg.kappa * mmg.epsilon),

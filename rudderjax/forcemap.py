@@ -42,13 +42,24 @@ def force_map(
     ship: Ship,
     coefficients=None,
     *,
-    delta_deg=np.arange(-35.0, 35.0 + 1e-9, 1.0),
-    eps_star_deg=np.arange(-180.0, 180.0 + 1e-9, 2.0),
+    delta_deg=None,
+    eps_star_deg=None,
     ukc: float = 1.0,
     torque_model: str = "5.3",
     V_ref: float | None = None,
 ) -> xr.Dataset:
-    """Evaluate the model on the delta x eps* grid (beta = gamma = 0) and return an xarray Dataset."""
+    """Evaluate the model on the delta x eps* grid (beta = gamma = 0) and return an xarray Dataset.
+
+    Args:
+        ship, coefficients: as :func:`rudderjax.rudder_forces` (default: the ship's set at ``ukc``).
+        delta_deg: rudder angles [deg] (default -35..35 every 1 deg).
+        eps_star_deg: apparent loading angles [deg] (default -180..180 every 2 deg).
+        ukc: under-keel clearance selecting the coefficient set.
+        torque_model: "2.9", "5.3" or "5.12".
+        V_ref: reference speed [m/s] (default from the ship's reference point).
+    """
+    delta_deg = np.arange(-35.0, 35.0 + 1e-9, 1.0) if delta_deg is None else delta_deg
+    eps_star_deg = np.arange(-180.0, 180.0 + 1e-9, 2.0) if eps_star_deg is None else eps_star_deg
     coeffs = ship.coefficients if coefficients is None else coefficients
     c = select_coefficients(coeffs, ukc if isinstance(coeffs, CoefficientsByUKC) else None)
     V = reference_speed(ship) if V_ref is None else float(V_ref)
@@ -74,8 +85,16 @@ def force_map(
     ds = xr.Dataset(
         {k: (dims, np.asarray(v), {"units": un, "long_name": ln}) for k, (v, un, ln) in data.items()},
         coords={
-            "delta": ("delta", delta_deg, {"units": "deg", "long_name": "rudder angle (positive: trailing edge to port)"}),
-            "eps_star": ("eps_star", eps_star_deg, {"units": "deg", "long_name": "apparent propeller loading angle, eq. (4.3)"}),
+            "delta": (
+                "delta",
+                delta_deg,
+                {"units": "deg", "long_name": "rudder angle (positive: trailing edge to port)"},
+            ),
+            "eps_star": (
+                "eps_star",
+                eps_star_deg,
+                {"units": "deg", "long_name": "apparent propeller loading angle, eq. (4.3)"},
+            ),
             "u": ("eps_star", np.asarray(u), {"units": "m/s", "long_name": "surge velocity"}),
             "n": ("eps_star", np.asarray(n), {"units": "1/s", "long_name": "propeller rate"}),
         },
@@ -87,7 +106,9 @@ def force_map(
             "beta_deg": 0.0,
             "gamma_deg": 0.0,
             "V_ref_m_s": V,
-            "V_ref_definition": "sqrt(u^2 + (0.7 pi n D_P)^2) held constant; u = V_ref sin eps*, n = V_ref cos eps*/(0.7 pi D_P)",
+            "V_ref_definition": (
+                "sqrt(u^2 + (0.7 pi n D_P)^2) held constant; u = V_ref sin eps*, n = V_ref cos eps*/(0.7 pi D_P)"
+            ),
             "torque_model": torque_model,
             "coefficients_json": json.dumps(_module_to_json(c)),
             "rudderjax_version": _version(),
@@ -120,8 +141,16 @@ def plot_force_map(ds: xr.Dataset, path):
         for x in (-90, 0, 90):
             ax.axvline(x, color="0.2", lw=1.0, ls="--")
         for x, q in ((-135, "Q3"), (-45, "Q4"), (45, "Q1"), (135, "Q2")):
-            ax.text(x, float(ds.delta.max()) * 0.92, q, ha="center", va="top", fontsize=11, weight="bold",
-                    bbox=dict(fc="white", ec="none", alpha=0.7))
+            ax.text(
+                x,
+                float(ds.delta.max()) * 0.92,
+                q,
+                ha="center",
+                va="top",
+                fontsize=11,
+                weight="bold",
+                bbox=dict(fc="white", ec="none", alpha=0.7),
+            )
         ax.set_xlabel(r"apparent loading angle $\varepsilon^*$ [deg]")
         ax.set_title(ds[name].attrs["long_name"], fontsize=9)
         ax.set_xticks(np.arange(-180, 181, 45))

@@ -93,7 +93,9 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
     """
     if torque_model not in TORQUE_MODELS:
         raise ValueError(f"torque_model must be one of {TORQUE_MODELS}, got {torque_model!r}")
-    u, v, r, n, delta = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta)))
+    u, v, r, n, delta = jnp.broadcast_arrays(
+        *(jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta))
+    )
     D_P = ship.propeller.D_P
     beta = drift_angle(u, v)
     gamma = yaw_angle(u, r, L_pp=ship.L_pp)
@@ -101,7 +103,9 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
     w_T = coefficients.w_T(eps_star)
     eps = loading_angle(u, n, D_P=D_P, w_T=w_T)
     C_T = ship.propeller.C_T(eps)
-    common = dict(u=u, v=v, r=r, n=n, delta=delta, ship=ship, w_T=w_T, C_T=C_T, eps_star=eps_star, beta=beta, gamma=gamma)
+    common = dict(
+        u=u, v=v, r=r, n=n, delta=delta, ship=ship, w_T=w_T, C_T=C_T, eps_star=eps_star, beta=beta, gamma=gamma
+    )
     flow_x = _inflow(coefficients.longitudinal, **common)
     flow_y = _inflow(coefficients.lateral, **common)
     ow = ship.rudder.open_water
@@ -131,7 +135,9 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=eps_star, eps=eps)
 
 
-def rudder_forces(ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None, torque_model: str = "5.3") -> RudderForces:
+def rudder_forces(
+    ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None, torque_model: str = "5.3"
+) -> RudderForces:
     """Rudder forces F_X, F_Y, torque F_Q and the inflow, at any operating points, all four quadrants.
 
     Args:
@@ -147,7 +153,9 @@ def rudder_forces(ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None,
         :class:`RudderForces` (angles inside it in rad).
     """
     c = select_coefficients(ship.coefficients if coefficients is None else coefficients, ukc)
-    return evaluate(ship, c, u, v, r, n, jnp.deg2rad(jnp.asarray(delta, dtype=jnp.result_type(float))), torque_model=torque_model)
+    return evaluate(
+        ship, c, u, v, r, n, jnp.deg2rad(jnp.asarray(delta, dtype=jnp.result_type(float))), torque_model=torque_model
+    )
 
 
 class TwinForces(NamedTuple):
@@ -181,7 +189,9 @@ def twin_rudder_forces(
     Angles in degrees, as :func:`rudder_forces`. F_Q is returned per rudder (each about its stock).
     """
     c_port = select_coefficients(ship.coefficients if coefficients is None else coefficients, ukc)
-    starboard_ship = mirror_ship(eqx.tree_at(lambda s: s.coefficients, ship, CoefficientsByUKC(ukc=(1.0,), sets=(c_port,))))
+    starboard_ship = mirror_ship(
+        eqx.tree_at(lambda s: s.coefficients, ship, CoefficientsByUKC(ukc=(1.0,), sets=(c_port,)))
+    )
     port = rudder_forces(ship, c_port, u=u, v=v, r=r, n=n_port, delta=delta_port, torque_model=torque_model)
     starboard = rudder_forces(
         starboard_ship, u=u, v=v, r=r, n=n_starboard, delta=delta_starboard, torque_model=torque_model

@@ -33,10 +33,13 @@ class OpenWater(eqx.Module):
     c_P: Table
     name: str = eqx.field(static=True, default="custom")
 
-    def mirrored(self) -> "OpenWater":
+    def mirrored(self) -> OpenWater:
         """Appendix 2: C_L,SS(alpha) = -C_L,PS(-alpha), C_D,SS(alpha) = C_D,PS(-alpha), c_P likewise even."""
         return OpenWater(
-            C_L=self.C_L.mirrored(odd=True), C_D=self.C_D.mirrored(), c_P=self.c_P.mirrored(), name=self.name + ":mirrored"
+            C_L=self.C_L.mirrored(odd=True),
+            C_D=self.C_D.mirrored(),
+            c_P=self.c_P.mirrored(),
+            name=self.name + ":mirrored",
         )
 
 
@@ -50,7 +53,9 @@ def load_open_water(path) -> OpenWater:
     t = read_numeric_csv(path, required=["alpha_deg", "C_L", "C_D", "c_P"])
     a = t["alpha_deg"]
     if a.min() > -180.0 + 1e-9 or a.max() < 179.0 - 1e-9:
-        raise InputError(f"{path}: column 'alpha_deg' must cover the whole circle -180..180 deg, got {a.min()}..{a.max()}")
+        raise InputError(
+            f"{path}: column 'alpha_deg' must cover the whole circle -180..180 deg, got {a.min()}..{a.max()}"
+        )
     if a.max() - a.min() > 360.0 + 1e-9:
         raise InputError(f"{path}: column 'alpha_deg' spans more than 360 deg")
     if np.any(t["C_D"] < 0):

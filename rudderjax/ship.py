@@ -143,9 +143,6 @@ def _check_unknown(doc, path):
             for key in doc[section]:
                 if key not in allowed:
                     raise InputError(f"{path}: unknown key '{section}.{key}'")
-    for section in ("propeller", "rudder"):
-        if section not in doc:
-            raise InputError(f"{path}: missing table [{section}]")
 
 
 def _coefficients_from(doc, path, *, D_P, height) -> CoefficientsByUKC:
@@ -158,7 +155,10 @@ def _coefficients_from(doc, path, *, D_P, height) -> CoefficientsByUKC:
     if "file" in sec:
         file = _get(doc, path, "coefficients", "file", str)
         fpath = Path(file) if Path(file).is_absolute() else path.parent / file
-        return load_coefficients(fpath)
+        try:
+            return load_coefficients(fpath)
+        except InputError as e:
+            raise InputError(f"{path}: key 'coefficients.file': {e}") from None
     mmg = KCS_MMG
     if "mmg" in sec:
         m = sec["mmg"]
@@ -201,7 +201,10 @@ def load_ship(name_or_path) -> Ship:
     except (InputError, ValueError) as e:
         raise InputError(f"{path}: key 'propeller.C_T': {e}") from None
     ow_path = Path(rud["open_water"])
-    ow = load_open_water(ow_path if ow_path.is_absolute() else path.parent / ow_path)
+    try:
+        ow = load_open_water(ow_path if ow_path.is_absolute() else path.parent / ow_path)
+    except InputError as e:
+        raise InputError(f"{path}: key 'rudder.open_water': {e}") from None
     u_ref = _get(doc, path, "reference", "u", float, required=False)
     n_ref = _get(doc, path, "reference", "n", float, required=False)
     if (u_ref is None) != (n_ref is None):

@@ -43,12 +43,11 @@ class Table(eqx.Module):
             raise ValueError("Table knots must be strictly increasing")
         if k.size > 1 and k[-1] - k[0] >= TWO_PI - 1e-12:
             raise ValueError(
-                "Table knots span a full period; drop the duplicated end knot (periodic tables "
-                "close on themselves)"
+                "Table knots span a full period; drop the duplicated end knot (periodic tables close on themselves)"
             )
 
     @classmethod
-    def from_degrees(cls, knots_deg, values, *, name: str = "table") -> "Table":
+    def from_degrees(cls, knots_deg, values, *, name: str = "table") -> Table:
         """Build a table from knots in degrees; a closing knot equal to first + 360 is dropped.
 
         Args:
@@ -74,7 +73,7 @@ class Table(eqx.Module):
         return cls(knots=np.deg2rad(k), values=v)
 
     @classmethod
-    def constant(cls, value: float) -> "Table":
+    def constant(cls, value: float) -> Table:
         """The null table of a coefficient: one knot, the same value at every angle."""
         return cls(knots=np.zeros(1), values=np.full(1, float(value)))
 
@@ -92,7 +91,7 @@ class Table(eqx.Module):
         """Knots in degrees (for files and plots)."""
         return np.rad2deg(np.asarray(self.knots))
 
-    def mirrored(self, *, odd: bool = False) -> "Table":
+    def mirrored(self, *, odd: bool = False) -> Table:
         """The table of ``f(-x)`` (or ``-f(-x)`` when ``odd``), for the starboard twin.
 
         Appendix 2: K_m,SS(delta) = K_m,PS(-delta), k_Hv,SS(beta) = k_Hv,PS(-beta), ...

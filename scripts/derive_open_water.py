@@ -117,9 +117,11 @@ def main():
         for row in zip(full_a, full_cl, full_cd, full_cp):
             fh.write("{:.0f},{:.5f},{:.5f},{:.5f}\n".format(*row))
     i = np.argmax(CL[:90])
-    print(f"wrote {OUT}: C_L,max = {CL[i]:.3f} at {grid[i]:.0f} deg; C_D(90) = {CD[90]:.3f}; "
-          f"dC_L/dalpha(0) = {np.rad2deg(CL[2]-CL[0])/2:.2f} /rad; c_P(10,30,90,170) = "
-          f"{CP[10]:.3f}, {CP[30]:.3f}, {CP[90]:.3f}, {CP[170]:.3f}")
+    print(
+        f"wrote {OUT}: C_L,max = {CL[i]:.3f} at {grid[i]:.0f} deg; C_D(90) = {CD[90]:.3f}; "
+        f"dC_L/dalpha(0) = {np.rad2deg(CL[2] - CL[0]) / 2:.2f} /rad; c_P(10,30,90,170) = "
+        f"{CP[10]:.3f}, {CP[30]:.3f}, {CP[90]:.3f}, {CP[170]:.3f}"
+    )
 
 
 if __name__ == "__main__":

@@ -47,7 +47,9 @@ def _torque_active(c):
         w_T=c.w_T,
         longitudinal=c.longitudinal,
         lateral=c.lateral,
-        torque=type(t)(c_P_eps=t.c_P_eps, c_P_alpha=tab(0.05), F_Q_beta=tab(0.1), F_Q_gamma=tab(0.1), F_Q_eps=tab(0.01)),
+        torque=type(t)(
+            c_P_eps=t.c_P_eps, c_P_alpha=tab(0.05), F_Q_beta=tab(0.1), F_Q_gamma=tab(0.1), F_Q_eps=tab(0.01)
+        ),
     )
 
 
@@ -59,7 +61,9 @@ def test_coefficient_gradients_match_central_differences(kcs, rng, torque_model)
     weights = jnp.asarray(rng.normal(size=(3, 64)))
 
     def loss(c):
-        out = rj.evaluate(kcs, c, pts["u"], pts["v"], pts["r"], pts["n"], jnp.deg2rad(pts["delta"]), torque_model=torque_model)
+        out = rj.evaluate(
+            kcs, c, pts["u"], pts["v"], pts["r"], pts["n"], jnp.deg2rad(pts["delta"]), torque_model=torque_model
+        )
         return jnp.sum(weights * jnp.stack([out.F_X, out.F_Y, out.F_Q]))
 
     grads = jax.grad(loss)(c0)
@@ -74,6 +78,7 @@ def test_coefficient_gradients_match_central_differences(kcs, rng, torque_model)
         assert np.all(np.isfinite(g))
         flat = leaf.ravel()
         for j in rng.choice(flat.size, size=min(3, flat.size), replace=False):
+
             def at(delta_value):
                 p = flat.copy()
                 p[j] += delta_value
@@ -141,6 +146,7 @@ def test_finite_values_and_gradients_at_singular_points(kcs, name):
 
 def test_finite_gradient_where_u_R_changes_sign(kcs):
     """At the zero of u_R in quadrant 4 (with v = r = 0, so V_R = 0 too) values and gradients are finite."""
+
     def u_R(n):
         return float(rj.rudder_forces(kcs, u=-0.3, v=0.0, r=0.0, n=n, delta=5.0).u_R)
 

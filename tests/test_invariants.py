@@ -12,8 +12,12 @@ def test_lift_does_no_work(kcs, rng):
     """F . (u_R, v_R) = -1/2 rho A_R V_R^3 C_D(alpha), per force direction, at random points."""
     m = 300
     f = rj.rudder_forces(
-        kcs, u=rng.uniform(-1.5, 1.5, m), v=rng.uniform(-0.4, 0.4, m), r=rng.uniform(-0.3, 0.3, m),
-        n=rng.uniform(-12, 12, m), delta=rng.uniform(-180, 180, m),
+        kcs,
+        u=rng.uniform(-1.5, 1.5, m),
+        v=rng.uniform(-0.4, 0.4, m),
+        r=rng.uniform(-0.3, 0.3, m),
+        n=rng.uniform(-12, 12, m),
+        delta=rng.uniform(-180, 180, m),
     )
     ow = kcs.rudder.open_water
     rho, A_R = float(kcs.rho), float(kcs.rudder.A_R)
@@ -26,7 +30,9 @@ def test_lift_does_no_work(kcs, rng):
     # the model's F_X comes from the longitudinal set and F_Y from the lateral one; with the default
     # (identical) sets the pair obeys the same identity
     power = np.asarray(f.F_X * f.u_R + f.F_Y * f.v_R)
-    np.testing.assert_allclose(power, -0.5 * rho * A_R * np.asarray(f.flow_y.V_R) ** 3 * np.asarray(ow.C_D(f.alpha)), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(
+        power, -0.5 * rho * A_R * np.asarray(f.flow_y.V_R) ** 3 * np.asarray(ow.C_D(f.alpha)), rtol=1e-12, atol=1e-14
+    )
 
 
 def test_lift_perpendicular_drag_opposes_motion():
@@ -42,7 +48,9 @@ def test_lift_perpendicular_drag_opposes_motion():
 def _symmetric(ship):
     """KCS with symmetric flow straightening (the defaults' gamma_R+ != gamma_R- is a single-screw asymmetry)."""
     c = ship.coefficients[1.0]
-    sym = lambda t: rj.Table(knots=np.asarray(t.knots), values=0.5 * (np.asarray(t.values) + np.asarray(t.mirrored().values)))  # noqa: E731
+    sym = lambda t: rj.Table(
+        knots=np.asarray(t.knots), values=0.5 * (np.asarray(t.values) + np.asarray(t.mirrored().values))
+    )  # noqa: E731
     lat = eqx.tree_at(lambda x: (x.k_Hv, x.k_Hr), c.lateral, (sym(c.lateral.k_Hv), sym(c.lateral.k_Hr)))
     return rj.Coefficients(w_T=c.w_T, longitudinal=lat, lateral=lat, torque=c.torque)
 
@@ -54,8 +62,13 @@ def test_mirrored_inputs_give_mirrored_forces(kcs, rng):
         x = np.linspace(-3, 3, 101)
         np.testing.assert_allclose(np.asarray(k(x)), np.asarray(k(-x)), rtol=1e-14)
     m = 200
-    p = dict(u=rng.uniform(-1.5, 1.5, m), v=rng.uniform(-0.4, 0.4, m), r=rng.uniform(-0.3, 0.3, m),
-             n=rng.uniform(-12, 12, m), delta=rng.uniform(-40, 40, m))
+    p = dict(
+        u=rng.uniform(-1.5, 1.5, m),
+        v=rng.uniform(-0.4, 0.4, m),
+        r=rng.uniform(-0.3, 0.3, m),
+        n=rng.uniform(-12, 12, m),
+        delta=rng.uniform(-40, 40, m),
+    )
     for model in ("2.9", "5.3", "5.12"):
         a = rj.rudder_forces(kcs, c, **p, torque_model=model)
         b = rj.rudder_forces(kcs, c, u=p["u"], v=-p["v"], r=-p["r"], n=p["n"], delta=-p["delta"], torque_model=model)
@@ -81,14 +94,18 @@ def test_twin_rudders_mirror(kcs, rng):
     c = kcs.coefficients[1.0]
     c = eqx.tree_at(lambda x: x.lateral.delta0, c, np.asarray(np.deg2rad(1.5)))
     a = rj.twin_rudder_forces(kcs, c, **p, n_port=n1, n_starboard=n2, delta_port=d1, delta_starboard=d2)
-    b = rj.twin_rudder_forces(kcs, c, u=p["u"], v=-p["v"], r=-p["r"], n_port=n2, n_starboard=n1, delta_port=-d2, delta_starboard=-d1)
+    b = rj.twin_rudder_forces(
+        kcs, c, u=p["u"], v=-p["v"], r=-p["r"], n_port=n2, n_starboard=n1, delta_port=-d2, delta_starboard=-d1
+    )
     for x, y in ((a.port, b.starboard), (a.starboard, b.port)):
         np.testing.assert_allclose(np.asarray(y.F_X), np.asarray(x.F_X), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(np.asarray(y.F_Y), -np.asarray(x.F_Y), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(np.asarray(y.F_Q), -np.asarray(x.F_Q), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(np.asarray(b.F_Y), -np.asarray(a.F_Y), rtol=1e-10, atol=1e-12)
     # a symmetric manoeuvre gives no net lateral force
-    s = rj.twin_rudder_forces(kcs, c, u=0.6, v=0.0, r=0.0, n_port=5.0, n_starboard=5.0, delta_port=20.0, delta_starboard=-20.0)
+    s = rj.twin_rudder_forces(
+        kcs, c, u=0.6, v=0.0, r=0.0, n_port=5.0, n_starboard=5.0, delta_port=20.0, delta_starboard=-20.0
+    )
     assert abs(float(s.F_Y)) < 1e-12 * abs(float(s.port.F_Y))
     assert abs(float(s.port.F_Y)) > 0.1
 

@@ -83,5 +83,14 @@ def test_bollard_pull_lateral_force_4_17(kcs):
     f = rj.rudder_forces(kcs, u=0.0, v=0.0, r=0.0, n=n, delta=delta)
     C_T = float(kcs.propeller.C_T(0.0))
     C_L = float(kcs.rudder.open_water.C_L(np.deg2rad(delta)))
-    want = 0.5 * float(kcs.rho) * float(kcs.rudder.A_R) * float(c.eta) * C_T * C_L * (0.7 * np.pi * n * float(kcs.propeller.D_P)) ** 2 * float(c.K_m(0.2)) ** 2
+    want = (
+        0.5
+        * float(kcs.rho)
+        * float(kcs.rudder.A_R)
+        * float(c.eta)
+        * C_T
+        * C_L
+        * (0.7 * np.pi * n * float(kcs.propeller.D_P)) ** 2
+        * float(c.K_m(0.2)) ** 2
+    )
     assert float(f.F_Y) == pytest.approx(want, rel=1e-12)

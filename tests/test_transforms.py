@@ -15,8 +15,11 @@ from rudderjax.inflow import longitudinal_inflow
 def test_jit_vmap_loop_agree(kcs, rng):
     m = 50
     pts = dict(
-        u=rng.uniform(-1.5, 1.5, m), v=rng.uniform(-0.3, 0.3, m), r=rng.uniform(-0.2, 0.2, m),
-        n=rng.uniform(-12, 12, m), delta=rng.uniform(-35, 35, m),
+        u=rng.uniform(-1.5, 1.5, m),
+        v=rng.uniform(-0.3, 0.3, m),
+        r=rng.uniform(-0.2, 0.2, m),
+        n=rng.uniform(-12, 12, m),
+        delta=rng.uniform(-35, 35, m),
     )
     pts["u"][:5] = 0.0
     pts["n"][5:10] = 0.0
@@ -64,7 +67,8 @@ import json, jax, numpy as np
 import rudderjax as rj
 assert not jax.config.jax_enable_x64
 s = rj.load_ship("kcs")
-f = rj.rudder_forces(s, u=np.array([0.6, 0.0, -0.3, 0.2]), v=0.02, r=0.01, n=np.array([5.0, 5.0, 5.0, -5.0]), delta=10.0)
+u, n = np.array([0.6, 0.0, -0.3, 0.2]), np.array([5.0, 5.0, 5.0, -5.0])
+f = rj.rudder_forces(s, u=u, v=0.02, r=0.01, n=n, delta=10.0)
 g = jax.grad(lambda u: rj.rudder_forces(s, u=u, v=0.02, r=0.01, n=5.0, delta=10.0).F_Y)(np.float32(0.6))
 print(json.dumps({"dtype": str(f.F_Y.dtype), "F_Y": [float(x) for x in f.F_Y], "grad": float(g)}))
 """
@@ -74,7 +78,9 @@ def test_float32_runs_and_agrees_with_float64(kcs):
     out = subprocess.run([sys.executable, "-c", _FLOAT32_SCRIPT], capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["dtype"] == "float32"
-    f64 = rj.rudder_forces(kcs, u=np.array([0.6, 0.0, -0.3, 0.2]), v=0.02, r=0.01, n=np.array([5.0, 5.0, 5.0, -5.0]), delta=10.0)
+    f64 = rj.rudder_forces(
+        kcs, u=np.array([0.6, 0.0, -0.3, 0.2]), v=0.02, r=0.01, n=np.array([5.0, 5.0, 5.0, -5.0]), delta=10.0
+    )
     assert f64.F_Y.dtype == np.float64
     np.testing.assert_allclose(res["F_Y"], np.asarray(f64.F_Y), rtol=1e-4, atol=1e-6)
     g64 = jax.grad(lambda u: rj.rudder_forces(kcs, u=u, v=0.02, r=0.01, n=5.0, delta=10.0).F_Y)(0.6)
