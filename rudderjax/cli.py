@@ -1,4 +1,4 @@
-"""Command line: ``rudderjax forcemap --ship kcs --out DIR``."""
+"""Command line: ``rudderjax forcemap --ship kcs --out DIR``, ``rudderjax sweep FILE --out DIR``."""
 
 from __future__ import annotations
 
@@ -31,6 +31,15 @@ def _forcemap(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from .sweepfile import run_sweep_file
+
+    files = run_sweep_file(args.file, args.out)
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -43,10 +52,15 @@ def main(argv=None) -> int:
     fm.add_argument("--delta-step", type=float, default=1.0, help="delta step [deg]")
     fm.add_argument("--eps-step", type=float, default=2.0, help="eps* step [deg]")
     fm.add_argument("--out", required=True, help="output folder (forcemap.nc, forcemap.png)")
+    sw = sub.add_parser("sweep", help="run a sweep definition file (TOML, or Python with main(argv))")
+    sw.add_argument("file", help="sweep file, e.g. sweeps/kcs_forcemap_4q.toml")
+    sw.add_argument("--out", required=True, help="output folder")
     args = parser.parse_args(argv)
     try:
         if args.command == "forcemap":
             return _forcemap(args)
+        if args.command == "sweep":
+            return _sweep(args)
     except InputError as e:
         print(f"rudderjax: error: {e}", file=sys.stderr)
         return 2

@@ -196,7 +196,7 @@ def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_
     """Illustrative four-quadrant defaults derived from first-quadrant MMG values.
 
     Derivation (README, "Default coefficients"):
-      * w_T = 1 - (1 - w_P) ahead (eps* in [10, 170] deg), 0 astern (eps* in [-170, -10] deg; the
+      * w_T = 1 - (1 - w_P) ahead (eps* in [3, 177] deg), 0 astern (eps* in [-177, -3] deg; the
         paper: "the wake factor for the thrust in the fourth quadrant ... is mostly zero"), linear
         in between across the bollard-pull points where the wake has no effect on u_R.
       * zeta = epsilon_MMG ahead and 1 astern (no hull wake ahead of a rudder moving astern),
@@ -217,8 +217,8 @@ def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_
     The same set is used for every ukc (the MMG values are deep-water values).
     """
     ahead = 1.0 - mmg.one_minus_wP
-    w_T = _deg_table([(-180, 0.0), (-170, 0.0), (-10, 0.0), (10, ahead), (170, ahead)], "w_T")
-    zeta = _deg_table([(-180, 1.0), (-170, 1.0), (-10, 1.0), (10, mmg.epsilon), (170, mmg.epsilon)], "zeta")
+    w_T = _deg_table([(-180, 0.0), (-177, 0.0), (-3, 0.0), (3, ahead), (177, ahead)], "w_T")
+    zeta = _deg_table([(-180, 1.0), (-177, 1.0), (-3, 1.0), (3, mmg.epsilon), (177, mmg.epsilon)], "zeta")
     k_Hv = _deg_table(
         [
             (-180, 1.0),
@@ -261,7 +261,7 @@ def _mirror_inflow(c: InflowCoefficients) -> InflowCoefficients:
         K_m=c.K_m.mirrored(),
         zeta=c.zeta,
         eta=c.eta,
-        delta0=-np.asarray(c.delta0),
+        delta0=-jnp.asarray(c.delta0),
         k_Hv=c.k_Hv.mirrored(),
         k_Hr=c.k_Hr.mirrored(),
         uplift=c.uplift,
@@ -284,7 +284,7 @@ def mirror_coefficients(c):
         c_P_alpha=t.c_P_alpha.mirrored(),
         F_Q_beta=t.F_Q_beta.mirrored(odd=True),
         F_Q_gamma=t.F_Q_gamma.mirrored(odd=True),
-        F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-np.asarray(t.F_Q_eps.values)),
+        F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-jnp.asarray(t.F_Q_eps.values), uniform=t.F_Q_eps.uniform),
     )
     return Coefficients(
         w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque

@@ -9,20 +9,23 @@ nothing is infinite when n crosses zero:
 which is exactly the four-quadrant C_T* of the Wageningen B-series (Roddy, Hess & Faller 2006) with
 its hydrodynamic pitch angle beta = eps; and 8 K_T/(pi J^2) = C_T/sin^2 eps (9.3).
 
-Jet part and locked-propeller drag
-----------------------------------
+The paper's assumption C_T(+-90 deg) = 0
+----------------------------------------
 The momentum-theory inflow of the paper assumes C_T(+-90 deg) = 0 (9.10)-(9.11): a propeller at
-n = 0 adds no jet. A real propeller at n = 0 has a drag, C_T*(+-90 deg) = -0.85 for the B5-75. We
-split every curve into
+n = 0 adds no jet. A real propeller at n = 0 has a drag, C_T*(+-90 deg) = -0.85 for the B5-75. Every
+curve is therefore written as
 
-    C_T,total(eps) = C_T(eps) + C_drag(sign eps) sin^2 eps
+    C_T,total(eps) = C_T(eps) + C_drag(sign eps) sin^8(eps)
 
-where C_drag(+) = C_T,total(+90 deg) and C_drag(-) = C_T,total(-90 deg). The drag term is the
-locked-rotor drag coefficient times the share V_A^2/V_r^2 = sin^2 eps of the dynamic pressure, so it
-is zero at bollard pull (eps = 0, 180 deg), continuous with a continuous slope there, and the jet
-part C_T honours C_T(+-90 deg) = 0 exactly. :class:`ThrustCurve` keeps both: the inflow uses
-``curve(eps)`` (the jet part), the thrust (4.1) uses ``curve.total(eps)`` (what a dynamometer
-measures, needed for the thrust identity).
+with C_drag(+-) = C_T,total(+-90 deg). The correction is localised near n = 0: sin^8 is 1 at +-90 deg
+and below 0.003 for |eps| < 20 deg (and |eps| > 160 deg), so in the working range of the propeller,
+where the paper (and the MMG model its defaults come from) uses the measured C_T as it is, the
+inflow curve C_T is the measured one to within 0.3 % of C_drag; it is zero with zero slope at
+bollard pull. The inflow uses ``curve(eps)``, the thrust (4.1) uses ``curve.total(eps)`` (what a
+dynamometer measures, needed for the thrust identity). A sin^2 weight (the share V_A^2/V_r^2 of the
+dynamic pressure, the natural form of a locked-rotor drag) was tried first and rejected: it adds
+0.85 sin^2(eps) to the loading everywhere and raises the first-quadrant u_R at the approach point by
+8 % over the MMG formula the default K_m comes from.
 """
 
 from __future__ import annotations
@@ -54,10 +57,10 @@ _EPS_GRID_DEG = np.arange(-180.0, 180.0, 0.5)
 
 
 class ThrustCurve(eqx.Module):
-    """C_T(eps) as a periodic table, split into jet part and locked-propeller drag.
+    """C_T(eps) as a periodic table, with the n = 0 correction kept apart (see the module docstring).
 
     Attributes:
-        jet: Table of the jet part C_T(eps), zero at eps = +-90 deg.
+        jet: Table of the inflow C_T(eps), zero at eps = +-90 deg.
         drag_ahead: C_drag for eps > 0 (ship moving ahead), = C_T,total(+90 deg).
         drag_astern: C_drag for eps < 0, = C_T,total(-90 deg).
         name: where the curve came from (static, for reports).
@@ -75,7 +78,7 @@ class ThrustCurve(eqx.Module):
     def total(self, eps):
         """Total C_T(eps) including the locked-propeller drag, used for the thrust (4.1)."""
         drag = jnp.where(jnp.sin(eps) >= 0, self.drag_ahead, self.drag_astern)
-        return self.jet(eps) + drag * jnp.sin(eps) ** 2
+        return self.jet(eps) + drag * jnp.sin(eps) ** DRAG_POWER
 
 
 def thrust(curve: ThrustCurve, u, n, *, rho, D_P, w_T=0.0):
@@ -125,12 +128,15 @@ def wageningen_ct_star(series: str, P_D: float, beta_rad) -> np.ndarray:
     return (a * np.cos(k * beta) + b * np.sin(k * beta)).sum(-1) / 100.0
 
 
+DRAG_POWER = 8  # the exponent of the localised n = 0 correction, sin^DRAG_POWER(eps)
+
+
 def _split(eps_deg, ct_total, name) -> ThrustCurve:
     eps = np.deg2rad(eps_deg)
     drag_ahead = float(np.interp(90.0, eps_deg, ct_total))
     drag_astern = float(np.interp(-90.0, eps_deg, ct_total))
     drag = np.where(np.sin(eps) >= 0, drag_ahead, drag_astern)
-    jet = ct_total - drag * np.sin(eps) ** 2
+    jet = ct_total - drag * np.sin(eps) ** DRAG_POWER
     return ThrustCurve(
         jet=Table.from_degrees(eps_deg, jet, name=name),
         drag_ahead=np.asarray(drag_ahead),

@@ -32,6 +32,14 @@ class Table(eqx.Module):
 
     knots: jnp.ndarray
     values: jnp.ndarray
+    uniform: bool = eqx.field(static=True)
+
+    def __init__(self, knots, values, uniform: bool | None = None):
+        self.knots = knots
+        self.values = values
+        if uniform is None:
+            uniform = _is_uniform(knots)
+        self.uniform = bool(uniform)
 
     def __check_init__(self):
         k = np.asarray(self.knots) if not _is_traced(self.knots) else None
@@ -42,9 +50,7 @@ class Table(eqx.Module):
         if k.size > 1 and not np.all(np.diff(k) > 0):
             raise ValueError("Table knots must be strictly increasing")
         if k.size > 1 and k[-1] - k[0] >= TWO_PI - 1e-12:
-            raise ValueError(
-                "Table knots span a full period; drop the duplicated end knot (periodic tables close on themselves)"
-            )
+            raise ValueError("Table knots span a full period; drop the duplicated end knot (periodic tables close on themselves)")
 
     @classmethod
     def from_degrees(cls, knots_deg, values, *, name: str = "table") -> Table:
@@ -78,14 +84,34 @@ class Table(eqx.Module):
         return cls(knots=np.zeros(1), values=np.full(1, float(value)))
 
     def __call__(self, x):
-        """Evaluate at angles ``x`` [rad] (any shape, any real value)."""
+        """Evaluate at angles ``x`` [rad] (any shape, any real value).
+
+        Three code paths, chosen statically, give the same piecewise-linear function: a one-knot
+        (null) table is a constant; a table with equally spaced knots over the whole period
+        (``uniform``, e.g. the 1-deg open-water and 0.5-deg thrust tables) is indexed arithmetically,
+        without a search; any other table uses ``jnp.interp``. Arguments already inside the
+        table's period are compared with the knots as they are (no shift), so that in float32 a
+        point 1e-7 rad on one side of a knot is not put on the other side. For a uniform table only
+        the first knot and the knot count matter: moving one interior knot does not make it irregular.
+        """
         knots = jnp.asarray(self.knots)
         values = jnp.asarray(self.values)
+        x = jnp.asarray(x)
+        n = knots.shape[0]
+        if n == 1:
+            return jnp.broadcast_to(values[0], x.shape).astype(jnp.result_type(values, x))
         k0 = knots[0]
-        xw = k0 + jnp.mod(x - k0, TWO_PI)
+        inside = (x >= k0) & (x < k0 + TWO_PI)
+        xw = jnp.where(inside, x, k0 + jnp.mod(x - k0, TWO_PI))
         xp = jnp.concatenate([knots, k0[None] + TWO_PI])
         fp = jnp.concatenate([values, values[:1]])
-        return jnp.interp(xw, xp, fp)
+        if not self.uniform:
+            return jnp.interp(xw, xp, fp)
+        i = jnp.clip(jnp.floor((xw - k0) * (n / TWO_PI)).astype(jnp.int32), 0, n - 1)
+        # the floor can be one cell off within rounding of a knot: settle it by comparison
+        i = jnp.clip(i - (xw < xp[i]) + (xw >= xp[i + 1]), 0, n - 1)
+        w = (xw - xp[i]) / (xp[i + 1] - xp[i])
+        return fp[i] + w * (fp[i + 1] - fp[i])
 
     def knots_deg(self) -> np.ndarray:
         """Knots in degrees (for files and plots)."""
@@ -94,13 +120,23 @@ class Table(eqx.Module):
     def mirrored(self, *, odd: bool = False) -> Table:
         """The table of ``f(-x)`` (or ``-f(-x)`` when ``odd``), for the starboard twin.
 
-        Appendix 2: K_m,SS(delta) = K_m,PS(-delta), k_Hv,SS(beta) = k_Hv,PS(-beta), ...
+        Appendix 2: K_m,SS(delta) = K_m,PS(-delta), k_Hv,SS(beta) = k_Hv,PS(-beta), ... Pure jnp, so it
+        traces under ``jit`` and ``grad``: the negated knots in reverse order are increasing and span
+        less than a period (a table need not start at -pi).
         """
-        k = np.mod(-np.asarray(self.knots) + np.pi, TWO_PI) - np.pi
-        v = np.asarray(self.values)
-        order = np.argsort(k, kind="stable")
-        v = v[order]
-        return Table(knots=k[order], values=-v if odd else v)
+        values = jnp.asarray(self.values)[::-1]
+        return Table(knots=-jnp.asarray(self.knots)[::-1], values=-values if odd else values, uniform=self.uniform)
+
+
+def _is_uniform(knots) -> bool:
+    """Equally spaced knots covering the whole period (the closing knot included)."""
+    if _is_traced(knots):
+        return False
+    k = np.asarray(knots, dtype=float)
+    if k.ndim != 1 or k.size < 2:
+        return False
+    gaps = np.diff(np.concatenate([k, [k[0] + TWO_PI]]))
+    return bool(np.allclose(gaps, TWO_PI / k.size, rtol=0, atol=1e-9))
 
 
 def _is_traced(x) -> bool:

@@ -48,9 +48,11 @@ def test_lift_perpendicular_drag_opposes_motion():
 def _symmetric(ship):
     """KCS with symmetric flow straightening (the defaults' gamma_R+ != gamma_R- is a single-screw asymmetry)."""
     c = ship.coefficients[1.0]
-    sym = lambda t: rj.Table(
-        knots=np.asarray(t.knots), values=0.5 * (np.asarray(t.values) + np.asarray(t.mirrored().values))
-    )  # noqa: E731
+
+    def sym(t):
+        k = np.asarray(t.knots)
+        return rj.Table(knots=k, values=0.5 * (np.asarray(t(k)) + np.asarray(t.mirrored()(k))))
+
     lat = eqx.tree_at(lambda x: (x.k_Hv, x.k_Hr), c.lateral, (sym(c.lateral.k_Hv), sym(c.lateral.k_Hr)))
     return rj.Coefficients(w_T=c.w_T, longitudinal=lat, lateral=lat, torque=c.torque)
 
@@ -85,17 +87,48 @@ def test_open_water_table_is_symmetric(kcs):
     np.testing.assert_allclose(np.asarray(ow.c_P(-a)), np.asarray(ow.c_P(a)), atol=1e-12)
 
 
-def test_twin_rudders_mirror(kcs, rng):
-    """Appendix 2: with the asymmetric default tables, the starboard twin is the mirror of the port one."""
+def asymmetric(c):
+    """Every table of the lateral set and of the torque made asymmetric, delta0 != 0."""
+    knots = np.deg2rad(np.arange(-180.0, 180.0, 20.0))
+    tab = lambda base, a, ph: rj.Table(knots=knots, values=base + a * np.sin(knots + ph))  # noqa: E731
+    lat = eqx.tree_at(
+        lambda x: (x.K_m, x.zeta, x.uplift, x.delta0),
+        c.lateral,
+        (tab(0.6, 0.1, 0.4), tab(0.95, 0.05, 1.0), tab(1.2, 0.3, 0.2), np.asarray(np.deg2rad(1.5))),
+    )
+    t = c.torque
+    torque = type(t)(
+        c_P_eps=tab(-0.05, 0.05, 0.3),
+        c_P_alpha=tab(0.0, 0.05, 0.7),
+        F_Q_beta=tab(0.02, 0.1, 0.5),
+        F_Q_gamma=tab(-0.01, 0.08, 1.1),
+        F_Q_eps=tab(0.01, 0.02, 0.9),
+    )
+    return rj.Coefficients(w_T=c.w_T, longitudinal=lat, lateral=lat, torque=torque)
+
+
+@pytest.mark.parametrize("torque_model", ["5.3", "5.12"])
+def test_twin_rudders_mirror(kcs, rng, torque_model):
+    """Appendix 2: with asymmetric tables (K_m, zeta, uplift, k_H, delta0 and every torque table),
+    the starboard twin is the mirror of the port one."""
     m = 100
     p = dict(u=rng.uniform(-1.5, 1.5, m), v=rng.uniform(-0.4, 0.4, m), r=rng.uniform(-0.3, 0.3, m))
     n1, n2 = rng.uniform(-12, 12, m), rng.uniform(-12, 12, m)
     d1, d2 = rng.uniform(-35, 35, m), rng.uniform(-35, 35, m)
-    c = kcs.coefficients[1.0]
-    c = eqx.tree_at(lambda x: x.lateral.delta0, c, np.asarray(np.deg2rad(1.5)))
+    c = asymmetric(kcs.coefficients[1.0])
+    p["torque_model"] = torque_model
     a = rj.twin_rudder_forces(kcs, c, **p, n_port=n1, n_starboard=n2, delta_port=d1, delta_starboard=d2)
     b = rj.twin_rudder_forces(
-        kcs, c, u=p["u"], v=-p["v"], r=-p["r"], n_port=n2, n_starboard=n1, delta_port=-d2, delta_starboard=-d1
+        kcs,
+        c,
+        u=p["u"],
+        v=-p["v"],
+        r=-p["r"],
+        n_port=n2,
+        n_starboard=n1,
+        delta_port=-d2,
+        delta_starboard=-d1,
+        torque_model=torque_model,
     )
     for x, y in ((a.port, b.starboard), (a.starboard, b.port)):
         np.testing.assert_allclose(np.asarray(y.F_X), np.asarray(x.F_X), rtol=1e-10, atol=1e-12)
@@ -124,3 +157,41 @@ def test_zero_inflow_gives_zero_force(kcs, delta):
     for model in ("2.9", "5.3", "5.12"):
         f = rj.rudder_forces(kcs, u=0.0, v=0.0, r=0.0, n=0.0, delta=delta, torque_model=model)
         assert float(f.F_X) == 0.0 and float(f.F_Y) == 0.0 and float(f.F_Q) == 0.0
+
+
+def test_twin_rudders_jit_and_grad_through_the_mirror(kcs):
+    """The mirrored starboard set is built with jnp, so jit and grad w.r.t. the port coefficients work."""
+    import jax
+
+    c = asymmetric(kcs.coefficients[1.0])
+
+    def total(c):
+        t = rj.twin_rudder_forces(
+            kcs, c, u=0.5, v=0.05, r=0.01, n_port=5.0, n_starboard=4.0, delta_port=12.0, delta_starboard=-8.0
+        )
+        return t.F_Y + t.starboard.F_Q
+
+    g = jax.jit(jax.grad(total))(c)
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(g))
+    assert float(jax.jit(total)(c)) == pytest.approx(float(total(c)), rel=1e-12)
+    assert np.any(np.asarray(g.lateral.K_m.values) != 0)
+
+
+def test_torque_terms_follow_5_3_and_5_12(kcs):
+    """The drift, yaw and propulsion terms of (5.3)/(5.12) have the printed magnitudes."""
+    c = asymmetric(kcs.coefficients[1.0])
+    u, v, r, n, d = 0.45, -0.06, 0.03, 3.5, 14.0
+    rho, A, ch, L, D = (float(x) for x in (kcs.rho, kcs.rudder.A_R, kcs.rudder.chord, kcs.L_pp, kcs.propeller.D_P))
+    f29 = rj.rudder_forces(kcs, c, u=u, v=v, r=r, n=n, delta=d, torque_model="2.9")
+    f53 = rj.rudder_forces(kcs, c, u=u, v=v, r=r, n=n, delta=d, torque_model="5.3")
+    f512 = rj.rudder_forces(kcs, c, u=u, v=v, r=r, n=n, delta=d, torque_model="5.12")
+    beta, gamma, es = np.arctan2(-v, u), np.arctan2(0.5 * r * L, u), float(f53.eps_star)
+    t = c.torque
+    drift = 0.5 * rho * A * ch * (u * u + v * v) * float(t.F_Q_beta(beta))
+    yaw = 0.5 * rho * A * ch * (u * u + (0.5 * r * L) ** 2) * float(t.F_Q_gamma(gamma))
+    F_Y, base = float(f53.F_Y), float(f29.F_Q)
+    assert float(f53.F_Q) == pytest.approx(base + F_Y * float(t.c_P_eps(es)) * ch + drift + yaw, rel=1e-12)
+    prop = rho * n * n * D**5 * float(t.F_Q_eps(es))
+    want = base + F_Y * float(t.c_P_alpha(f512.alpha)) * ch + drift + yaw + prop
+    assert float(f512.F_Q) == pytest.approx(want, rel=1e-12)
+    assert abs(drift) > 1e-4 * abs(base) and abs(yaw) > 1e-4 * abs(base) and abs(prop) > 1e-4 * abs(base)

@@ -1,0 +1,153 @@
+"""Benchmark of the force map: rudderjax vs a NumPy transcription vs a scalar Python loop, gradient
+cost, compile time, and the peak memory of a chunked 10^8-point map. Prints measured ratios.
+
+Run:  python benchmarks/bench_forcemap.py [--points-1e8] [--x32]
+All timings in one run, on the same grid and precision (float64 unless --x32).
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def best_of(fn, repeat=5):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--x32", action="store_true", help="float32 instead of float64")
+    ap.add_argument("--points-1e8", action="store_true", help="also measure the 10^8-point chunked map (minutes)")
+    ap.add_argument("--scalar-points", type=int, default=3000)
+    args = ap.parse_args(argv)
+    jax.config.update("jax_enable_x64", not args.x32)
+    import jax.numpy as jnp
+    import numpy as np
+    from reference_impls import as_lists, numpy_force_map, prepare, scalar_forces
+
+    import rudderjax as rj
+    from rudderjax.sweep import grid_points, reference_speed
+
+    ship = rj.load_ship("kcs")
+    c = ship.coefficients[1.0]
+    V = reference_speed(ship)
+    d, e, b = np.meshgrid(
+        np.deg2rad(np.arange(-35, 36, 1.0)),
+        np.deg2rad(np.arange(-180, 181, 2.0)),
+        np.deg2rad(np.arange(-180, 181, 10.0)),
+        indexing="ij",
+    )
+    d, e, b = d.ravel(), e.ravel(), b.ravel()
+    N = d.size
+    u, v, r, n = (np.asarray(x) for x in grid_points(ship, e, b, 0.0 * b, V))
+    r = np.broadcast_to(r, u.shape).copy()
+    dtype = np.float32 if args.x32 else np.float64
+    args_j = [jnp.asarray(x, dtype) for x in (u, v, r, n, d)]
+
+    fwd = jax.jit(lambda c, *a: rj.evaluate(ship, c, *a))
+    t0 = time.perf_counter()
+    fwd.lower(c, *args_j).compile()
+    compile_s = time.perf_counter() - t0
+    out = fwd(c, *args_j)
+    jax.block_until_ready(out)
+    t_jax = best_of(lambda: jax.block_until_ready(fwd(c, *args_j)))
+
+    tabs, scal = prepare(ship, c)
+    Fx, Fy, Fq = numpy_force_map(tabs, scal, u, v, r, n, d)
+    agree = max(
+        float(np.max(np.abs(np.asarray(a) - bb)) / np.max(np.abs(bb))) for a, bb in zip((out.F_X, out.F_Y, out.F_Q), (Fx, Fy, Fq))
+    )
+    t_np = best_of(lambda: numpy_force_map(tabs, scal, u, v, r, n, d), repeat=3)
+
+    rng = np.random.default_rng(0)
+    idx = rng.choice(N, size=min(args.scalar_points, N), replace=False)
+    tl = as_lists(tabs)
+    t = time.perf_counter()
+    sc = [scalar_forces(tl, scal, float(u[i]), float(v[i]), float(r[i]), float(n[i]), float(d[i])) for i in idx]
+    t_scalar = (time.perf_counter() - t) / idx.size * N
+    sc_agree = float(np.max(np.abs(np.array(sc)[:, 1] - Fy[idx])) / np.max(np.abs(Fy)))
+
+    target = jnp.asarray(np.asarray(out.F_Y) * 1.01, dtype)
+
+    def loss(c):
+        o = rj.evaluate(ship, c, *args_j)
+        return jnp.sum((o.F_Y - target) ** 2) + jnp.sum(o.F_Q**2) + jnp.sum(o.F_X**2)
+
+    lossj = jax.jit(loss)
+    gradj = jax.jit(jax.grad(loss))
+    jax.block_until_ready(lossj(c))
+    jax.block_until_ready(gradj(c))
+    t_loss = best_of(lambda: jax.block_until_ready(lossj(c)))
+    t_grad = best_of(lambda: jax.block_until_ready(gradj(c)))
+
+    res = {
+        "device": str(jax.devices()[0]),
+        "cpu_count": os.cpu_count(),
+        "precision": "float32" if args.x32 else "float64",
+        "points": N,
+        "rudderjax_points_per_s": N / t_jax,
+        "numpy_points_per_s": N / t_np,
+        "scalar_loop_points_per_s": N / t_scalar,
+        "speedup_vs_numpy": t_np / t_jax,
+        "speedup_vs_scalar_loop": t_scalar / t_jax,
+        "gradient_over_forward": t_grad / t_loss,
+        "compile_s": compile_s,
+        "max_rel_diff_numpy": agree,
+        "max_rel_diff_scalar": sc_agree,
+    }
+    if args.points_1e8:
+        res.update(_chunked_1e8(args.x32))
+    print(json.dumps(res, indent=1))
+    print(
+        f"\nrudderjax {res['rudderjax_points_per_s']:.3g} pt/s | {res['speedup_vs_numpy']:.1f}x NumPy (target >= 10) | "
+        f"{res['speedup_vs_scalar_loop']:.0f}x scalar loop (target >= 1000) | "
+        f"gradient {res['gradient_over_forward']:.2f}x forward "
+        f"(target <= 4) | compile {compile_s:.2f} s"
+    )
+    if "peak_rss_GiB_1e8" in res:
+        print(f"10^8-point chunked map: {res['time_1e8_s']:.0f} s, peak RSS {res['peak_rss_GiB_1e8']:.2f} GiB (target < 2)")
+
+
+_CHILD = r"""
+import sys, time, json, resource, jax
+jax.config.update("jax_enable_x64", sys.argv[2] == "0")
+import numpy as np, rudderjax as rj
+from rudderjax.sweep import force_map
+ship = rj.load_ship("kcs")
+t = time.perf_counter()
+ds = force_map(ship, delta=np.linspace(-35, 35, 500), eps_star=np.linspace(-180, 180, 1000), beta=np.linspace(-180, 180, 200),
+               out=sys.argv[1], outputs=("F_X", "F_Y", "F_Q"), progress=True)
+n = ds.F_Y.size
+ds.close()
+print(json.dumps({"n": n, "t": time.perf_counter() - t, "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+"""
+
+
+def _chunked_1e8(x32):
+    with tempfile.TemporaryDirectory() as tmp:
+        p = subprocess.run(
+            [sys.executable, "-c", _CHILD, str(Path(tmp) / "map.nc"), "1" if x32 else "0"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    r = json.loads(p.stdout.strip().splitlines()[-1])
+    return {"points_1e8": r["n"], "time_1e8_s": r["t"], "peak_rss_GiB_1e8": r["rss"] / 2**20}
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,152 @@
+"""Figures (matplotlib, Agg): four-quadrant contour maps, the Fig. 7 curves, K_m at bollard pull, sensitivity maps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_force_map", "plot_sweep", "plot_fig7", "plot_km_bollard", "plot_sensitivity"]
+
+_QUADRANTS = ((-135, "Q3"), (-45, "Q4"), (45, "Q1"), (135, "Q2"))
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _contour(fig, ax, x, y, z, label, *, quadrants=True):
+    x, y, z = np.asarray(x), np.asarray(y), np.asarray(z)
+    lim = float(np.nanmax(np.abs(z))) or 1.0
+    cs = ax.contourf(x, y, z, levels=np.linspace(-lim, lim, 25), cmap="RdBu_r")
+    ax.contour(x, y, z, levels=[0.0], colors="k", linewidths=0.8)
+    fig.colorbar(cs, ax=ax, label=label)
+    if quadrants:
+        for xv in (-90, 0, 90):
+            ax.axvline(xv, color="0.2", lw=1.0, ls="--")
+        top = float(np.max(y)) - 0.08 * float(np.ptp(y))
+        for xv, q in _QUADRANTS:
+            ax.text(
+                xv,
+                top,
+                q,
+                ha="center",
+                va="center",
+                fontsize=11,
+                weight="bold",
+                bbox=dict(fc="white", ec="none", alpha=0.7),
+            )
+        ax.set_xticks(np.arange(-180, 181, 45))
+    ax.set_xlabel(r"apparent loading angle $\varepsilon^*$ [deg]")
+
+
+def plot_force_map(ds, path):
+    """Three contour panels (F_X, F_Y, F_Q) over eps* (x) and delta (y), quadrant boundaries marked."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), sharey=True, constrained_layout=True)
+    for ax, name in zip(axes, ("F_X", "F_Y", "F_Q")):
+        _contour(fig, ax, ds.eps_star, ds.delta, ds[name].values, f"{name} [{ds[name].attrs['units']}]")
+        ax.set_title(ds[name].attrs["long_name"], fontsize=9)
+    axes[0].set_ylabel(r"rudder angle $\delta$ [deg]")
+    fig.suptitle(
+        f"{ds.attrs['ship']}: four-quadrant rudder forces, ukc {100 * ds.attrs['ukc']:.0f} %, "
+        rf"$\beta=\gamma=0$, $V_{{ref}}$ = {ds.attrs['V_ref_m_s']:.3g} m/s, torque ({ds.attrs['torque_model']})"
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_sweep(ds, out_dir, *, delta_for_beta=20.0):
+    """For each ukc: F_X, F_Y, F_Q over eps* x delta (at beta, gamma nearest 0) and over eps* x beta
+    (at delta nearest ``delta_for_beta``) when the sweep has a beta axis. Returns the PNG paths."""
+    plt = _plt()
+    paths = []
+    for ukc in ds.ukc.values:
+        sub = ds.sel(ukc=ukc).sel(gamma=0.0, method="nearest")
+        panels = [("delta", sub.sel(beta=0.0, method="nearest"))]
+        if sub.beta.size > 1:
+            panels.append(("beta", sub.sel(delta=delta_for_beta, method="nearest")))
+        fig, axes = plt.subplots(
+            len(panels), 3, figsize=(16, 4.6 * len(panels)), constrained_layout=True, squeeze=False
+        )
+        for row, (ycoord, data) in zip(axes, panels):
+            for ax, name in zip(row, ("F_X", "F_Y", "F_Q")):
+                z = data[name].transpose(ycoord, "eps_star").values
+                _contour(fig, ax, data.eps_star, data[ycoord], z, f"{name} [{data[name].attrs['units']}]")
+                fixed = (
+                    f"beta = {float(data.beta):.0f} deg"
+                    if ycoord == "delta"
+                    else f"delta = {float(data.delta):.0f} deg"
+                )
+                ax.set_title(f"{name}, {fixed}", fontsize=9)
+                ax.set_ylabel(rf"$\{ycoord}$ [deg]")
+        fig.suptitle(
+            f"{ds.attrs['ship']}: four-quadrant force map, ukc {100 * float(ukc):.0f} %, torque ({ds.attrs['torque_model']})"
+        )
+        p = Path(out_dir) / f"forcemap_ukc{100 * float(ukc):.0f}.png"
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def plot_fig7(ds, path):
+    """The dimensionless factor (4.20) against zeta for each eps* (Fig. 7)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    for e in ds.eps_star.values:
+        ax.plot(ds.zeta, ds.factor.sel(eps_star=e), label=rf"$\varepsilon^*$ = {e:g} deg")
+    ax.set_xlabel(r"$\zeta$ [-]")
+    ax.set_ylabel("factor (4.20) [-]")
+    ax.set_title(f"{ds.attrs['ship']}: sensitivity of the inflow to zeta (Fig. 7)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_km_bollard(ds, path):
+    """K_m back-computed from F_Y at bollard pull (4.17) against delta, per propeller rate (Fig. 5)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    for n in ds.n.values:
+        ax.plot(ds.delta, ds.K_m_back.sel(n=n), "o", ms=3, label=f"n = {n:.3g} 1/s")
+    ax.plot(ds.delta, ds.K_m_table, "k-", lw=1, label=r"model $K_m(\delta)$")
+    ax.set_xlabel(r"rudder angle $\delta$ [deg]")
+    ax.set_ylabel(r"$K_m$ [-]")
+    ax.set_title(f"{ds.attrs['ship']}: K_m from the lateral force at bollard pull (4.17)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_sensitivity(ds, path, *, component="F_Y", top=6):
+    """Maps over eps* x delta of dF/dtheta * scale for the ``top`` most influential parameters."""
+    plt = _plt()
+    order = np.argsort(ds[f"rank_{component}"].values)[:top]
+    cols = 3
+    rows = -(-len(order) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(15, 4.2 * rows), constrained_layout=True, squeeze=False)
+    for ax, i in zip(axes.ravel(), order):
+        name = str(ds.param.values[i])
+        z = (ds[f"d{component}_dtheta"].isel(param=i, beta=0, gamma=0) * float(ds.scale[i])).transpose(
+            "delta", "eps_star"
+        )
+        _contour(fig, ax, ds.eps_star, ds.delta, z.values, f"d{component}/dθ · scale")
+        ax.set_title(f"{name} (rank {int(ds[f'rank_{component}'][i])})", fontsize=9)
+        ax.set_ylabel(r"$\delta$ [deg]")
+    for ax in axes.ravel()[len(order) :]:
+        ax.axis("off")
+    fig.suptitle(f"{ds.attrs['ship']}: where each coefficient matters for {component}")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,362 @@
+"""Batch sweeps: force maps over delta x eps* x beta (x gamma x ukc) grids, chunked, sharded, streamed.
+
+Operating points on a sweep grid
+--------------------------------
+A grid point is fixed by the reference speed V_ref and three angles. The propeller's speed
+0.7 pi n D_P and the ship's speed along its course U_s share V_ref:
+
+    U_s = V_ref sin(eps*),  0.7 pi n D_P = V_ref cos(eps*)
+    u = U_s cos(beta),  v = -U_s sin(beta),  r = 2 u tan(gamma) / L_pp
+
+so V_ref^2 = u^2 + v^2 + (0.7 pi n D_P)^2 is constant over the grid. At beta = gamma = 0 this is exactly
+the paper's eps* (4.3) on the circle u^2 + (0.7 pi n D_P)^2 = V_ref^2 (the main force map); beta is
+the paper's drift angle (2.1) whenever sin(eps*) > 0, and gamma its yaw angle (2.2) whenever u > 0
+(at u = 0 the yaw angle is undefined and r = 0). For sin(eps*) < 0
+the ship moves "backwards along the course" and the point equals (-eps*, beta + 180 deg): the full
+eps* x beta product covers every state twice, so a user may restrict beta to [-90, 90] deg without
+loss. The dataset stores the kinematic u, v, r, n and the paper's own eps* (4.3), beta (2.1) and
+gamma (2.2) of every point, so nothing depends on remembering this rule. gamma must lie in
+(-90, 90) deg.
+
+Large grids are evaluated in fixed-size chunks (one compilation for all chunks), each chunk a
+rectangular slab of the grid, with a progress bar; with ``out=`` every chunk is written to a netCDF
+file as soon as it is computed, and an interrupted run resumes with ``resume=True``. When more than
+one JAX device is present, each chunk is sharded over all of them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import xarray as xr
+
+from .coefficients import CoefficientsByUKC, _module_to_json
+from .kinematics import apparent_loading_angle, drift_angle, yaw_angle
+from .model import evaluate, select_coefficients
+from .ship import Ship
+
+__all__ = ["grid_points", "force_map", "reference_speed", "OUTPUTS"]
+
+OUTPUTS = {
+    "F_X": ("N", "longitudinal rudder force (x forward)"),
+    "F_Y": ("N", "lateral rudder force (y starboard)"),
+    "F_Q": ("N m", "rudder torque about the stock (positive reduces delta)"),
+    "u_R": ("m/s", "longitudinal inflow to the rudder (lateral-force coefficient set)"),
+    "v_R": ("m/s", "lateral inflow to the rudder (lateral-force coefficient set)"),
+    "alpha": ("deg", "inflow angle, eq. (2.3), wrapped to [-180, 180)"),
+    "beta_R": ("deg", "drift angle at the rudder, eq. (2.5)"),
+}
+_AXES = ("ukc", "delta", "eps_star", "beta", "gamma")
+_AXIS_ATTRS = {
+    "ukc": ("1", "under-keel clearance, fraction of draft"),
+    "delta": ("deg", "rudder angle (positive: trailing edge to port)"),
+    "eps_star": ("deg", "loading angle of the grid: U_s = V_ref sin, 0.7 pi n D_P = V_ref cos (eq. (4.3) at beta = 0)"),
+    "beta": ("deg", "drift angle of the grid: u = U_s cos, v = -U_s sin (eq. (2.1) for U_s > 0)"),
+    "gamma": ("deg", "yaw angle of the grid: r = 2 u tan / L_pp (eq. (2.2) for u > 0)"),
+}
+
+
+def reference_speed(ship: Ship) -> float:
+    """V_ref = sqrt(u_ref^2 + (0.7 pi n_ref D_P)^2) [m/s] of the ship's reference point."""
+    return float(np.hypot(ship.u_ref, 0.7 * np.pi * ship.n_ref * ship.propeller.D_P))
+
+
+def grid_points(ship: Ship, eps_star, beta, gamma, V_ref):
+    """(u, v, r, n) of grid angles [rad] (broadcasting), as defined in the module docstring."""
+    U_s = V_ref * jnp.sin(eps_star)
+    u = U_s * jnp.cos(beta)
+    v = -U_s * jnp.sin(beta)
+    r = 2.0 * u * jnp.tan(gamma) / ship.L_pp
+    n = V_ref * jnp.cos(eps_star) / (0.7 * jnp.pi * ship.propeller.D_P)
+    return u, v, r, n
+
+
+def _make_kernel(ship, torque_model, V_ref):
+    def point(c, delta, eps_star, beta, gamma):
+        u, v, r, n = grid_points(ship, eps_star, beta, gamma, V_ref)
+        out = evaluate(ship, c, u, v, r, n, delta, torque_model=torque_model)
+        wrap = lambda a: jnp.rad2deg((a + jnp.pi) % (2 * jnp.pi) - jnp.pi)  # noqa: E731
+        return {
+            "F_X": out.F_X,
+            "F_Y": out.F_Y,
+            "F_Q": out.F_Q,
+            "u_R": out.flow_y.u_R,
+            "v_R": out.flow_y.v_R,
+            "alpha": wrap(out.flow_y.alpha),
+            "beta_R": jnp.rad2deg(out.flow_y.beta_R),
+        }
+
+    return jax.jit(jax.vmap(point, in_axes=(None, 0, 0, 0, 0)))
+
+
+def _slabs(shape, chunk_points):
+    """Rectangular slabs of a C-ordered grid, each at most ``chunk_points`` points (at least one row)."""
+    trailing = 1
+    split = len(shape) - 1
+    while split > 0 and trailing * shape[split] <= chunk_points:
+        trailing *= shape[split]
+        split -= 1
+    group = max(1, chunk_points // trailing)
+    slabs = []
+    for lead in np.ndindex(*shape[:split]):
+        for start in range(0, shape[split], group):
+            stop = min(start + group, shape[split])
+            slabs.append(
+                tuple(slice(i, i + 1) for i in lead) + (slice(start, stop),) + (slice(None),) * (len(shape) - split - 1)
+            )
+    return slabs, group * trailing
+
+
+def _grid_hash(meta: dict) -> str:
+    return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:16]
+
+
+class _Progress:
+    def __init__(self, total, enabled):
+        self.total, self.done, self.enabled, self.t0 = total, 0, enabled, time.perf_counter()
+        self._bar = None
+        if enabled:
+            try:
+                from tqdm.auto import tqdm
+
+                self._bar = tqdm(total=total, unit="pt", unit_scale=True, desc="force map", file=sys.stderr)
+            except ImportError:  # tqdm is a dependency; this keeps a stripped install working
+                self._bar = None
+
+    def update(self, k):
+        self.done += k
+        if self._bar is not None:
+            self._bar.update(k)
+        elif self.enabled:
+            rate = self.done / max(time.perf_counter() - self.t0, 1e-9)
+            print(f"\rforce map: {self.done}/{self.total} points ({rate:.3g} pt/s)", end="", file=sys.stderr)
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.close()
+        elif self.enabled:
+            print(file=sys.stderr)
+
+
+def force_map(
+    ship: Ship,
+    coefficients=None,
+    *,
+    delta,
+    eps_star,
+    beta=0.0,
+    gamma=0.0,
+    ukc=None,
+    torque_model: str = "5.3",
+    V_ref: float | None = None,
+    chunk_points: int = 1 << 20,
+    out=None,
+    resume: bool = False,
+    progress: bool | None = None,
+    outputs=tuple(OUTPUTS),
+) -> xr.Dataset:
+    """Evaluate the model on the Cartesian product of the given axes (angles in degrees).
+
+    Args:
+        ship: from :func:`rudderjax.load_ship`.
+        coefficients: a :class:`Coefficients` (used for every ukc) or :class:`CoefficientsByUKC`
+            (default ``ship.coefficients``).
+        delta, eps_star, beta, gamma: grid axes [deg] (scalars or 1-D); see the module docstring.
+        ukc: under-keel clearance(s) (default 1.0); one coefficient set per value.
+        torque_model: "2.9", "5.3" or "5.12".
+        V_ref: reference speed [m/s] (default :func:`reference_speed` of the ship).
+        chunk_points: points per compiled chunk; the result does not depend on it.
+        out: a netCDF path: chunks are streamed there and the returned Dataset reads from it.
+        resume: continue an interrupted run into ``out`` (the grid and model must be the same).
+        progress: show a progress bar (default: when the grid has more than one chunk).
+        outputs: which of :data:`OUTPUTS` to keep.
+
+    Returns:
+        Dataset with dims (ukc, delta, eps_star, beta, gamma), the outputs, and the kinematic u, v, r,
+        n and the paper's eps*, beta, gamma of every grid point; attributes record the ship, the
+        coefficients, the torque model and the package version, so the map can be reproduced.
+    """
+    unknown = set(outputs) - set(OUTPUTS)
+    if unknown:
+        raise ValueError(f"unknown outputs {sorted(unknown)}; choose from {list(OUTPUTS)}")
+    coeffs = ship.coefficients if coefficients is None else coefficients
+    ukcs = np.atleast_1d(np.asarray(1.0 if ukc is None else ukc, float))
+    axes = {
+        "ukc": ukcs,
+        "delta": np.atleast_1d(np.asarray(delta, float)),
+        "eps_star": np.atleast_1d(np.asarray(eps_star, float)),
+        "beta": np.atleast_1d(np.asarray(beta, float)),
+        "gamma": np.atleast_1d(np.asarray(gamma, float)),
+    }
+    for name, a in axes.items():
+        if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
+            raise ValueError(f"axis {name!r} must be a finite scalar or 1-D array")
+    if np.any(np.abs(axes["gamma"]) >= 90.0):
+        raise ValueError("gamma must lie in (-90, 90) deg (r = 2 u tan(gamma) / L_pp)")
+    sets = [select_coefficients(coeffs, u if isinstance(coeffs, CoefficientsByUKC) else None) for u in ukcs]
+    V = reference_speed(ship) if V_ref is None else float(V_ref)
+    shape = tuple(a.size for a in axes.values())
+    total = math.prod(shape)
+    grid_shape = shape[1:]
+    slabs, chunk_size = _slabs(grid_shape, int(chunk_points))
+    devices = jax.devices()
+    chunk_size = -(-chunk_size // len(devices)) * len(devices)
+    sharding = None
+    if len(devices) > 1:
+        mesh = jax.sharding.Mesh(np.array(devices), ("points",))
+        sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("points"))
+    kernel = _make_kernel(ship, torque_model, V)
+
+    meta = {
+        "ship": ship.name,
+        "ship_source": ship.source,
+        "torque_model": torque_model,
+        "V_ref_m_s": V,
+        "axes": {k: v.tolist() for k, v in axes.items()},
+        "coefficients": [_module_to_json(s) for s in sets],
+        "outputs": list(outputs),
+    }
+    attrs = {
+        "title": f"rudderjax force map, {ship.name}",
+        "ship": ship.name,
+        "ship_source": ship.source,
+        "torque_model": torque_model,
+        "V_ref_m_s": V,
+        "kinematics": "U_s = V_ref sin eps*, n = V_ref cos eps*/(0.7 pi D_P), u = U_s cos beta, v = -U_s sin beta, "
+        "r = 2 u tan gamma / L_pp",
+        "coefficients_json": json.dumps({f"{u:g}": _module_to_json(s) for u, s in zip(ukcs, sets)}),
+        "rudderjax_version": _version(),
+        "conventions": "x forward, y starboard, z down; delta > 0 trailing edge to port; F_Q > 0 reduces delta",
+        "grid_hash": _grid_hash(meta),
+    }
+
+    writer = _NetCDFWriter(out, axes, outputs, attrs, len(slabs), resume) if out is not None else None
+    results = None if writer else {k: np.empty(shape) for k in outputs}
+    show = (len(slabs) * len(ukcs) > 1) if progress is None else progress
+    bar = _Progress(total, show)
+    rad = {k: np.deg2rad(axes[k]) for k in ("delta", "eps_star", "beta", "gamma")}
+    try:
+        for iu, c in enumerate(sets):
+            for js, slab in enumerate(slabs):
+                index = iu * len(slabs) + js
+                sub = [rad[k][s] for k, s in zip(("delta", "eps_star", "beta", "gamma"), slab)]
+                mesh_pts = np.meshgrid(*sub, indexing="ij")
+                m = mesh_pts[0].size
+                if writer and writer.done(index):
+                    bar.update(m)
+                    continue
+                flat = [np.pad(p.ravel(), (0, chunk_size - m), mode="edge") for p in mesh_pts]
+                if sharding is not None:
+                    flat = [jax.device_put(f, sharding) for f in flat]
+                res = kernel(c, *flat)
+                block = {k: np.asarray(res[k])[:m].reshape(mesh_pts[0].shape) for k in outputs}
+                if writer:
+                    writer.write(iu, slab, block, index)
+                else:
+                    for k in outputs:
+                        results[k][(iu, *slab)] = block[k]
+                bar.update(m)
+    finally:
+        bar.close()
+        if writer:
+            writer.close()
+    if writer:
+        return xr.open_dataset(out)
+    return _dataset(ship, axes, results, attrs, V)
+
+
+def _kinematics(ship, axes, V):
+    e, b, g = np.meshgrid(*(np.deg2rad(axes[k]) for k in ("eps_star", "beta", "gamma")), indexing="ij")
+    u, v, r, n = (np.asarray(x) for x in grid_points(ship, e, b, g, V))
+    D = float(ship.propeller.D_P)
+    es = np.rad2deg(np.asarray(apparent_loading_angle(u, n, D_P=D)))
+    be = np.rad2deg(np.asarray(drift_angle(u, v)))
+    ga = np.rad2deg(np.asarray(yaw_angle(u, r, L_pp=float(ship.L_pp))))
+    dims = ("eps_star", "beta", "gamma")
+    return {
+        "u": (dims, u, {"units": "m/s", "long_name": "surge velocity"}),
+        "v": (dims, v, {"units": "m/s", "long_name": "sway velocity (positive to starboard)"}),
+        "r": (dims, r, {"units": "rad/s", "long_name": "yaw rate (positive bow to starboard)"}),
+        "n": (dims, np.broadcast_to(n, u.shape).copy(), {"units": "1/s", "long_name": "propeller rate"}),
+        "eps_star_paper": (dims, es, {"units": "deg", "long_name": "apparent loading angle, eq. (4.3)"}),
+        "beta_paper": (dims, be, {"units": "deg", "long_name": "drift angle, eq. (2.1)"}),
+        "gamma_paper": (dims, ga, {"units": "deg", "long_name": "yaw angle, eq. (2.2)"}),
+    }
+
+
+def _dataset(ship, axes, results, attrs, V):
+    coords = {k: (k, axes[k], {"units": _AXIS_ATTRS[k][0], "long_name": _AXIS_ATTRS[k][1]}) for k in _AXES}
+    data = {k: (_AXES, results[k], {"units": OUTPUTS[k][0], "long_name": OUTPUTS[k][1]}) for k in results}
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    return ds.assign_coords(_kinematics(ship, axes, V))
+
+
+class _NetCDFWriter:
+    """Streams slabs into a netCDF4 file; records finished chunks so that a run can resume."""
+
+    def __init__(self, path, axes, outputs, attrs, n_slabs, resume):
+        import netCDF4
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        n_chunks = n_slabs * axes["ukc"].size
+        self.n_slabs = n_slabs
+        if resume and self.path.exists():
+            self.nc = netCDF4.Dataset(self.path, "a")
+            if getattr(self.nc, "grid_hash", None) != attrs["grid_hash"]:
+                self.nc.close()
+                raise ValueError(f"{self.path}: cannot resume: it holds a different grid or model (grid_hash differs)")
+            return
+        self.nc = netCDF4.Dataset(self.path, "w", format="NETCDF4")
+        for k in _AXES:
+            self.nc.createDimension(k, axes[k].size)
+            var = self.nc.createVariable(k, "f8", (k,))
+            var[:] = axes[k]
+            var.units, var.long_name = _AXIS_ATTRS[k]
+        for k in outputs:
+            chunks = _nc_chunks([axes[a].size for a in _AXES])
+            var = self.nc.createVariable(k, "f8", _AXES, zlib=False, chunksizes=chunks, fill_value=np.nan)
+            var.units, var.long_name = OUTPUTS[k]
+        self.nc.createDimension("chunk", n_chunks)
+        done = self.nc.createVariable("chunk_done", "i1", ("chunk",))
+        done[:] = 0
+        done.long_name = "1 where the chunk of the sweep has been written (for resume)"
+        for key, value in attrs.items():
+            setattr(self.nc, key, value)
+        self.nc.sync()
+
+    def done(self, index):
+        return bool(self.nc["chunk_done"][index])
+
+    def write(self, iu, slab, block, index):
+        for k, v in block.items():
+            self.nc[k][(slice(iu, iu + 1), *slab)] = v[None]
+        self.nc["chunk_done"][index] = 1
+        self.nc.sync()
+
+    def close(self):
+        self.nc.close()
+
+
+def _nc_chunks(shape):
+    """netCDF chunk shape: whole trailing axes while the chunk stays below 2^19 values (4 MiB)."""
+    chunks = [1] * len(shape)
+    for i in reversed(range(len(shape))):
+        chunks[i] = max(1, min(shape[i], (1 << 19) // math.prod(chunks)))
+        if chunks[i] < shape[i]:
+            break
+    return chunks
+
+
+def _version():
+    from . import __version__
+
+    return __version__

@@ -1,0 +1,267 @@
+"""Sweeps: grid = pointwise model, chunked = unchunked, 2 devices = 1, resume, studies, Jacobians, sweep files."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import xarray as xr
+
+import rudderjax as rj
+from rudderjax.cli import main
+from rudderjax.io import InputError
+from rudderjax.sensitivity import jacobian_map, parameters, refine_tables
+from rudderjax.studies import fig7, inflow_factor_4_20, km_bollard_study
+from rudderjax.sweep import force_map
+
+AXES = dict(
+    delta=np.arange(-35.0, 36.0, 7.0),
+    eps_star=np.arange(-180.0, 181.0, 15.0),
+    beta=np.arange(-180.0, 181.0, 45.0),
+    gamma=[-20.0, 0.0, 30.0],
+)
+
+
+@pytest.fixture(scope="module")
+def grid(kcs):
+    return force_map(kcs, **AXES, ukc=[1.0, 0.5], progress=False)
+
+
+def test_grid_equals_pointwise_model(kcs, grid, rng):
+    assert grid.F_Y.dims == ("ukc", "delta", "eps_star", "beta", "gamma")
+    for _ in range(25):
+        i = [rng.integers(s) for s in grid.F_Y.shape]
+        pt = grid.isel(ukc=i[0], delta=i[1], eps_star=i[2], beta=i[3], gamma=i[4])
+        f = rj.rudder_forces(
+            kcs, u=float(pt.u), v=float(pt.v), r=float(pt.r), n=float(pt.n), delta=float(pt.delta), ukc=float(pt.ukc)
+        )
+        for k in ("F_X", "F_Y", "F_Q", "u_R", "v_R"):
+            assert float(pt[k]) == pytest.approx(float(getattr(f, k)), rel=1e-12, abs=1e-13)
+        # the grid's angles are the paper's wherever the ship moves forward along its course
+        if np.sin(np.deg2rad(float(pt.eps_star))) > 1e-9:
+            assert np.cos(np.deg2rad(float(pt.beta_paper - pt.beta))) == pytest.approx(1.0)
+        if float(pt.u) > 1e-9:
+            assert float(pt.gamma_paper) == pytest.approx(float(pt.gamma))
+
+
+def test_grid_covers_each_state_twice_consistently(grid):
+    """(eps*, beta) and (-eps*, beta + 180) are the same operating point: identical forces."""
+    a = grid.sel(eps_star=60.0, beta=45.0)
+    b = grid.sel(eps_star=-60.0, beta=-135.0)
+    for k in ("F_X", "F_Y", "F_Q"):
+        np.testing.assert_allclose(a[k].values[..., 1], b[k].values[..., 1], rtol=1e-12, atol=1e-14)  # gamma = 0
+
+
+def test_chunked_equals_unchunked_and_streaming(kcs, grid, tmp_path):
+    small = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=37, progress=False)
+    streamed = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=tmp_path / "m.nc", progress=False)
+    for k in ("F_X", "F_Y", "F_Q", "alpha"):
+        np.testing.assert_array_equal(small[k].values, grid[k].values)
+        np.testing.assert_array_equal(streamed[k].values, grid[k].values)
+    attrs = streamed.attrs
+    assert attrs["ship"] == "kcs" and attrs["rudderjax_version"] == rj.__version__ and "coefficients_json" in attrs
+    assert streamed.F_Y.attrs["units"] == "N" and streamed.delta.attrs["units"] == "deg"
+    streamed.close()
+
+
+def test_resume_after_interruption(kcs, grid, tmp_path):
+    path = tmp_path / "r.nc"
+    import rudderjax.sweep as sw
+
+    calls = {"n": 0}
+    real = sw._NetCDFWriter.write
+
+    def flaky(self, *a):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt
+        return real(self, *a)
+
+    sw._NetCDFWriter.write = flaky
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, progress=False)
+    finally:
+        sw._NetCDFWriter.write = real
+    done = xr.open_dataset(path).chunk_done.values
+    assert 0 < done.sum() < done.size
+    resumed = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, resume=True, progress=False)
+    np.testing.assert_array_equal(resumed.F_Y.values, grid.F_Y.values)
+    resumed.close()
+    with pytest.raises(ValueError, match="cannot resume"):
+        force_map(kcs, delta=[0.0], eps_star=[0.0, 10.0], out=path, resume=True, progress=False)
+
+
+_TWO_DEVICES = r"""
+import jax, json, numpy as np
+jax.config.update("jax_enable_x64", True)
+assert len(jax.devices()) == 2, jax.devices()
+import rudderjax as rj
+from rudderjax.sweep import force_map
+kw = dict(delta=np.arange(-35, 36, 7.0), eps_star=np.arange(-180, 181, 15.0), beta=[0.0, 45.0], chunk_points=64)
+ds = force_map(rj.load_ship("kcs"), **kw, progress=False)
+print(json.dumps(ds.F_Y.values.ravel().tolist()))
+"""
+
+
+def test_two_host_devices_equal_one(kcs):
+    env = {**__import__("os").environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    out = subprocess.run([sys.executable, "-c", _TWO_DEVICES], capture_output=True, text=True, env=env, check=True)
+    two = np.array(json.loads(out.stdout.strip().splitlines()[-1]))
+    one = force_map(
+        kcs,
+        delta=np.arange(-35, 36, 7.0),
+        eps_star=np.arange(-180, 181, 15.0),
+        beta=[0.0, 45.0],
+        chunk_points=64,
+        progress=False,
+    )
+    np.testing.assert_allclose(two, one.F_Y.values.ravel(), rtol=1e-14, atol=1e-15)
+
+
+def test_fig7_factor_is_4_20_and_zeta_free_at_bollard_pull(kcs):
+    ds = fig7(kcs, eps_star_deg=[0.0, 10.0, 30.0], zeta=np.linspace(0.3, 1.8, 16))
+    c = kcs.coefficients[1.0]
+    K, eta = float(c.lateral.K_m(0.0)), float(c.lateral.eta)
+    for e in (10.0, 30.0):
+        eps = np.deg2rad(float(ds.eps.sel(eps_star=e)))
+        C_T = float(kcs.propeller.C_T(eps))
+        s = np.sin(eps)
+        z = ds.zeta.values
+        direct = z * np.sqrt(eta * ((1 - K / z) * s + K / z * np.sqrt(s * s + C_T)) ** 2 + (1 - eta) * s * s)
+        np.testing.assert_allclose(ds.factor.sel(eps_star=e).values, direct, rtol=1e-12)
+    bollard = ds.factor.sel(eps_star=0.0).values
+    np.testing.assert_allclose(bollard, bollard[0], rtol=1e-13)  # zeta has no effect, (4.15)
+    slope = lambda e: np.ptp(ds.factor.sel(eps_star=e).values)  # noqa: E731
+    assert slope(30.0) > slope(10.0) > 1e3 * np.ptp(bollard)  # sensitivity grows with eps*
+    # and the factor is u_R / V_P of the full model
+    u, n = 0.5, 4.0
+    f = rj.rudder_forces(kcs, u=u, v=0.0, r=0.0, n=n, delta=0.0)
+    w_T = float(c.w_T(f.eps_star))
+    V_P = np.hypot((1 - w_T) * u, 0.7 * np.pi * n * float(kcs.propeller.D_P))
+    fac = inflow_factor_4_20(float(c.lateral.zeta(f.eps_star)), float(f.eps), K_m=K, eta=eta, C_T=float(kcs.propeller.C_T(f.eps)))
+    assert float(fac) * V_P == pytest.approx(float(f.u_R), rel=1e-12)
+
+
+def test_km_back_computed_at_bollard_pull_recovers_the_table(kcs):
+    c = kcs.coefficients[1.0]
+    knots = np.deg2rad(np.arange(-180.0, 180.0, 10.0))
+    km = rj.Table(knots=knots, values=0.6 - 0.15 * np.abs(np.sin(knots)))
+    lat = rj.InflowCoefficients(**{**c.lateral.__dict__, "K_m": km})
+    cc = rj.Coefficients(w_T=c.w_T, longitudinal=c.longitudinal, lateral=lat, torque=c.torque)
+    ds = km_bollard_study(kcs, cc, delta_deg=np.arange(-35.0, 36.0, 2.5), n=[4.0, 8.0, -6.0])
+    ok = np.isfinite(ds.K_m_back.values)
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(ds.K_m_back.values[ok], np.broadcast_to(ds.K_m_table.values[:, None], ok.shape)[ok], rtol=1e-10)
+
+
+def test_jacobian_maps_equal_finite_differences(kcs, rng):
+    ds = jacobian_map(kcs, delta=np.arange(-30.0, 31.0, 10.0), eps_star=np.arange(-170.0, 171.0, 20.0), beta=[0.0, 30.0])
+    c = refine_tables(kcs.coefficients[1.0])
+    theta, names, rebuild = parameters(c)
+    assert list(ds.param.values) == names
+    for _ in range(12):
+        p = rng.integers(len(names))
+        idx = dict(delta=rng.integers(ds.delta.size), eps_star=rng.integers(ds.eps_star.size), beta=rng.integers(2), gamma=0)
+        pt = ds.isel(**idx)
+        u, v, r, n = (float(pt[k]) for k in ("u", "v", "r", "n")) if "u" in pt else (None,) * 4
+        from rudderjax.sweep import grid_points, reference_speed
+
+        u, v, r, n = (
+            float(x)
+            for x in grid_points(kcs, np.deg2rad(float(pt.eps_star)), np.deg2rad(float(pt.beta)), 0.0, reference_speed(kcs))
+        )
+
+        def F(th):
+            out = rj.evaluate(kcs, rebuild(th), u, v, r, n, np.deg2rad(float(pt.delta)))
+            return np.array([float(out.F_Y), float(out.F_Q)])
+
+        h = 1e-6
+        e = np.zeros(theta.size)
+        e[p] = h
+        fd = (F(theta + e) - F(theta - e)) / (2 * h)
+        assert float(pt.dF_Y_dtheta.isel(param=p)) == pytest.approx(fd[0], rel=1e-5, abs=1e-9)
+        assert float(pt.dF_Q_dtheta.isel(param=p)) == pytest.approx(fd[1], rel=1e-5, abs=1e-11)
+    ranks = ds.rank_F_Y_coefficient.values
+    assert sorted(ranks) == list(range(1, ranks.size + 1))
+    # the longitudinal set cannot influence F_Y or F_Q
+    lon = [i for i, nm in enumerate(ds.coefficient.values) if str(nm).startswith("longitudinal.")]
+    assert np.all(ds.S_F_Y_coefficient.values[lon] == 0)
+
+
+SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
+
+
+def test_sweep_files_run_end_to_end(tmp_path):
+    small = tmp_path / "small.toml"
+    small.write_text(
+        'kind = "forcemap"\nship = "kcs"\nukc = [1.0, 0.2]\n[axes]\ndelta = {start = -30, stop = 30, step = 10}\n'
+        "eps_star = {start = -180, stop = 180, step = 30}\nbeta = [-90.0, 0.0, 90.0]\n[run]\nchunk_points = 50\n"
+    )
+    assert main(["sweep", str(small), "--out", str(tmp_path / "fm")]) == 0
+    ds = xr.open_dataset(tmp_path / "fm" / "forcemap.nc")
+    assert ds.F_Y.shape == (2, 7, 13, 3, 1)
+    ds.close()
+    assert (tmp_path / "fm" / "forcemap_ukc100.png").stat().st_size > 10_000
+    for name in ("kcs_fig7_zeta.toml", "kcs_km_bollard.toml"):
+        out = tmp_path / name
+        assert main(["sweep", str(SWEEPS / name), "--out", str(out)]) == 0
+        assert list(out.glob("*.png")) and list(out.glob("*.nc"))
+    jac = tmp_path / "jac.toml"
+    jac.write_text(
+        'kind = "jacobian"\nship = "kcs"\n[axes]\ndelta = [-20.0, 0.0, 20.0]\neps_star = {start = -180, stop = 180, step = 45}\n'
+    )
+    assert main(["sweep", str(jac), "--out", str(tmp_path / "jac")]) == 0
+    assert (tmp_path / "jac" / "ranking.csv").read_text().startswith("coefficient,S_F_Y")
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ('ship = "kcs"\n', "kind"),
+        ('kind = "nope"\nship = "kcs"\n', "kind"),
+        ('kind = "forcemap"\nship = "kcs"\n', "[axes]"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = [0.0]\n', "axes.eps_star"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = "x"\neps_star = [0.0]\n', "axes.delta"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = {start = 0, stop = 1}\neps_star = [0.0]\n', "step"),
+        ('kind = "forcemap"\nship = "kcs"\ncolour = 1\n', "colour"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = [0.0]\neps_star = [0.0]\ngamma = 95.0\n', "axes.gamma"),
+        ('kind = "forcemap"\nship = "kcs"\ntorque_model = "9"\n', "torque_model"),
+        ('kind = "fig7"\nship = "kcs"\n[fig7]\nzeta = [1.0]\n', "fig7.eps_star"),
+        ('kind = "forcemap"\nship = "nosuchship"\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "nosuchship"),
+    ],
+)
+def test_malformed_sweep_file_names_file_and_key(tmp_path, text, needle):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(InputError) as e:
+        from rudderjax.sweepfile import run_sweep_file
+
+        run_sweep_file(p, tmp_path / "o")
+    assert str(p) in str(e.value) and needle in str(e.value)
+
+
+def test_python_sweep_file_runs(tmp_path):
+    p = tmp_path / "s.py"
+    p.write_text(
+        "import argparse, numpy as np, rudderjax as rj\nfrom rudderjax.forcemap import force_map, write_force_map\n"
+        "def main(argv):\n    a = argparse.ArgumentParser(); a.add_argument('--out'); o = a.parse_args(argv).out\n"
+        "    write_force_map(force_map(rj.load_ship('kcs'), delta_deg=[0.0, 10.0], eps_star_deg=[0.0, 45.0]), o)\n"
+    )
+    assert main(["sweep", str(p), "--out", str(tmp_path / "py")]) == 0
+    assert (tmp_path / "py" / "forcemap.nc").exists()
+
+
+def test_jit_grad_of_a_sum_of_squares_over_a_map(kcs):
+    """The map is differentiable end to end (what calibration over a map needs)."""
+    c = kcs.coefficients[1.0]
+    e = jnp.deg2rad(jnp.linspace(-170, 170, 35))
+    from rudderjax.sweep import grid_points, reference_speed
+
+    u, v, r, n = grid_points(kcs, e, 0.0, 0.0, reference_speed(kcs))
+    g = jax.jit(jax.grad(lambda c: jnp.sum(rj.evaluate(kcs, c, u, v, r, n, 0.2).F_Y ** 2)))(c)
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(g))
