@@ -5,7 +5,8 @@ its figures also zeta and k_H -- separately for the longitudinal and the lateral
 :class:`TorqueCoefficients`, the thrust wake w_T(eps*), grouped in :class:`Coefficients`, and one
 such set per under-keel clearance in :class:`CoefficientsByUKC`.
 
-Every tabulated function has a *null value* that reproduces the simpler model exactly:
+Every tabulated function is a :class:`rudderjax.Table` (knots fixed, values differentiable) and
+has a *null value* that reproduces the simpler model exactly:
 
 =================  ============================  =====================================
 coefficient        argument, equation            null value (effect switched off)
@@ -284,7 +285,7 @@ def mirror_coefficients(c):
         c_P_alpha=t.c_P_alpha.mirrored(),
         F_Q_beta=t.F_Q_beta.mirrored(odd=True),
         F_Q_gamma=t.F_Q_gamma.mirrored(odd=True),
-        F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-jnp.asarray(t.F_Q_eps.values), uniform=t.F_Q_eps.uniform),
+        F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-jnp.asarray(t.F_Q_eps.values)),
     )
     return Coefficients(
         w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque

@@ -18,6 +18,7 @@ from .forces import FlowAtRudder, flow_at_rudder, rudder_force
 from .inflow import lateral_inflow, longitudinal_inflow
 from .kinematics import apparent_loading_angle, drift_angle, loading_angle, yaw_angle
 from .ship import Ship, mirror_ship
+from .tables import evaluate_tables
 from .torque import TORQUE_MODELS, rudder_torque
 
 __all__ = ["RudderForces", "TwinForces", "evaluate", "rudder_forces", "twin_rudder_forces", "select_coefficients"]
@@ -75,13 +76,13 @@ def _inflow(c: InflowCoefficients, *, u, v, r, n, delta, ship, w_T, C_T, eps_sta
         n,
         D_P=ship.propeller.D_P,
         w_T=w_T,
-        zeta=c.zeta(eps_star),
+        zeta=c.zeta(eps_star, principal=True),
         K_m=c.K_m(delta),
         eta=c.eta,
         C_T=C_T,
-        uplift=c.uplift(eps_star),
+        uplift=c.uplift(eps_star, principal=True),
     )
-    v_R = lateral_inflow(v, r, L_pp=ship.L_pp, k_Hv=c.k_Hv(beta), k_Hr=c.k_Hr(gamma))
+    v_R = lateral_inflow(v, r, L_pp=ship.L_pp, k_Hv=c.k_Hv(beta, principal=True), k_Hr=c.k_Hr(gamma, principal=True))
     return flow_at_rudder(u_R, v_R, delta=delta, delta0=c.delta0)
 
 
@@ -93,30 +94,28 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
     """
     if torque_model not in TORQUE_MODELS:
         raise ValueError(f"torque_model must be one of {TORQUE_MODELS}, got {torque_model!r}")
-    u, v, r, n, delta = jnp.broadcast_arrays(
-        *(jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta))
-    )
+    u, v, r, n, delta = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta)))
     D_P = ship.propeller.D_P
     beta = drift_angle(u, v)
     gamma = yaw_angle(u, r, L_pp=ship.L_pp)
     eps_star = apparent_loading_angle(u, n, D_P=D_P)
-    w_T = coefficients.w_T(eps_star)
+    w_T = coefficients.w_T(eps_star, principal=True)
     eps = loading_angle(u, n, D_P=D_P, w_T=w_T)
-    C_T = ship.propeller.C_T(eps)
-    common = dict(
-        u=u, v=v, r=r, n=n, delta=delta, ship=ship, w_T=w_T, C_T=C_T, eps_star=eps_star, beta=beta, gamma=gamma
-    )
+    C_T = ship.propeller.C_T.jet(eps, principal=True)
+    common = dict(u=u, v=v, r=r, n=n, delta=delta, ship=ship, w_T=w_T, C_T=C_T, eps_star=eps_star, beta=beta, gamma=gamma)
     flow_x = _inflow(coefficients.longitudinal, **common)
     flow_y = _inflow(coefficients.lateral, **common)
     ow = ship.rudder.open_water
     rho, A_R = ship.rho, ship.rudder.A_R
-    F_X, _ = rudder_force(flow_x, C_L=ow.C_L(flow_x.alpha), C_D=ow.C_D(flow_x.alpha), rho=rho, A_R=A_R)
-    _, F_Y = rudder_force(flow_y, C_L=ow.C_L(flow_y.alpha), C_D=ow.C_D(flow_y.alpha), rho=rho, A_R=A_R)
+    C_L_x, C_D_x = evaluate_tables((ow.C_L, ow.C_D), flow_x.alpha)
+    C_L_y, C_D_y, c_P_y = evaluate_tables((ow.C_L, ow.C_D, ow.c_P), flow_y.alpha)
+    F_X, _ = rudder_force(flow_x, C_L=C_L_x, C_D=C_D_x, rho=rho, A_R=A_R)
+    _, F_Y = rudder_force(flow_y, C_L=C_L_y, C_D=C_D_y, rho=rho, A_R=A_R)
     t = coefficients.torque
     F_Q = rudder_torque(
         torque_model,
         F_Y=F_Y,
-        c_P_ow=ow.c_P(flow_y.alpha),
+        c_P_ow=c_P_y,
         chord=ship.rudder.chord,
         rho=rho,
         A_R=A_R,
@@ -126,18 +125,16 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
         n=n,
         L_pp=ship.L_pp,
         D_P=D_P,
-        c_P_eps=t.c_P_eps(eps_star),
+        c_P_eps=t.c_P_eps(eps_star, principal=True),
         c_P_alpha=t.c_P_alpha(flow_y.alpha),
-        F_Q_beta=t.F_Q_beta(beta),
-        F_Q_gamma=t.F_Q_gamma(gamma),
-        F_Q_eps=t.F_Q_eps(eps_star),
+        F_Q_beta=t.F_Q_beta(beta, principal=True),
+        F_Q_gamma=t.F_Q_gamma(gamma, principal=True),
+        F_Q_eps=t.F_Q_eps(eps_star, principal=True),
     )
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=eps_star, eps=eps)
 
 
-def rudder_forces(
-    ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None, torque_model: str = "5.3"
-) -> RudderForces:
+def rudder_forces(ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None, torque_model: str = "5.3") -> RudderForces:
     """Rudder forces F_X, F_Y, torque F_Q and the inflow, at any operating points, all four quadrants.
 
     Args:
@@ -153,9 +150,7 @@ def rudder_forces(
         :class:`RudderForces` (angles inside it in rad).
     """
     c = select_coefficients(ship.coefficients if coefficients is None else coefficients, ukc)
-    return evaluate(
-        ship, c, u, v, r, n, jnp.deg2rad(jnp.asarray(delta, dtype=jnp.result_type(float))), torque_model=torque_model
-    )
+    return evaluate(ship, c, u, v, r, n, jnp.deg2rad(jnp.asarray(delta, dtype=jnp.result_type(float))), torque_model=torque_model)
 
 
 class TwinForces(NamedTuple):
@@ -189,11 +184,7 @@ def twin_rudder_forces(
     Angles in degrees, as :func:`rudder_forces`. F_Q is returned per rudder (each about its stock).
     """
     c_port = select_coefficients(ship.coefficients if coefficients is None else coefficients, ukc)
-    starboard_ship = mirror_ship(
-        eqx.tree_at(lambda s: s.coefficients, ship, CoefficientsByUKC(ukc=(1.0,), sets=(c_port,)))
-    )
+    starboard_ship = mirror_ship(eqx.tree_at(lambda s: s.coefficients, ship, CoefficientsByUKC(ukc=(1.0,), sets=(c_port,))))
     port = rudder_forces(ship, c_port, u=u, v=v, r=r, n=n_port, delta=delta_port, torque_model=torque_model)
-    starboard = rudder_forces(
-        starboard_ship, u=u, v=v, r=r, n=n_starboard, delta=delta_starboard, torque_model=torque_model
-    )
+    starboard = rudder_forces(starboard_ship, u=u, v=v, r=r, n=n_starboard, delta=delta_starboard, torque_model=torque_model)
     return TwinForces(port=port, starboard=starboard, F_X=port.F_X + starboard.F_X, F_Y=port.F_Y + starboard.F_Y)

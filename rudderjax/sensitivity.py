@@ -79,7 +79,7 @@ def parameters(c: Coefficients):
             names.append(name)
         else:
             names.extend(f"{name}@{k:+.0f}deg" for k in table.knots_deg())
-        assert v.size == (1 if table is None else table.knots.size)
+        assert v.size == (1 if table is None else len(table.knots))
     return flat, names, lambda theta: with_parameters(c, unravel(theta))
 
 

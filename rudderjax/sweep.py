@@ -208,7 +208,10 @@ def force_map(
     grid_shape = shape[1:]
     slabs, chunk_size = _slabs(grid_shape, int(chunk_points))
     devices = jax.devices()
-    chunk_size = -(-chunk_size // len(devices)) * len(devices)
+    # pad every chunk to a multiple of 16 points per device: each point then goes through the
+    # vectorised loop body (never a scalar remainder loop), so chunked and unchunked maps agree bit for bit
+    quantum = 16 * len(devices)
+    chunk_size = -(-chunk_size // quantum) * quantum
     sharding = None
     if len(devices) > 1:
         mesh = jax.sharding.Mesh(np.array(devices), ("points",))

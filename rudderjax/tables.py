@@ -2,12 +2,18 @@
 
 Every coefficient function of the paper (K_m(delta), zeta(eps*), w_T(eps*), k_Hv(beta),
 k_Hr(gamma), the quadrant-4 uplift(eps*), c_P(eps*), F_Q(beta), F_Q(gamma), F_Q(eps*)) and the
-open-water C_L, C_D, c_P(alpha) is a :class:`Table`. It is a pytree whose ``values`` (and
-``knots``) are arrays, so ``jax.grad`` of a loss reaches every tabulated value.
+open-water C_L, C_D, c_P(alpha) is a :class:`Table`. Its ``values`` are an array leaf of the pytree,
+so ``jax.grad`` of a loss reaches every tabulated value; its ``knots`` are configuration (a static
+field, like a table's knot count), fixed when the table is made: a calibration fits values at
+chosen knots, it does not move the knots. A table with other knots is another table (and compiles
+anew under ``jit``).
 
-Interpolation is piecewise linear and periodic: the argument is wrapped into one period that starts
-at the first knot, and the last knot connects to the first one shifted by 2 pi. A table with one
-knot is a constant. Knots are radians inside; :meth:`Table.from_degrees` converts at the edge.
+Interpolation is piecewise linear and periodic: the last knot connects to the first one shifted by
+2 pi. A table with one knot is a constant (the null value of a coefficient). Knots are radians
+inside; :meth:`Table.from_degrees` converts at the edge.
+
+No lookup searches: small tables are sums of hinges, large ones are indexed arithmetically (see
+:func:`evaluate_tables`).
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Table"]
+__all__ = ["Table", "evaluate_tables"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -25,32 +31,29 @@ class Table(eqx.Module):
     """A periodic, piecewise-linear function of an angle.
 
     Attributes:
-        knots: strictly increasing angles [rad] spanning less than one period (the first knot plus
-            2 pi is implied as the closing knot).
-        values: function values at the knots, same shape as ``knots``.
+        values: function values at the knots (array leaf: what ``jax.grad`` reaches).
+        knots: strictly increasing angles [rad] spanning less than one period (static; the first
+            knot plus 2 pi is implied as the closing knot).
     """
 
-    knots: jnp.ndarray
     values: jnp.ndarray
-    uniform: bool = eqx.field(static=True)
+    knots: tuple = eqx.field(static=True)
 
-    def __init__(self, knots, values, uniform: bool | None = None):
-        self.knots = knots
-        self.values = values
-        if uniform is None:
-            uniform = _is_uniform(knots)
-        self.uniform = bool(uniform)
-
-    def __check_init__(self):
-        k = np.asarray(self.knots) if not _is_traced(self.knots) else None
-        if k is None:
-            return
-        if k.ndim != 1 or k.size < 1:
-            raise ValueError(f"Table knots must be a non-empty 1-D array, got shape {k.shape}")
+    def __init__(self, knots, values):
+        k = np.asarray(knots, dtype=float).ravel()
+        if k.size < 1:
+            raise ValueError("Table knots must be a non-empty 1-D array")
         if k.size > 1 and not np.all(np.diff(k) > 0):
             raise ValueError("Table knots must be strictly increasing")
         if k.size > 1 and k[-1] - k[0] >= TWO_PI - 1e-12:
             raise ValueError("Table knots span a full period; drop the duplicated end knot (periodic tables close on themselves)")
+        self.knots = tuple(float(x) for x in k)
+        self.values = values
+
+    def __check_init__(self):
+        shape = getattr(self.values, "shape", None)
+        if shape is not None and len(shape) == 1 and shape[0] != len(self.knots):
+            raise ValueError(f"Table has {len(self.knots)} knots but {shape[0]} values")
 
     @classmethod
     def from_degrees(cls, knots_deg, values, *, name: str = "table") -> Table:
@@ -83,35 +86,13 @@ class Table(eqx.Module):
         """The null table of a coefficient: one knot, the same value at every angle."""
         return cls(knots=np.zeros(1), values=np.full(1, float(value)))
 
-    def __call__(self, x):
+    def __call__(self, x, *, principal: bool = False):
         """Evaluate at angles ``x`` [rad] (any shape, any real value).
 
-        Three code paths, chosen statically, give the same piecewise-linear function: a one-knot
-        (null) table is a constant; a table with equally spaced knots over the whole period
-        (``uniform``, e.g. the 1-deg open-water and 0.5-deg thrust tables) is indexed arithmetically,
-        without a search; any other table uses ``jnp.interp``. Arguments already inside the
-        table's period are compared with the knots as they are (no shift), so that in float32 a
-        point 1e-7 rad on one side of a knot is not put on the other side. For a uniform table only
-        the first knot and the knot count matter: moving one interior knot does not make it irregular.
+        ``principal=True`` promises that ``x`` lies in [-pi, pi] (as an arctan2 does), which saves the
+        wrap into the table's period (a static hint; the result is the same).
         """
-        knots = jnp.asarray(self.knots)
-        values = jnp.asarray(self.values)
-        x = jnp.asarray(x)
-        n = knots.shape[0]
-        if n == 1:
-            return jnp.broadcast_to(values[0], x.shape).astype(jnp.result_type(values, x))
-        k0 = knots[0]
-        inside = (x >= k0) & (x < k0 + TWO_PI)
-        xw = jnp.where(inside, x, k0 + jnp.mod(x - k0, TWO_PI))
-        xp = jnp.concatenate([knots, k0[None] + TWO_PI])
-        fp = jnp.concatenate([values, values[:1]])
-        if not self.uniform:
-            return jnp.interp(xw, xp, fp)
-        i = jnp.clip(jnp.floor((xw - k0) * (n / TWO_PI)).astype(jnp.int32), 0, n - 1)
-        # the floor can be one cell off within rounding of a knot: settle it by comparison
-        i = jnp.clip(i - (xw < xp[i]) + (xw >= xp[i + 1]), 0, n - 1)
-        w = (xw - xp[i]) / (xp[i + 1] - xp[i])
-        return fp[i] + w * (fp[i + 1] - fp[i])
+        return evaluate_tables((self,), x, principal=principal)[0]
 
     def knots_deg(self) -> np.ndarray:
         """Knots in degrees (for files and plots)."""
@@ -120,26 +101,95 @@ class Table(eqx.Module):
     def mirrored(self, *, odd: bool = False) -> Table:
         """The table of ``f(-x)`` (or ``-f(-x)`` when ``odd``), for the starboard twin.
 
-        Appendix 2: K_m,SS(delta) = K_m,PS(-delta), k_Hv,SS(beta) = k_Hv,PS(-beta), ... Pure jnp, so it
-        traces under ``jit`` and ``grad``: the negated knots in reverse order are increasing and span
-        less than a period (a table need not start at -pi).
+        Appendix 2: K_m,SS(delta) = K_m,PS(-delta), k_Hv,SS(beta) = k_Hv,PS(-beta), ... The values are
+        reversed with jnp, so this traces under ``jit`` and ``grad``; the negated knots in reverse
+        order are increasing and span less than a period (a table need not start at -pi).
         """
         values = jnp.asarray(self.values)[::-1]
-        return Table(knots=-jnp.asarray(self.knots)[::-1], values=-values if odd else values, uniform=self.uniform)
+        return Table(knots=-np.asarray(self.knots)[::-1], values=-values if odd else values)
 
 
-def _is_uniform(knots) -> bool:
-    """Equally spaced knots covering the whole period (the closing knot included)."""
-    if _is_traced(knots):
-        return False
-    k = np.asarray(knots, dtype=float)
-    if k.ndim != 1 or k.size < 2:
-        return False
-    gaps = np.diff(np.concatenate([k, [k[0] + TWO_PI]]))
-    return bool(np.allclose(gaps, TWO_PI / k.size, rtol=0, atol=1e-9))
+HINGE_MAX = 12  # tables with at most this many knots are evaluated as a sum of hinges
 
 
-def _is_traced(x) -> bool:
-    import jax
+def evaluate_tables(tables, x, *, principal: bool = False):
+    """Evaluate tables that share their knots at the same angles ``x`` [rad], with one lookup.
 
-    return isinstance(x, jax.core.Tracer)
+    Three code paths, chosen statically, give the same piecewise-linear periodic function:
+
+    * one knot: a constant;
+    * few knots (<= ``HINGE_MAX``): f(x) = f_0 + s_0 (x - k_0) + sum_j (s_j - s_{j-1}) max(x - k_j, 0),
+      no gather and no search, and a reverse mode made of reductions (no scatter); the comparison
+      with each knot is exact, also in float32;
+    * many knots: the segment from arithmetic on equally spaced knots, or from buckets no wider than
+      the smallest gap for irregular ones, then one gather of (value, increment) rows shared by all
+      tables.
+
+    Args:
+        tables: tables with identical knots.
+        x: angles [rad].
+        principal: ``x`` is known to lie in [-pi, pi] (static hint that saves the wrap).
+
+    Returns:
+        A tuple with one array per table.
+    """
+    knots = tables[0].knots
+    if any(t.knots != knots for t in tables[1:]):
+        raise ValueError("evaluate_tables needs tables with the same knots")
+    x = jnp.asarray(x)
+    values = jnp.stack([jnp.asarray(t.values) for t in tables])  # (m, n)
+    dtype = jnp.result_type(values, x)
+    n = len(knots)
+    if n == 1:
+        return tuple(jnp.broadcast_to(values[j, 0], x.shape).astype(dtype) for j in range(len(tables)))
+    k0 = knots[0]
+    if principal and k0 <= -np.pi + 1e-12:
+        xw = x  # [-pi, pi] lies in [k0, k0 + 2 pi] (x = pi is k0 + 2 pi, the closing knot, when k0 = -pi)
+    elif principal and k0 < np.pi:
+        xw = jnp.where(x < k0, x + TWO_PI, x)
+    else:
+        xw = x - TWO_PI * jnp.floor((x - k0) / TWO_PI)  # exactly x when x is inside the period
+    closed = np.concatenate([np.asarray(knots), [k0 + TWO_PI]])
+    fp = jnp.concatenate([values, values[:, :1]], axis=1)  # (m, n + 1)
+    if n <= HINGE_MAX:
+        slopes = (fp[:, 1:] - fp[:, :-1]) / jnp.asarray(np.diff(closed), dtype=values.dtype)  # (m, n)
+        out = [fp[j, 0] + slopes[j, 0] * (xw - k0) for j in range(len(tables))]
+        for i in range(1, n):
+            hinge = jnp.maximum(xw - knots[i], 0.0)
+            out = [o + (slopes[j, i] - slopes[j, i - 1]) * hinge for j, o in enumerate(out)]
+        return tuple(o.astype(dtype) for o in out)
+    uniform = np.allclose(np.diff(closed), TWO_PI / n, rtol=0, atol=1e-12)
+    if uniform:
+        i = jnp.clip(((xw - k0) * (n / TWO_PI)).astype(jnp.int32), 0, n - 1)
+        w = (xw - k0) * (n / TWO_PI) - i
+    else:
+        xp, width, segment = _lookup(knots)
+        b = jnp.clip(((xw - k0) / width).astype(jnp.int32), 0, segment.size - 1)
+        i = jnp.asarray(segment)[b]
+        xpj = jnp.asarray(xp, dtype=xw.dtype)
+        i = jnp.clip(i + (xw >= xpj[i + 1]), 0, n - 1)  # a bucket holds at most one knot
+        w = (xw - xpj[i]) / (xpj[i + 1] - xpj[i])
+    rows = jnp.concatenate([fp[:, :-1], fp[:, 1:] - fp[:, :-1]], axis=0).T  # (n, 2m): values, increments
+    picked = rows[i]
+    m = len(tables)
+    return tuple((picked[..., j] + w * picked[..., m + j]).astype(dtype) for j in range(m))
+
+
+_LOOKUPS: dict = {}
+
+
+def _lookup(knots: tuple):
+    """(closed knot array, bucket width, segment index of each bucket start), cached per knot set."""
+    hit = _LOOKUPS.get(knots)
+    if hit is not None:
+        return hit
+    k = np.asarray(knots)
+    xp = np.concatenate([k, [k[0] + TWO_PI]])
+    width = float(np.min(np.diff(xp)))
+    count = int(np.ceil(TWO_PI / width - 1e-9))
+    width = TWO_PI / count
+    starts = k[0] + width * np.arange(count)
+    segment = np.clip(np.searchsorted(xp, starts, side="right") - 1, 0, k.size - 1).astype(np.int32)
+    hit = (xp, width, segment)
+    _LOOKUPS[knots] = hit
+    return hit
