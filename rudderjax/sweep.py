@@ -79,20 +79,21 @@ def grid_points(ship: Ship, eps_star, beta, gamma, V_ref):
     return u, v, r, n
 
 
-def _make_kernel(ship, torque_model, V_ref):
+def _make_kernel(ship, torque_model, V_ref, outputs):
     def point(c, delta, eps_star, beta, gamma):
         u, v, r, n = grid_points(ship, eps_star, beta, gamma, V_ref)
         out = evaluate(ship, c, u, v, r, n, delta, torque_model=torque_model)
         wrap = lambda a: jnp.rad2deg((a + jnp.pi) % (2 * jnp.pi) - jnp.pi)  # noqa: E731
-        return {
-            "F_X": out.F_X,
-            "F_Y": out.F_Y,
-            "F_Q": out.F_Q,
-            "u_R": out.flow_y.u_R,
-            "v_R": out.flow_y.v_R,
-            "alpha": wrap(out.flow_y.alpha),
-            "beta_R": jnp.rad2deg(out.flow_y.beta_R),
+        every = {
+            "F_X": lambda: out.F_X,
+            "F_Y": lambda: out.F_Y,
+            "F_Q": lambda: out.F_Q,
+            "u_R": lambda: out.flow_y.u_R,
+            "v_R": lambda: out.flow_y.v_R,
+            "alpha": lambda: wrap(out.flow_y.alpha),
+            "beta_R": lambda: jnp.rad2deg(out.flow_y.beta_R),
         }
+        return {k: every[k]() for k in outputs}  # only what is asked for is computed
 
     return jax.jit(jax.vmap(point, in_axes=(None, 0, 0, 0, 0)))
 
@@ -157,7 +158,7 @@ def force_map(
     ukc=None,
     torque_model: str = "5.3",
     V_ref: float | None = None,
-    chunk_points: int = 1 << 20,
+    chunk_points: int = 1 << 18,
     out=None,
     resume: bool = False,
     progress: bool | None = None,
@@ -216,7 +217,7 @@ def force_map(
     if len(devices) > 1:
         mesh = jax.sharding.Mesh(np.array(devices), ("points",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("points"))
-    kernel = _make_kernel(ship, torque_model, V)
+    kernel = _make_kernel(ship, torque_model, V, tuple(outputs))
 
     meta = {
         "ship": ship.name,
