@@ -1,7 +1,7 @@
 """rudderjax: the four-quadrant rudder force and torque model of Delefortrie et al. as pure JAX functions.
 
 Data flows one way: ship + coefficients + operating points -> kinematics -> inflow -> forces and
-torque -> consumers (force maps, calibration, discovery, steering).
+torque -> consumers (sweeps and studies, sensitivity, steering; calibration and discovery to come).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -12,6 +12,10 @@ from . import inflow as inflow
 from . import kinematics as kinematics
 from . import openwater as openwater
 from . import propeller as propeller
+from . import sensitivity as sensitivity
+from . import steering as steering
+from . import studies as studies
+from . import sweep as sweep
 from . import tables as tables
 from . import torque as torque
 from .coefficients import Coefficients as Coefficients

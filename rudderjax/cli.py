@@ -1,4 +1,4 @@
-"""Command line: ``rudderjax forcemap --ship kcs --out DIR``, ``rudderjax sweep FILE --out DIR``."""
+"""Command line: ``rudderjax forcemap``, ``rudderjax sweep FILE``, ``rudderjax steer --case CASE`` (each ``--out DIR``)."""
 
 from __future__ import annotations
 
@@ -40,6 +40,17 @@ def _sweep(args) -> int:
     return 0
 
 
+def _steer(args) -> int:
+    import json
+
+    from .steering import steer_case
+
+    result = steer_case(args.case, args.ship, args.out)
+    print(json.dumps(result, indent=1)[:4000])
+    print(f"wrote {args.out}/result.json")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -55,12 +66,18 @@ def main(argv=None) -> int:
     sw = sub.add_parser("sweep", help="run a sweep definition file (TOML, or Python with main(argv))")
     sw.add_argument("file", help="sweep file, e.g. sweeps/kcs_forcemap_4q.toml")
     sw.add_argument("--out", required=True, help="output folder")
+    st = sub.add_parser("steer", help="steering engine cases: zigzag (Fig. 19a), oil-loss (Fig. 19b), imo, or a scenario TOML")
+    st.add_argument("--ship", default="kcs-full", help="built-in ship or ship TOML (default kcs-full)")
+    st.add_argument("--case", required=True, help="zigzag | oil-loss | imo | path to a scenario .toml")
+    st.add_argument("--out", required=True, help="output folder (result.json, CSV, PNG)")
     args = parser.parse_args(argv)
     try:
         if args.command == "forcemap":
             return _forcemap(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "steer":
+            return _steer(args)
     except InputError as e:
         print(f"rudderjax: error: {e}", file=sys.stderr)
         return 2

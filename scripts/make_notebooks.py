@@ -85,3 +85,6 @@ def write(name, cells):
 
 if __name__ == "__main__":
     write("01_quickstart.ipynb", QUICKSTART)
+    from make_notebook_05_steering import STEERING
+
+    write("05_steering.ipynb", STEERING)
