@@ -123,7 +123,7 @@ def main(argv=None):
 
 
 _CHILD = r"""
-import sys, time, json, resource, jax
+import sys, time, json, jax
 jax.config.update("jax_enable_x64", sys.argv[2] == "0")
 import numpy as np, rudderjax as rj
 from rudderjax.sweep import force_map
@@ -133,7 +133,10 @@ ds = force_map(ship, delta=np.linspace(-35, 35, 500), eps_star=np.linspace(-180,
                out=sys.argv[1], outputs=("F_X", "F_Y", "F_Q"), progress=True)
 n = ds.F_Y.size
 ds.close()
-print(json.dumps({"n": n, "t": time.perf_counter() - t, "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+# VmHWM is the peak resident set of this process image (ru_maxrss would also count the parent's
+# footprint, which a child started by fork inherits across exec)
+hwm_kb = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+print(json.dumps({"n": n, "t": time.perf_counter() - t, "rss": hwm_kb}))
 """
 
 

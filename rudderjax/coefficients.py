@@ -157,9 +157,7 @@ class MMGParameters:
 
 
 # KCS (SIMMAN 2008, Yoshimura et al.), as transcribed in rudderjax/data/kcs-kp505-mmg/.
-KCS_MMG = MMGParameters(
-    epsilon=0.956, kappa=0.633, one_minus_wP=0.645, gamma_R_pos=0.492, gamma_R_neg=0.338, l_R_prime=-0.755
-)
+KCS_MMG = MMGParameters(epsilon=0.956, kappa=0.633, one_minus_wP=0.645, gamma_R_pos=0.492, gamma_R_neg=0.338, l_R_prime=-0.755)
 
 
 def _const(v):
@@ -171,9 +169,7 @@ def _deg_table(pairs, name):
     return Table.from_degrees(k, v, name=name)
 
 
-def null_coefficients(
-    *, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: float = 0.0, k_H: float = 0.5
-) -> Coefficients:
+def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: float = 0.0, k_H: float = 0.5) -> Coefficients:
     """The plain model: constant K_m, zeta, w_T and one constant k_H, no uplift, no torque terms."""
     inflow = InflowCoefficients(
         K_m=_const(K_m),
@@ -287,9 +283,7 @@ def mirror_coefficients(c):
         F_Q_gamma=t.F_Q_gamma.mirrored(odd=True),
         F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-jnp.asarray(t.F_Q_eps.values)),
     )
-    return Coefficients(
-        w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque
-    )
+    return Coefficients(w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque)
 
 
 # ------------------------------------------------------------------------------------------

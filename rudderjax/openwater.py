@@ -53,9 +53,7 @@ def load_open_water(path) -> OpenWater:
     t = read_numeric_csv(path, required=["alpha_deg", "C_L", "C_D", "c_P"])
     a = t["alpha_deg"]
     if a.min() > -180.0 + 1e-9 or a.max() < 179.0 - 1e-9:
-        raise InputError(
-            f"{path}: column 'alpha_deg' must cover the whole circle -180..180 deg, got {a.min()}..{a.max()}"
-        )
+        raise InputError(f"{path}: column 'alpha_deg' must cover the whole circle -180..180 deg, got {a.min()}..{a.max()}")
     if a.max() - a.min() > 360.0 + 1e-9:
         raise InputError(f"{path}: column 'alpha_deg' spans more than 360 deg")
     if np.any(t["C_D"] < 0):

@@ -72,18 +72,12 @@ def plot_sweep(ds, out_dir, *, delta_for_beta=20.0):
         panels = [("delta", sub.sel(beta=0.0, method="nearest"))]
         if sub.beta.size > 1:
             panels.append(("beta", sub.sel(delta=delta_for_beta, method="nearest")))
-        fig, axes = plt.subplots(
-            len(panels), 3, figsize=(16, 4.6 * len(panels)), constrained_layout=True, squeeze=False
-        )
+        fig, axes = plt.subplots(len(panels), 3, figsize=(16, 4.6 * len(panels)), constrained_layout=True, squeeze=False)
         for row, (ycoord, data) in zip(axes, panels):
             for ax, name in zip(row, ("F_X", "F_Y", "F_Q")):
                 z = data[name].transpose(ycoord, "eps_star").values
                 _contour(fig, ax, data.eps_star, data[ycoord], z, f"{name} [{data[name].attrs['units']}]")
-                fixed = (
-                    f"beta = {float(data.beta):.0f} deg"
-                    if ycoord == "delta"
-                    else f"delta = {float(data.delta):.0f} deg"
-                )
+                fixed = f"beta = {float(data.beta):.0f} deg" if ycoord == "delta" else f"delta = {float(data.delta):.0f} deg"
                 ax.set_title(f"{name}, {fixed}", fontsize=9)
                 ax.set_ylabel(rf"$\{ycoord}$ [deg]")
         fig.suptitle(
@@ -138,9 +132,7 @@ def plot_sensitivity(ds, path, *, component="F_Y", top=6):
     fig, axes = plt.subplots(rows, cols, figsize=(15, 4.2 * rows), constrained_layout=True, squeeze=False)
     for ax, i in zip(axes.ravel(), order):
         name = str(ds.param.values[i])
-        z = (ds[f"d{component}_dtheta"].isel(param=i, beta=0, gamma=0) * float(ds.scale[i])).transpose(
-            "delta", "eps_star"
-        )
+        z = (ds[f"d{component}_dtheta"].isel(param=i, beta=0, gamma=0) * float(ds.scale[i])).transpose("delta", "eps_star")
         _contour(fig, ax, ds.eps_star, ds.delta, z.values, f"d{component}/dθ · scale")
         ax.set_title(f"{name} (rank {int(ds[f'rank_{component}'][i])})", fontsize=9)
         ax.set_ylabel(r"$\delta$ [deg]")

@@ -127,19 +127,14 @@ def jacobian_map(
         over its knots) as ``S_F_Y_coefficient``, ``rank_F_Y_coefficient``, ...
     """
     coeffs = ship.coefficients if coefficients is None else coefficients
-    c = refine_tables(
-        select_coefficients(coeffs, ukc if isinstance(coeffs, CoefficientsByUKC) else None), knot_step_deg
-    )
+    c = refine_tables(select_coefficients(coeffs, ukc if isinstance(coeffs, CoefficientsByUKC) else None), knot_step_deg)
     theta, names, rebuild = parameters(c)
     axes = {
-        k: np.atleast_1d(np.asarray(v, float))
-        for k, v in dict(delta=delta, eps_star=eps_star, beta=beta, gamma=gamma).items()
+        k: np.atleast_1d(np.asarray(v, float)) for k, v in dict(delta=delta, eps_star=eps_star, beta=beta, gamma=gamma).items()
     }
     shape = tuple(a.size for a in axes.values())
     if np.prod(shape) * theta.size * 2 > max_entries:
-        raise ValueError(
-            f"Jacobian of {np.prod(shape)} points x {theta.size} parameters is too large; use a coarser grid"
-        )
+        raise ValueError(f"Jacobian of {np.prod(shape)} points x {theta.size} parameters is too large; use a coarser grid")
     V = reference_speed(ship) if V_ref is None else float(V_ref)
     d, e, b, g = (jnp.asarray(x.ravel()) for x in np.meshgrid(*(np.deg2rad(a) for a in axes.values()), indexing="ij"))
     u, v, r, n = grid_points(ship, e, b, g, V)

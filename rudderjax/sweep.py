@@ -110,9 +110,7 @@ def _slabs(shape, chunk_points):
     for lead in np.ndindex(*shape[:split]):
         for start in range(0, shape[split], group):
             stop = min(start + group, shape[split])
-            slabs.append(
-                tuple(slice(i, i + 1) for i in lead) + (slice(start, stop),) + (slice(None),) * (len(shape) - split - 1)
-            )
+            slabs.append(tuple(slice(i, i + 1) for i in lead) + (slice(start, stop),) + (slice(None),) * (len(shape) - split - 1))
     return slabs, group * trailing
 
 
@@ -242,7 +240,8 @@ def force_map(
         "grid_hash": _grid_hash(meta),
     }
 
-    writer = _NetCDFWriter(out, axes, outputs, attrs, len(slabs), resume) if out is not None else None
+    kin = _kinematics(ship, axes, V)
+    writer = _NetCDFWriter(out, axes, outputs, attrs, len(slabs), resume, kin) if out is not None else None
     results = None if writer else {k: np.empty(shape) for k in outputs}
     show = (len(slabs) * len(ukcs) > 1) if progress is None else progress
     bar = _Progress(total, show)
@@ -273,8 +272,11 @@ def force_map(
         if writer:
             writer.close()
     if writer:
-        return xr.open_dataset(out)
-    return _dataset(ship, axes, results, attrs, V)
+        on_disk = xr.open_dataset(out)
+        ds = on_disk.set_coords(list(kin))
+        ds.set_close(on_disk.close)  # closing the returned dataset releases the file
+        return ds
+    return _dataset(axes, results, attrs, kin)
 
 
 def _kinematics(ship, axes, V):
@@ -296,17 +298,17 @@ def _kinematics(ship, axes, V):
     }
 
 
-def _dataset(ship, axes, results, attrs, V):
+def _dataset(axes, results, attrs, kin):
     coords = {k: (k, axes[k], {"units": _AXIS_ATTRS[k][0], "long_name": _AXIS_ATTRS[k][1]}) for k in _AXES}
     data = {k: (_AXES, results[k], {"units": OUTPUTS[k][0], "long_name": OUTPUTS[k][1]}) for k in results}
     ds = xr.Dataset(data, coords=coords, attrs=attrs)
-    return ds.assign_coords(_kinematics(ship, axes, V))
+    return ds.assign_coords(kin)
 
 
 class _NetCDFWriter:
     """Streams slabs into a netCDF4 file; records finished chunks so that a run can resume."""
 
-    def __init__(self, path, axes, outputs, attrs, n_slabs, resume):
+    def __init__(self, path, axes, outputs, attrs, n_slabs, resume, kin):
         import netCDF4
 
         self.path = Path(path)
@@ -329,6 +331,11 @@ class _NetCDFWriter:
             chunks = _nc_chunks([axes[a].size for a in _AXES])
             var = self.nc.createVariable(k, "f8", _AXES, zlib=False, chunksizes=chunks, fill_value=np.nan)
             var.units, var.long_name = OUTPUTS[k]
+        for k, (dims, value, var_attrs) in kin.items():
+            var = self.nc.createVariable(k, "f8", dims)
+            var[:] = value
+            for a, text in var_attrs.items():
+                setattr(var, a, text)
         self.nc.createDimension("chunk", n_chunks)
         done = self.nc.createVariable("chunk_done", "i1", ("chunk",))
         done[:] = 0

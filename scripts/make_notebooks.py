@@ -75,6 +75,77 @@ assert abs(float(fd) - float(g_delta)) < 1e-6 * abs(float(fd))""",
 ]
 
 
+SWEEPS = [
+    (
+        "md",
+        """# Sweeps and sensitivity
+
+A four-quadrant force map over delta x eps* x beta with the sweep engine (chunked, streamed to netCDF),
+the zeta sensitivity of the paper's Fig. 7, K_m back-computed at bollard pull (Fig. 5 style) and the
+Jacobian maps that show where in the four quadrants each coefficient matters.""",
+    ),
+    (
+        "code",
+        """import os
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import rudderjax as rj
+from rudderjax import plots, sensitivity, studies, sweep
+
+SMALL = os.environ.get("RUDDERJAX_NOTEBOOK_SMALL") == "1"
+ship = rj.load_ship("kcs")
+step = 10.0 if SMALL else 2.0""",
+    ),
+    ("md", "## The four-quadrant map, streamed to netCDF in chunks"),
+    (
+        "code",
+        """ds = sweep.force_map(ship, delta=np.arange(-35, 35.1, step * 2.5), eps_star=np.arange(-180, 180.1, step),
+                     beta=np.arange(-180, 180.1, 4 * step), out="sweep_map.nc", chunk_points=4096, progress=False)
+print(ds.F_Y.dims, ds.F_Y.shape, "points:", ds.F_Y.size)
+paths = plots.plot_sweep(ds, ".")
+print("wrote", [str(p) for p in paths])
+# the grid equals the pointwise model
+pt = ds.isel(ukc=0, delta=1, eps_star=5, beta=2, gamma=0)
+f = rj.rudder_forces(ship, u=float(pt.u), v=float(pt.v), r=float(pt.r), n=float(pt.n), delta=float(pt.delta))
+print("F_Y grid", float(pt.F_Y), "pointwise", float(f.F_Y))
+ds.close()""",
+    ),
+    (
+        "md",
+        """## Fig. 7: the factor (4.20) against zeta
+
+With increasing eps* the inflow becomes more sensitive to zeta; at bollard pull (eps* = 0) zeta has no effect (4.15).""",
+    ),
+    (
+        "code",
+        """f7 = studies.fig7(ship, eps_star_deg=[0.0, 10.0, 30.0])
+plots.plot_fig7(f7, "fig7.png")
+for e in f7.eps_star.values:
+    v = f7.factor.sel(eps_star=e).values
+    print(f"eps* = {e:4.0f} deg: factor from {v.min():.4f} to {v.max():.4f} over zeta in [{f7.zeta.values[0]:.1f}, {f7.zeta.values[-1]:.1f}]")""",
+    ),
+    ("md", "## K_m from the lateral force at bollard pull (4.17), Fig. 5 style"),
+    (
+        "code",
+        """km = studies.km_bollard_study(ship, delta_deg=np.arange(-35, 35.1, step / 2), n=[3.0, 6.0, -6.0])
+plots.plot_km_bollard(km, "km_bollard.png")
+print("K_m back-computed (median):", float(np.nanmedian(km.K_m_back.values)), "table:", float(km.K_m_table.values[0]))""",
+    ),
+    ("md", "## Where each coefficient matters: Jacobian maps and a ranking"),
+    (
+        "code",
+        """jac = sensitivity.jacobian_map(ship, delta=np.arange(-35, 35.1, 2 * step), eps_star=np.arange(-180, 180.1, 2 * step))
+plots.plot_sensitivity(jac, "sensitivity_F_Y.png", component="F_Y")
+rank = jac.S_F_Y_coefficient.to_series().sort_values(ascending=False)
+print(rank.head(8))""",
+    ),
+]
+
+
 def write(name, cells):
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_markdown_cell(s) if k == "md" else nbformat.v4.new_code_cell(s) for k, s in cells]
@@ -85,6 +156,7 @@ def write(name, cells):
 
 if __name__ == "__main__":
     write("01_quickstart.ipynb", QUICKSTART)
+    write("02_sweeps_and_sensitivity.ipynb", SWEEPS)
     from make_notebook_05_steering import STEERING
 
     write("05_steering.ipynb", STEERING)

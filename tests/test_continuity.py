@@ -48,9 +48,7 @@ def _u_RP(ship, u, n, delta=7.0):
     es = apparent_loading_angle(u, n, D_P=D)
     w_T = w_T_tab(es)
     C_T = ship.propeller.C_T(loading_angle(u, n, D_P=D, w_T=w_T))
-    _, u_RP = inflow_components(
-        u, n, D_P=D, w_T=w_T, zeta=c.zeta(es), K_m=c.K_m(np.deg2rad(delta)), C_T=C_T, uplift=c.uplift(es)
-    )
+    _, u_RP = inflow_components(u, n, D_P=D, w_T=w_T, zeta=c.zeta(es), K_m=c.K_m(np.deg2rad(delta)), C_T=C_T, uplift=c.uplift(es))
     return float(u_RP)
 
 

@@ -47,9 +47,7 @@ def _torque_active(c):
         w_T=c.w_T,
         longitudinal=c.longitudinal,
         lateral=c.lateral,
-        torque=type(t)(
-            c_P_eps=t.c_P_eps, c_P_alpha=tab(0.05), F_Q_beta=tab(0.1), F_Q_gamma=tab(0.1), F_Q_eps=tab(0.01)
-        ),
+        torque=type(t)(c_P_eps=t.c_P_eps, c_P_alpha=tab(0.05), F_Q_beta=tab(0.1), F_Q_gamma=tab(0.1), F_Q_eps=tab(0.01)),
     )
 
 
@@ -61,9 +59,7 @@ def test_coefficient_gradients_match_central_differences(kcs, rng, torque_model)
     weights = jnp.asarray(rng.normal(size=(3, 64)))
 
     def loss(c):
-        out = rj.evaluate(
-            kcs, c, pts["u"], pts["v"], pts["r"], pts["n"], jnp.deg2rad(pts["delta"]), torque_model=torque_model
-        )
+        out = rj.evaluate(kcs, c, pts["u"], pts["v"], pts["r"], pts["n"], jnp.deg2rad(pts["delta"]), torque_model=torque_model)
         return jnp.sum(weights * jnp.stack([out.F_X, out.F_Y, out.F_Q]))
 
     grads = jax.grad(loss)(c0)

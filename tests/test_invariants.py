@@ -136,9 +136,7 @@ def test_twin_rudders_mirror(kcs, rng, torque_model):
         np.testing.assert_allclose(np.asarray(y.F_Q), -np.asarray(x.F_Q), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(np.asarray(b.F_Y), -np.asarray(a.F_Y), rtol=1e-10, atol=1e-12)
     # a symmetric manoeuvre gives no net lateral force
-    s = rj.twin_rudder_forces(
-        kcs, c, u=0.6, v=0.0, r=0.0, n_port=5.0, n_starboard=5.0, delta_port=20.0, delta_starboard=-20.0
-    )
+    s = rj.twin_rudder_forces(kcs, c, u=0.6, v=0.0, r=0.0, n_port=5.0, n_starboard=5.0, delta_port=20.0, delta_starboard=-20.0)
     assert abs(float(s.F_Y)) < 1e-12 * abs(float(s.port.F_Y))
     assert abs(float(s.port.F_Y)) > 0.1
 

@@ -68,9 +68,7 @@ def test_thrust_4_1_equals_the_series_definition():
 
 
 def test_kt_table_conversion_and_continuation():
-    t = read_numeric_csv(
-        resources.files("rudderjax") / "data" / "kcs-kp505-mmg" / "kp505_open_water_nmri_simman2008.csv"
-    )
+    t = read_numeric_csv(resources.files("rudderjax") / "data" / "kcs-kp505-mmg" / "kp505_open_water_nmri_simman2008.csv")
     proxy = wageningen_curve("B5-75", 1.0)
     c = curve_from_kt_table(t["J"], t["KT"], proxy=proxy, name="kp505")
     # inside the table: 8 K_T / (pi (J^2 + (0.7 pi)^2)) at eps = atan(J / 0.7 pi)

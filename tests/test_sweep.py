@@ -62,6 +62,8 @@ def test_chunked_equals_unchunked_and_streaming(kcs, grid, tmp_path):
     for k in ("F_X", "F_Y", "F_Q", "alpha"):
         np.testing.assert_array_equal(small[k].values, grid[k].values)
         np.testing.assert_array_equal(streamed[k].values, grid[k].values)
+    for k in ("u", "v", "r", "n", "eps_star_paper", "beta_paper"):
+        np.testing.assert_array_equal(streamed[k].values, grid[k].values)
     attrs = streamed.attrs
     assert attrs["ship"] == "kcs" and attrs["rudderjax_version"] == rj.__version__ and "coefficients_json" in attrs
     assert streamed.F_Y.attrs["units"] == "N" and streamed.delta.attrs["units"] == "deg"
@@ -87,7 +89,8 @@ def test_resume_after_interruption(kcs, grid, tmp_path):
             force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, progress=False)
     finally:
         sw._NetCDFWriter.write = real
-    done = xr.open_dataset(path).chunk_done.values
+    with xr.open_dataset(path) as partial:
+        done = partial.chunk_done.values
     assert 0 < done.sum() < done.size
     resumed = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, resume=True, progress=False)
     np.testing.assert_array_equal(resumed.F_Y.values, grid.F_Y.values)

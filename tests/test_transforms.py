@@ -78,9 +78,7 @@ def test_float32_runs_and_agrees_with_float64(kcs):
     out = subprocess.run([sys.executable, "-c", _FLOAT32_SCRIPT], capture_output=True, text=True, check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["dtype"] == "float32"
-    f64 = rj.rudder_forces(
-        kcs, u=np.array([0.6, 0.0, -0.3, 0.2]), v=0.02, r=0.01, n=np.array([5.0, 5.0, 5.0, -5.0]), delta=10.0
-    )
+    f64 = rj.rudder_forces(kcs, u=np.array([0.6, 0.0, -0.3, 0.2]), v=0.02, r=0.01, n=np.array([5.0, 5.0, 5.0, -5.0]), delta=10.0)
     assert f64.F_Y.dtype == np.float64
     np.testing.assert_allclose(res["F_Y"], np.asarray(f64.F_Y), rtol=1e-4, atol=1e-6)
     g64 = jax.grad(lambda u: rj.rudder_forces(kcs, u=u, v=0.02, r=0.01, n=5.0, delta=10.0).F_Y)(0.6)
