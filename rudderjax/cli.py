@@ -51,6 +51,24 @@ def _steer(args) -> int:
     return 0
 
 
+def _campaign(args) -> int:
+    from .campaign import write_campaign
+    from .coefficients import load_coefficients
+    from .ship import load_ship
+    from .synthetic import generate_campaign
+
+    ship = load_ship(args.ship)
+    truth = load_coefficients(args.truth) if args.truth else None
+    c = generate_campaign(
+        ship, truth, ukc=tuple(args.ukc), size=args.size, noise=args.noise, seed=args.seed,
+        q4_oscillation=args.q4_oscillation, null=tuple(args.null),
+    )  # fmt: skip
+    path = write_campaign(args.out, c)
+    tests = len(set(c.test_id.tolist()))
+    print(f"wrote {path}: {len(c)} samples in {tests} tests, ukc {args.ukc}, noise {args.noise:g} of each rms, seed {args.seed}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -70,6 +88,16 @@ def main(argv=None) -> int:
     st.add_argument("--ship", default="kcs-full", help="built-in ship or ship TOML (default kcs-full)")
     st.add_argument("--case", required=True, help="zigzag | oil-loss | imo | path to a scenario .toml")
     st.add_argument("--out", required=True, help="output folder (result.json, CSV, PNG)")
+    ca = sub.add_parser("campaign", help="generate a synthetic captive-test campaign (CSV) from known coefficients")
+    ca.add_argument("--ship", default="kcs", help="built-in ship or ship TOML")
+    ca.add_argument("--out", required=True, help="campaign CSV to write")
+    ca.add_argument("--truth", default=None, help="coefficient file used as the truth (default: the ship's)")
+    ca.add_argument("--size", default="paper", choices=["paper", "small"], help="paper: > 400 tests per ukc")
+    ca.add_argument("--ukc", type=float, nargs="+", default=[1.0, 0.5, 0.2, 0.1])
+    ca.add_argument("--noise", type=float, default=0.02, help="noise sd as a fraction of each component's rms")
+    ca.add_argument("--seed", type=int, default=0)
+    ca.add_argument("--q4-oscillation", type=float, default=0.0, help="Fig. 11 lateral-force oscillation amplitude")
+    ca.add_argument("--null", nargs="*", default=[], help="coefficients set to their null value, e.g. lateral.uplift")
     args = parser.parse_args(argv)
     try:
         if args.command == "forcemap":
@@ -78,6 +106,8 @@ def main(argv=None) -> int:
             return _sweep(args)
         if args.command == "steer":
             return _steer(args)
+        if args.command == "campaign":
+            return _campaign(args)
     except InputError as e:
         print(f"rudderjax: error: {e}", file=sys.stderr)
         return 2

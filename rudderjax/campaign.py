@@ -1,0 +1,273 @@
+"""Captive-test campaigns: the data format, a validating loader, and a synthetic campaign generator.
+
+Campaign file (CSV; Parquet also accepted when pandas can read it), one row per measured sample, SI
+units, axes and signs as in the README (x forward, y starboard, delta > 0 trailing edge to port,
+F_Q > 0 acting to reduce delta):
+
+=============  ======  ===========================================================================
+column         unit    meaning
+=============  ======  ===========================================================================
+test_id        text    the captive test the sample belongs to (required)
+ukc            1       under-keel clearance as a fraction of the draft, in (0, 10] (required)
+u, v           m/s     surge and sway velocity (required)
+r              rad/s   yaw rate (required)
+n              1/s     propeller rate (required)
+delta          deg     rudder angle (required)
+F_X, F_Y       N       longitudinal and lateral rudder force (required columns; a cell may be empty)
+F_Q            N m     torque about the rudder stock (required column; a cell may be empty)
+T_P            N       measured propeller thrust (optional)
+test_type      text    e.g. "bollard", "straight", "drift", "yaw", "drift_yaw", "rudder_sweep" (optional)
+sample         1       sample index within the test (optional; with it, (test_id, sample) must be unique)
+=============  ======  ===========================================================================
+
+An empty force cell means "not measured" (real campaigns often lack the torque): the sample is left
+out of that component's fit and the counts are reported. A literal ``nan`` or text in a numeric cell
+is an error. Other columns are kept (``Campaign.extra``) and ignored. Nothing is dropped or altered:
+every problem is an error naming the file, the row (1-based line number) and the column, or, where a
+user could mean it, a warning that names them too.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .io import InputError
+
+__all__ = ["Campaign", "CampaignWarning", "load_campaign", "write_campaign", "REQUIRED", "FORCES"]
+
+REQUIRED = ("test_id", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q")
+FORCES = ("F_X", "F_Y", "F_Q")
+_NUMERIC = ("ukc", "u", "v", "r", "n", "delta")
+_OPTIONAL_NUMERIC = ("T_P", "sample")
+_UNITS = {
+    "ukc": "1",
+    "u": "m/s",
+    "v": "m/s",
+    "r": "rad/s",
+    "n": "1/s",
+    "delta": "deg",
+    "F_X": "N",
+    "F_Y": "N",
+    "F_Q": "N m",
+    "T_P": "N",
+}
+
+
+class CampaignWarning(UserWarning):
+    """Something a user could mean but probably does not (it names the file, row and column)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Campaign:
+    """A captive-test campaign in memory (numpy arrays, one entry per sample).
+
+    Attributes:
+        test_id: test identifiers (str array); test_type: test types (str array, "" where not given).
+        ukc, u, v, r, n, delta: the operating points (delta in degrees, as in the file).
+        F_X, F_Y, F_Q: measured forces [N, N, N m], NaN where not measured (an empty cell).
+        T_P: measured thrust [N] or None; sample: sample index or None.
+        extra: other columns, as text, kept and ignored.
+        source: the file it came from; lines: the file line of every sample (for messages).
+    """
+
+    test_id: np.ndarray
+    test_type: np.ndarray
+    ukc: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    n: np.ndarray
+    delta: np.ndarray
+    F_X: np.ndarray
+    F_Y: np.ndarray
+    F_Q: np.ndarray
+    T_P: np.ndarray | None = None
+    sample: np.ndarray | None = None
+    extra: dict = dataclasses.field(default_factory=dict)
+    source: str = ""
+    lines: np.ndarray | None = None
+
+    def __len__(self):
+        return self.u.size
+
+    def measured(self, component: str) -> np.ndarray:
+        """Boolean mask of the samples where ``component`` was measured."""
+        return np.isfinite(getattr(self, component))
+
+    def counts(self) -> dict:
+        """Samples per component that a fit can use, and how many were left out (not measured)."""
+        return {k: {"used": int(self.measured(k).sum()), "not_measured": int((~self.measured(k)).sum())} for k in FORCES}
+
+    def select(self, mask) -> Campaign:
+        """The samples where ``mask`` is true (a boolean array over samples)."""
+        mask = np.asarray(mask, bool)
+        pick = lambda a: None if a is None else a[mask]  # noqa: E731
+        return dataclasses.replace(
+            self,
+            **{f.name: pick(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in ("extra", "source")},
+            extra={k: v[mask] for k, v in self.extra.items()},
+        )
+
+
+def _read_rows(path: Path):
+    """(header, rows with their line numbers) from a CSV or Parquet file."""
+    if path.suffix.lower() in (".parquet", ".pq"):
+        try:
+            import pandas as pd
+
+            frame = pd.read_parquet(path)
+        except ImportError as e:
+            raise InputError(f"{path}: reading Parquet needs pandas with pyarrow or fastparquet ({e})") from None
+        header = [str(c) for c in frame.columns]
+        rows = []
+        for i, rec in enumerate(frame.itertuples(index=False), start=2):
+            cells = []
+            for value in rec:
+                if value is None or (isinstance(value, float) and math.isnan(value)):
+                    cells.append("")  # Parquet nulls are empty cells
+                else:
+                    cells.append(str(value))
+            rows.append((i, cells))
+        return header, rows
+    with path.open(newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise InputError(f"{path}: empty file (no header row)") from None
+        rows = [(i, row) for i, row in enumerate(reader, start=2) if row and any(c.strip() for c in row)]
+    return [h.strip() for h in header], rows
+
+
+def load_campaign(path) -> Campaign:
+    """Read and validate a campaign file; see the module docstring for the format.
+
+    Raises:
+        InputError: naming the file, the line and the column, for: a missing required column, a
+            non-numeric or NaN value, an empty file, a duplicated (test_id, sample) row (or a row
+            repeated exactly, without a ``sample`` column), an ``ukc`` outside (0, 10], a force column
+            whose measured values are all zero.
+    Warns:
+        CampaignWarning: a ``delta`` column that looks like radians (every |delta| <= 0.62, i.e. 35 deg
+            in radians, with non-integer values).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    header, rows = _read_rows(path)
+    if len(set(header)) != len(header):
+        raise InputError(f"{path}: duplicated column names in header {header}")
+    missing = [c for c in REQUIRED if c not in header]
+    if missing:
+        raise InputError(f"{path}: missing required column(s) {missing}; header is {header}")
+    if not rows:
+        raise InputError(f"{path}: no data rows")
+    col = {h: j for j, h in enumerate(header)}
+    n_rows = len(rows)
+    numeric = {k: np.empty(n_rows) for k in _NUMERIC + FORCES}
+    optional = {k: np.empty(n_rows) for k in _OPTIONAL_NUMERIC if k in col}
+    text = {k: [] for k in ("test_id", "test_type") if k in col}
+    extra_names = [h for h in header if h not in (*REQUIRED, *_OPTIONAL_NUMERIC, "test_type")]
+    extra = {h: [] for h in extra_names}
+    lines = np.empty(n_rows, dtype=int)
+    for i, (line, row) in enumerate(rows):
+        lines[i] = line
+        if len(row) != len(header):
+            raise InputError(f"{path}, line {line}: {len(row)} cells but the header has {len(header)}")
+        for k in text:
+            value = row[col[k]].strip()
+            if k == "test_id" and not value:
+                raise InputError(f"{path}, line {line}, column 'test_id': empty test id")
+            text[k].append(value)
+        for k, arr in (*numeric.items(), *optional.items()):
+            cell = row[col[k]].strip()
+            if cell == "" and (k in FORCES or k == "T_P"):
+                arr[i] = np.nan  # not measured
+                continue
+            try:
+                value = float(cell)
+            except ValueError:
+                raise InputError(f"{path}, line {line}, column {k!r}: not a number: {cell!r}") from None
+            if not math.isfinite(value):
+                raise InputError(
+                    f"{path}, line {line}, column {k!r}: {cell!r} is not a finite number "
+                    "(leave a force cell empty where it was not measured)"
+                )
+            arr[i] = value
+        for k in extra_names:
+            extra[k].append(row[col[k]])
+    ukc = numeric["ukc"]
+    bad = np.flatnonzero(~((ukc > 0) & (ukc <= 10)))
+    if bad.size:
+        i = bad[0]
+        raise InputError(f"{path}, line {lines[i]}, column 'ukc': {ukc[i]:g} is outside (0, 10] (a fraction of the draft)")
+    test_id = np.asarray(text["test_id"], dtype=str)
+    _check_duplicates(path, header, rows, test_id, optional.get("sample"), lines)
+    for k in FORCES:
+        f = numeric[k]
+        measured = np.isfinite(f)
+        if measured.any() and np.all(f[measured] == 0):
+            raise InputError(
+                f"{path}, column {k!r}: every measured value is exactly 0 (lines {lines[measured][0]}..{lines[measured][-1]}); "
+                "leave the cells empty if the component was not measured"
+            )
+    delta = numeric["delta"]
+    if np.all(np.abs(delta) <= 0.62) and np.any(np.abs(delta - np.round(delta)) > 1e-9):
+        i = int(np.argmax(np.abs(delta)))
+        warnings.warn(
+            f"{path}, column 'delta': every |delta| <= 0.62 with non-integer values (largest at line {lines[i]}: "
+            f"{delta[i]:g}); delta must be in degrees, this looks like radians",
+            CampaignWarning,
+            stacklevel=2,
+        )
+    return Campaign(
+        test_id=test_id,
+        test_type=np.asarray(text.get("test_type", [""] * n_rows), dtype=str),
+        **{k: numeric[k] for k in _NUMERIC + FORCES},
+        T_P=optional.get("T_P"),
+        sample=optional.get("sample"),
+        extra={k: np.asarray(v, dtype=str) for k, v in extra.items()},
+        source=str(path),
+        lines=lines,
+    )
+
+
+def _check_duplicates(path, header, rows, test_id, sample, lines):
+    if sample is not None:
+        keys = list(zip(test_id.tolist(), sample.tolist()))
+        what = "(test_id, sample)"
+    else:
+        keys = [tuple(c.strip() for c in row) for _, row in rows]
+        what = "row (every cell; add a 'sample' column to index samples within a test)"
+    first = {}
+    for i, key in enumerate(keys):
+        if key in first:
+            raise InputError(
+                f"{path}, line {lines[i]}, column 'test_id': duplicated {what} {key[:2]!r}, first at line {first[key]}"
+            )
+        first[key] = lines[i]
+
+
+def write_campaign(path, campaign: Campaign) -> Path:
+    """Write a campaign as CSV (empty cells where a force was not measured)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols = ["test_id", "test_type", "sample", *_NUMERIC, *FORCES] + (["T_P"] if campaign.T_P is not None else [])
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols + list(campaign.extra))
+        sample = campaign.sample if campaign.sample is not None else np.arange(len(campaign))
+        for i in range(len(campaign)):
+            row = [campaign.test_id[i], campaign.test_type[i], f"{int(sample[i])}"]
+            for k in _NUMERIC + FORCES + (("T_P",) if campaign.T_P is not None else ()):
+                x = getattr(campaign, k)[i]
+                row.append("" if not np.isfinite(x) else repr(float(x)))
+            row.extend(campaign.extra[k][i] for k in campaign.extra)
+            w.writerow(row)
+    return path

@@ -1,0 +1,219 @@
+"""Synthetic captive-test campaigns like the paper's (sec. 3), generated from a known coefficient set.
+
+Per under-keel clearance the generator lays out the test families of a harbour-manoeuvring captive
+programme, with ahead and astern propulsion over the full drift and yaw range:
+
+* ``bollard``: u = v = r = 0, propeller ahead and astern, harmonic rudder delta = 35 sin(2 pi t / T);
+* ``straight``: straight-line tests over speeds and propeller rates in all four quadrants, rudder steps;
+* ``drift``: static drift over beta in [-180, 180) deg at two speeds, three propeller rates, three rudder angles;
+* ``yaw``: harmonic yaw r = r_a sin(2 pi t / T) with a yaw-angle amplitude of 20 deg;
+* ``drift_yaw``: harmonic yaw at a fixed drift angle;
+* ``rudder_sweep``: slow rudder sweeps -35..35 deg ahead and astern.
+
+Speeds and rates are multiples of the ship's reference point (u_ref, n_ref). Forces come from the
+model with the *truth* coefficients; then seeded Gaussian measurement noise of standard deviation
+``noise`` x (the rms of that component over the clean campaign) is added to F_X, F_Y, F_Q and T_P,
+optionally the quadrant-4 lateral-force oscillations of Fig. 11 (amplitude ``q4_oscillation`` x the
+jet-force scale 1/2 rho A_R (0.7 pi n D_P)^2 at each sample, random phase), and T_P from the propeller
+model (4.1) with the truth w_T(eps*). Any coefficient can be set to its null value (``null=``):
+this is how a later study hides or removes an effect.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .campaign import Campaign
+from .coefficients import CoefficientsByUKC, InflowCoefficients, TorqueCoefficients
+from .kinematics import apparent_loading_angle
+from .model import evaluate, select_coefficients
+from .propeller import thrust
+from .ship import Ship
+from .tables import Table
+
+__all__ = ["NULLABLE", "with_null", "captive_programme", "generate_campaign"]
+
+
+def _null_of(ship, name, current):
+    """The null value of a coefficient (README: every table has one)."""
+    field = name.split(".")[-1]
+    if isinstance(current, Table):
+        values = np.asarray(current.values)
+        if field == "uplift":
+            return Table.constant(1.0)
+        if field in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"):
+            return Table.constant(0.0)
+        return Table.constant(float(np.mean(values)))  # K_m, zeta, w_T, k_Hv, k_Hr: a constant
+    if field == "eta":
+        return np.asarray(float(ship.propeller.D_P / ship.rudder.height))
+    if field == "delta0":
+        return np.asarray(0.0)
+    raise ValueError(f"no null value for {name!r}")
+
+
+NULLABLE = (
+    "w_T",
+    *(f"{d}.{f.name}" for d in ("longitudinal", "lateral") for f in dataclasses.fields(InflowCoefficients)),
+    *(f"torque.{f.name}" for f in dataclasses.fields(TorqueCoefficients)),
+)
+
+
+def with_null(ship: Ship, coefficients, names) -> object:
+    """``coefficients`` with each named coefficient (e.g. "lateral.uplift", "torque.c_P_eps") at its null value."""
+    if isinstance(coefficients, CoefficientsByUKC):
+        return CoefficientsByUKC(ukc=coefficients.ukc, sets=tuple(with_null(ship, c, names) for c in coefficients.sets))
+    c = coefficients
+    for name in names:
+        if name not in NULLABLE:
+            raise ValueError(f"unknown coefficient {name!r}; choose from {list(NULLABLE)}")
+        parts = name.split(".")
+
+        def get(x, parts=parts):
+            for p in parts:
+                x = getattr(x, p)
+            return x
+
+        c = eqx.tree_at(get, c, _null_of(ship, name, get(c)))
+    return c
+
+
+def captive_programme(ship: Ship, size: str = "paper"):
+    """The test programme per ukc: a list of dicts (test_type, arrays u, v, r, n, delta_deg, t).
+
+    ``size="paper"`` has more than 400 tests per ukc (as sec. 3); ``"small"`` about 60 (for tests).
+    """
+    if size not in ("paper", "small"):
+        raise ValueError("size must be 'paper' or 'small'")
+    big = size == "paper"
+    u0, n0, L = float(ship.u_ref), float(ship.n_ref), float(ship.L_pp)
+    tests = []
+
+    def add(kind, t, u, v, r, n, d):
+        t = np.asarray(t, float)
+        b = lambda x: np.broadcast_to(np.asarray(x, float), t.shape).copy()  # noqa: E731
+        tests.append(dict(test_type=kind, t=t, u=b(u), v=b(v), r=b(r), n=b(n), delta=b(d)))
+
+    T = 20.0
+    t20 = np.linspace(0.0, T, 21)[:-1]
+    for k in np.linspace(-1.5, 1.5, 16) if big else (-1.0, -0.5, 0.5, 1.0):
+        if k != 0:
+            add("bollard", t20, 0.0, 0.0, 0.0, k * n0, 35.0 * np.sin(2 * np.pi * t20 / T))
+    steps = np.arange(-35.0, 35.1, 5.0 if big else 10.0)
+    for ku in np.linspace(-0.8, 1.5, 14) if big else (-0.6, -0.2, 0.4, 1.0):
+        for kn in np.linspace(-1.5, 1.5, 11) if big else (-1.0, 0.0, 1.0):
+            add("straight", np.arange(steps.size), ku * u0, 0.0, 0.0, kn * n0, steps)
+    betas = np.arange(-180.0, 180.0, 10.0 if big else 30.0)
+    for kU in (0.4, 0.7, 1.0, 1.3) if big else (0.6,):
+        for kn in (-0.7, 0.0, 0.5, 1.0, 1.4) if big else (0.0, 1.0):
+            for d in (-30.0, -15.0, 0.0, 15.0, 30.0) if big else (-20.0, 20.0):
+                U = kU * u0
+                add(
+                    "drift", np.arange(betas.size), U * np.cos(np.deg2rad(betas)), -U * np.sin(np.deg2rad(betas)), 0.0, kn * n0, d
+                )
+    t16 = np.linspace(0.0, T, 17)[:-1]
+    for ku in (0.4, 0.7, 1.0, -0.4, -0.7) if big else (0.7, -0.4):
+        u = ku * u0
+        r_a = 2.0 * abs(u) * np.tan(np.deg2rad(20.0)) / L
+        for kn in (0.0, 0.5, 1.0, 1.4) if big else (1.0,):
+            for d in (-20.0, -10.0, 0.0, 10.0, 20.0) if big else (0.0, 15.0):
+                add("yaw", t16, u, 0.0, r_a * np.sin(2 * np.pi * t16 / T), kn * n0, d)
+    for b in (-20.0, -10.0, 10.0, 20.0) if big else (-15.0, 15.0):
+        U = 0.7 * u0
+        r_a = 2.0 * U * np.cos(np.deg2rad(b)) * np.tan(np.deg2rad(15.0)) / L
+        for kn in (0.5, 1.0) if big else (1.0,):
+            for d in (-10.0, 0.0, 10.0) if big else (0.0,):
+                add(
+                    "drift_yaw",
+                    t16,
+                    U * np.cos(np.deg2rad(b)),
+                    -U * np.sin(np.deg2rad(b)),
+                    r_a * np.sin(2 * np.pi * t16 / T),
+                    kn * n0,
+                    d,
+                )
+    sweep = np.linspace(-35.0, 35.0, 29 if big else 15)
+    for ku in (1.3, 1.0, 0.5, 0.0, -0.3, -0.6) if big else (1.0, -0.3):
+        for kn in (1.0, 0.5, -0.5, -1.0) if big else (1.0, -1.0):
+            add("rudder_sweep", np.arange(sweep.size), ku * u0, 0.0, 0.0, kn * n0, sweep)
+    return tests
+
+
+def generate_campaign(
+    ship: Ship,
+    truth=None,
+    *,
+    ukc=(1.0, 0.5, 0.2, 0.1),
+    size: str = "paper",
+    noise: float = 0.02,
+    seed: int = 0,
+    q4_oscillation: float = 0.0,
+    null=(),
+    torque_model: str = "5.3",
+) -> Campaign:
+    """A synthetic campaign from known coefficients (default: the ship's), with seeded noise.
+
+    Args:
+        ship: the ship; truth: a coefficient set or per-ukc collection (default ``ship.coefficients``).
+        ukc: under-keel clearances to generate; size: "paper" (> 400 tests per ukc) or "small".
+        noise: standard deviation of the measurement noise as a fraction of each component's rms.
+        seed: random seed (numpy Generator).
+        q4_oscillation: amplitude of the Fig. 11 quadrant-4 lateral-force oscillations, as a fraction
+            of the jet-force scale 1/2 rho A_R (0.7 pi n D_P)^2 (0 = none).
+        null: coefficient names set to their null value in the truth (see :data:`NULLABLE`).
+        torque_model: "2.9", "5.3" or "5.12".
+    """
+    truth = ship.coefficients if truth is None else truth
+    rng = np.random.default_rng(seed)
+    matrix = captive_programme(ship, size)
+    cols = {
+        k: [] for k in ("test_id", "test_type", "sample", "t", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")
+    }
+    keys = ("u", "v", "r", "n", "delta")
+    flat = {k: np.concatenate([t[k] for t in matrix]) for k in keys}  # one model call per ukc, one compilation
+    for uk in ukc:
+        c = with_null(ship, select_coefficients(truth, uk if isinstance(truth, CoefficientsByUKC) else None), null)
+        u, v, r, n, d = (jnp.asarray(flat[k]) for k in keys)
+        f = evaluate(ship, c, u, v, r, n, jnp.deg2rad(d), torque_model=torque_model)
+        w_T = c.w_T(apparent_loading_angle(u, n, D_P=ship.propeller.D_P))
+        T_P = thrust(ship.propeller.C_T, u, n, rho=ship.rho, D_P=ship.propeller.D_P, w_T=w_T)
+        for j, test in enumerate(matrix):
+            m = test["t"].size
+            cols["test_id"] += [f"ukc{100 * uk:03.0f}-{test['test_type']}-{j:04d}"] * m
+            cols["test_type"] += [test["test_type"]] * m
+            cols["sample"].append(np.arange(m))
+            cols["t"].append(test["t"])
+            cols["ukc"].append(np.full(m, float(uk)))
+        for k in keys:
+            cols[k].append(flat[k])
+        for k, x in (("F_X", f.F_X), ("F_Y", f.F_Y), ("F_Q", f.F_Q), ("T_P", T_P)):
+            cols[k].append(np.asarray(x, float))
+    arrays = {k: np.concatenate(v) if k not in ("test_id", "test_type") else np.asarray(v, dtype=str) for k, v in cols.items()}
+    if q4_oscillation:
+        q4 = (arrays["u"] < 0) & (arrays["n"] > 0)
+        scale = 0.5 * float(ship.rho) * float(ship.rudder.A_R) * (0.7 * np.pi * arrays["n"] * float(ship.propeller.D_P)) ** 2
+        phase = rng.uniform(0, 2 * np.pi, arrays["u"].size)
+        arrays["F_Y"] = arrays["F_Y"] + np.where(q4, q4_oscillation * scale * np.sin(phase), 0.0)
+    for k in ("F_X", "F_Y", "F_Q", "T_P"):
+        rms = float(np.sqrt(np.mean(arrays[k] ** 2)))
+        arrays[k] = arrays[k] + noise * rms * rng.standard_normal(arrays[k].size)
+    return Campaign(
+        test_id=arrays["test_id"],
+        test_type=arrays["test_type"],
+        ukc=arrays["ukc"],
+        u=arrays["u"],
+        v=arrays["v"],
+        r=arrays["r"],
+        n=arrays["n"],
+        delta=arrays["delta"],
+        F_X=arrays["F_X"],
+        F_Y=arrays["F_Y"],
+        F_Q=arrays["F_Q"],
+        T_P=arrays["T_P"],
+        sample=arrays["sample"].astype(float),
+        extra={"t": np.asarray([repr(float(x)) for x in arrays["t"]], dtype=str)},
+        source="synthetic",
+    )
