@@ -80,12 +80,16 @@ def safe_atan2(y, x):
     element). The sign of a zero ``y`` is respected (``arctan2(-0., -1) = -pi``), as numpy does;
     both ends of the range are the same direction and every table in the package is periodic.
     """
-    ax, ay = jnp.abs(x), jnp.abs(y)
-    mx = jnp.maximum(ax, ay)
-    mn = jnp.minimum(ax, ay)
-    nonzero = mx > 0
+    # |x|, |y| through signbit, so that the derivative at -0 has the right sign (d|y|/dy = -1 there)
+    ax = jnp.where(jnp.signbit(x), -x, x)
+    ay = jnp.where(jnp.signbit(y), -y, y)
+    steep = ay > ax
+    # one branch each, so that on the diagonal |x| = |y| the gradient is not split between max and min
+    mx = jnp.where(steep, ay, ax)
+    mn = jnp.where(steep, ax, ay)
+    nonzero = mx != 0  # NaN != 0: a NaN argument propagates
     a = _atan_unit(jnp.where(nonzero, mn / jnp.where(nonzero, mx, 1.0), 0.0))
-    a = jnp.where(ay > ax, 0.5 * jnp.pi - a, a)
+    a = jnp.where(steep, 0.5 * jnp.pi - a, a)
     a = jnp.where(x < 0, jnp.pi - a, a)
     return jnp.where(jnp.signbit(y), -a, a)
 

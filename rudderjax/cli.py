@@ -47,7 +47,10 @@ def _steer(args) -> int:
 
     result = steer_case(args.case, args.ship, args.out)
     print(json.dumps(result, indent=1)[:4000])
-    print(f"wrote {args.out}/result.json")
+    from pathlib import Path
+
+    for f in sorted(Path(args.out).iterdir()):
+        print(f"wrote {f}")
     return 0
 
 
@@ -70,9 +73,14 @@ def _campaign(args) -> int:
 
 
 def main(argv=None) -> int:
+    import jax
+
+    # The command line is an application: it computes in float64 (the library itself never flips it).
+    jax.config.update("jax_enable_x64", True)
     parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    fm = sub.add_parser("forcemap", help="four-quadrant force map over delta x eps* (beta = gamma = 0)")
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fm = sub.add_parser("forcemap", formatter_class=fmt, help="four-quadrant force map over delta x eps* (beta = gamma = 0)")
     fm.add_argument("--ship", default="kcs", help="built-in ship (kcs, kcs-full) or a ship TOML file")
     fm.add_argument("--coefficients", default=None, help="coefficient file (JSON); default: the ship's")
     fm.add_argument("--ukc", type=float, default=1.0, help="under-keel clearance, fraction of draft (default 1.0)")
@@ -81,14 +89,20 @@ def main(argv=None) -> int:
     fm.add_argument("--delta-step", type=float, default=1.0, help="delta step [deg]")
     fm.add_argument("--eps-step", type=float, default=2.0, help="eps* step [deg]")
     fm.add_argument("--out", required=True, help="output folder (forcemap.nc, forcemap.png)")
-    sw = sub.add_parser("sweep", help="run a sweep definition file (TOML, or Python with main(argv))")
+    sw = sub.add_parser("sweep", formatter_class=fmt, help="run a sweep definition file (TOML, or Python with main(argv))")
     sw.add_argument("file", help="sweep file, e.g. sweeps/kcs_forcemap_4q.toml")
     sw.add_argument("--out", required=True, help="output folder")
-    st = sub.add_parser("steer", help="steering engine cases: zigzag (Fig. 19a), oil-loss (Fig. 19b), imo, or a scenario TOML")
+    st = sub.add_parser(
+        "steer",
+        formatter_class=fmt,
+        help="steering engine cases: zigzag (Fig. 19a), oil-loss (Fig. 19b), imo, or a scenario TOML",
+    )
     st.add_argument("--ship", default="kcs-full", help="built-in ship or ship TOML (default kcs-full)")
     st.add_argument("--case", required=True, help="zigzag | oil-loss | imo | path to a scenario .toml")
     st.add_argument("--out", required=True, help="output folder (result.json, CSV, PNG)")
-    ca = sub.add_parser("campaign", help="generate a synthetic captive-test campaign (CSV) from known coefficients")
+    ca = sub.add_parser(
+        "campaign", formatter_class=fmt, help="generate a synthetic captive-test campaign (CSV) from known coefficients"
+    )
     ca.add_argument("--ship", default="kcs", help="built-in ship or ship TOML")
     ca.add_argument("--out", required=True, help="campaign CSV to write")
     ca.add_argument("--truth", default=None, help="coefficient file used as the truth (default: the ship's)")

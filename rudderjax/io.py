@@ -8,7 +8,20 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["InputError", "read_numeric_csv"]
+__all__ = ["InputError", "read_numeric_csv", "resolve_path", "BUILTIN_PREFIX"]
+
+BUILTIN_PREFIX = "builtin:"
+
+
+def resolve_path(value: str, base_dir) -> Path:
+    """A path from a user file: ``builtin:NAME`` is a file of the package data (``rudderjax/data/NAME``),
+    a relative path is relative to ``base_dir`` (the folder of the file that names it)."""
+    if value.startswith(BUILTIN_PREFIX):
+        from importlib import resources
+
+        return Path(str(resources.files("rudderjax") / "data" / value[len(BUILTIN_PREFIX) :]))
+    p = Path(value)
+    return p if p.is_absolute() or base_dir is None else Path(base_dir) / p
 
 
 class InputError(ValueError):

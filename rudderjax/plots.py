@@ -64,14 +64,21 @@ def plot_force_map(ds, path):
 
 def plot_sweep(ds, out_dir, *, delta_for_beta=20.0):
     """For each ukc: F_X, F_Y, F_Q over eps* x delta (at beta, gamma nearest 0) and over eps* x beta
-    (at delta nearest ``delta_for_beta``) when the sweep has a beta axis. Returns the PNG paths."""
+    (at delta nearest ``delta_for_beta``) when the sweep has a beta axis. Returns the PNG paths (none
+    for a grid too small to contour)."""
     plt = _plt()
     paths = []
     for ukc in ds.ukc.values:
         sub = ds.sel(ukc=ukc).sel(gamma=0.0, method="nearest")
-        panels = [("delta", sub.sel(beta=0.0, method="nearest"))]
+        if sub.eps_star.size < 2:
+            continue  # a contour map needs two eps* values; the netCDF file holds the numbers
+        panels = []
+        if sub.delta.size > 1:
+            panels.append(("delta", sub.sel(beta=0.0, method="nearest")))
         if sub.beta.size > 1:
             panels.append(("beta", sub.sel(delta=delta_for_beta, method="nearest")))
+        if not panels:
+            continue
         fig, axes = plt.subplots(len(panels), 3, figsize=(16, 4.6 * len(panels)), constrained_layout=True, squeeze=False)
         for row, (ycoord, data) in zip(axes, panels):
             for ax, name in zip(row, ("F_X", "F_Y", "F_Q")):

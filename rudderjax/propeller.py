@@ -210,10 +210,9 @@ def load_thrust_curve(spec: str, *, base_dir: Path | None = None, proxy: str | N
         return wageningen_curve(m["series"], float(m["pd"]))
     if spec.startswith("wageningen"):
         raise ValueError(f"malformed curve name {spec!r}; expected e.g. 'wageningen:B5-75:1.0'")
-    path = Path(spec)
-    if not path.is_absolute() and base_dir is not None:
-        path = Path(base_dir) / path
-    from .io import read_numeric_csv
+    from .io import read_numeric_csv, resolve_path
+
+    path = resolve_path(spec, base_dir)
 
     table = read_numeric_csv(path, required=None)
     cols = set(table)

@@ -47,7 +47,7 @@ def refine_tables(c: Coefficients, knot_step_deg: float = 15.0) -> Coefficients:
         if not isinstance(t, Table):
             return t
         k = np.union1d(np.asarray(t.knots), grid)
-        k = k[k - k[0] < 2 * np.pi - 1e-9]
+        k = k[np.concatenate([[True], np.diff(k) > 1e-9])]  # merge knots that coincide up to rounding
         return Table(knots=k, values=np.asarray(t(k)))
 
     return jax.tree_util.tree_map(refine, c, is_leaf=lambda x: isinstance(x, Table))

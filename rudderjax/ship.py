@@ -1,7 +1,8 @@
 """Ships: particulars, propeller, rudder and default coefficients; built-in ``kcs``, ``kcs-full``, or a TOML file.
 
 Ship file (TOML). Lengths in m, areas in m^2, density in kg/m^3; relative paths are resolved
-against the TOML file's folder::
+against the TOML file's folder, and ``builtin:NAME`` names a file of the package data
+(``rudderjax/data/NAME``), so a copied built-in ship file keeps working::
 
     name = "my-ship"
     rho = 1000.0          # water density
@@ -41,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .coefficients import KCS_MMG, CoefficientsByUKC, MMGParameters, default_coefficients, load_coefficients
-from .io import InputError
+from .io import InputError, resolve_path
 from .openwater import OpenWater, load_open_water
 from .propeller import ThrustCurve, load_thrust_curve
 
@@ -154,7 +155,7 @@ def _coefficients_from(doc, path, *, D_P, height) -> CoefficientsByUKC:
         raise InputError(f"{path}: unknown key(s) {sorted('coefficients.' + k for k in unknown)}")
     if "file" in sec:
         file = _get(doc, path, "coefficients", "file", str)
-        fpath = Path(file) if Path(file).is_absolute() else path.parent / file
+        fpath = resolve_path(file, path.parent)
         try:
             return load_coefficients(fpath)
         except InputError as e:
@@ -200,9 +201,8 @@ def load_ship(name_or_path) -> Ship:
         curve = load_thrust_curve(prop["C_T"], base_dir=path.parent, proxy=proxy)
     except (InputError, ValueError) as e:
         raise InputError(f"{path}: key 'propeller.C_T': {e}") from None
-    ow_path = Path(rud["open_water"])
     try:
-        ow = load_open_water(ow_path if ow_path.is_absolute() else path.parent / ow_path)
+        ow = load_open_water(resolve_path(rud["open_water"], path.parent))
     except InputError as e:
         raise InputError(f"{path}: key 'rudder.open_water': {e}") from None
     u_ref = _get(doc, path, "reference", "u", float, required=False)

@@ -196,9 +196,10 @@ class SteeringGear(eqx.Module):
         """Q_SG,max cos^p(delta) [N m]: piston (5.8), rotary vane (5.9), ram (5.4).
 
         cos^p is written as the quadratic in cos(delta) through p = 0, 1, 2 (Lagrange weights in p), which
-        is exact at those p, has no power of a negative number, and is smooth in every leaf.
+        is exact at those p, has no power of a negative number, and is smooth in every leaf. Beyond
+        |delta| = 90 deg the cosine is taken as 0 (a tiller or ram drive has no lever left there).
         """
-        p, c = self.cos_power, jnp.cos(delta)
+        p, c = self.cos_power, jnp.maximum(jnp.cos(delta), 0.0)
         w0, w1, w2 = 0.5 * (p - 1.0) * (p - 2.0), -p * (p - 2.0), 0.5 * p * (p - 1.0)
         return self.Q_max * (w0 + w1 * c + w2 * c * c)
 
@@ -1038,12 +1039,55 @@ def _case_imo(
     return result
 
 
+_SCENARIO_KEYS = {
+    "gear": None,  # any SteeringGear field (checked by default_gear), plus the unit-suffixed forms
+    "motion": {"t", "u", "n", "v", "r"},
+    "order": {"t", "delta_deg", "zigzag_deg", "half_period", "n_orders", "t_first"},
+    "failure": {"kind", "t_fail"},
+    "run": {"dt", "duration", "delta0_deg"},
+}
+
+
+def _check_scenario(doc, path: Path):
+    from .io import InputError
+
+    unknown = set(doc) - set(_SCENARIO_KEYS)
+    if unknown:
+        raise InputError(f"{path}: unknown section(s) {sorted(unknown)}; sections are {sorted(_SCENARIO_KEYS)}")
+    for section, keys in _SCENARIO_KEYS.items():
+        sec = doc.get(section, {})
+        if not isinstance(sec, dict):
+            raise InputError(f"{path}: key {section!r} must be a table ([{section}])")
+        if keys is not None and set(sec) - keys:
+            raise InputError(f"{path}: unknown key(s) {sorted(f'{section}.{k}' for k in set(sec) - keys)}")
+    if "motion" in doc and "t" in doc["motion"]:
+        for k in ("u", "n"):
+            if k not in doc["motion"]:
+                raise InputError(f"{path}: missing key 'motion.{k}' (a motion history needs t, u and n)")
+    order = doc.get("order", {})
+    if order and "zigzag_deg" not in order and not {"t", "delta_deg"} <= set(order):
+        raise InputError(f"{path}: [order] needs 'zigzag_deg' or both 't' and 'delta_deg'")
+
+
 def _case_scenario(ship, c, out, path: Path):
-    """A TOML scenario: [gear], [motion], [order], [failure], [run]; see docs/steering.md."""
-    doc = tomllib.loads(path.read_text())
-    known = {"gear", "motion", "order", "failure", "run"}
-    if set(doc) - known:
-        raise ValueError(f"{path}: unknown section(s) {sorted(set(doc) - known)}")
+    """A TOML scenario: [gear], [motion], [order], [failure], [run]; see docs/steering.md.
+
+    Unknown sections or keys and malformed values are errors naming the file and the key.
+    """
+    from .io import InputError
+
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"{path}: not valid TOML: {e}") from None
+    _check_scenario(doc, path)
+    try:
+        return _run_scenario(ship, c, out, path, doc)
+    except (ValueError, TypeError, KeyError) as e:
+        raise InputError(f"{path}: {type(e).__name__}: {e}") from None
+
+
+def _run_scenario(ship, c, out, path: Path, doc):
     gd = dict(doc.get("gear", {}))
     gear_type = gd.pop("type", "piston")
     deg_keys = {"max_rate_deg_s": "max_rate", "delta_band_deg": "delta_band", "friction_rate_deg_s": "friction_rate"}

@@ -105,7 +105,7 @@ def _slabs(shape, chunk_points):
     while split > 0 and trailing * shape[split] <= chunk_points:
         trailing *= shape[split]
         split -= 1
-    group = max(1, chunk_points // trailing)
+    group = max(1, min(chunk_points // trailing, shape[split]))
     slabs = []
     for lead in np.ndindex(*shape[:split]):
         for start in range(0, shape[split], group):
@@ -225,6 +225,8 @@ def force_map(
         "axes": {k: v.tolist() for k, v in axes.items()},
         "coefficients": [_module_to_json(s) for s in sets],
         "outputs": list(outputs),
+        "chunk_size": chunk_size,
+        "slabs": len(slabs),
     }
     attrs = {
         "title": f"rudderjax force map, {ship.name}",

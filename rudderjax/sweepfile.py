@@ -43,17 +43,22 @@ from .io import InputError
 __all__ = ["run_sweep_file"]
 
 KINDS = ("forcemap", "fig7", "km_bollard", "jacobian")
-_TOP = {"kind", "ship", "coefficients", "torque_model", "ukc", "V_ref", "axes", "run", "fig7", "km_bollard", "jacobian"}
+_TOP = {"kind", "ship", "coefficients", "torque_model", "ukc", "V_ref", "axes", "run", "fig7", "km_bollard"}
+_SECTIONS = {"forcemap": {"axes", "run"}, "jacobian": {"axes"}, "fig7": {"fig7"}, "km_bollard": {"km_bollard"}}
 
 
 def _axis(value, path, key):
     if isinstance(value, bool):
         raise InputError(f"{path}: key {key!r} must be a number, a list of numbers or {{start, stop, step}}")
     if isinstance(value, (int, float)):
+        if not np.isfinite(value):
+            raise InputError(f"{path}: key {key!r} must be finite, got {value!r}")
         return np.array([float(value)])
     if isinstance(value, list):
         if not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
             raise InputError(f"{path}: key {key!r} must be a non-empty list of numbers")
+        if not all(np.isfinite(value)):
+            raise InputError(f"{path}: key {key!r} must hold finite numbers, got {value!r}")
         return np.asarray(value, float)
     if isinstance(value, dict):
         missing = [k for k in ("start", "stop", "step") if k not in value]
@@ -127,6 +132,15 @@ def run_sweep_file(path, out_dir) -> list[Path]:
     if V_ref is not None and (isinstance(V_ref, bool) or not isinstance(V_ref, (int, float)) or V_ref <= 0):
         raise InputError(f"{path}: key 'V_ref' must be a positive number [m/s]")
 
+    misplaced = {k for s in _SECTIONS.values() for k in s} - _SECTIONS[kind]
+    misplaced &= set(doc)
+    if misplaced:
+        raise InputError(f"{path}: table(s) {sorted(misplaced)} do not apply to kind = {kind!r}")
+    if kind != "forcemap" and ukc.size > 1:
+        raise InputError(f"{path}: key 'ukc': kind = {kind!r} runs at one ukc, got {ukc.tolist()}")
+    if "coefficients" in doc and not isinstance(doc["coefficients"], str):
+        raise InputError(f"{path}: key 'coefficients' must be a path (string)")
+
     from .coefficients import load_coefficients
     from .ship import load_ship
 
@@ -137,6 +151,15 @@ def run_sweep_file(path, out_dir) -> list[Path]:
         raise InputError(f"{path}: {e}") from None
     out.mkdir(parents=True, exist_ok=True)
     common = dict(ship=ship, coefficients=coefficients, torque_model=torque_model, V_ref=V_ref)
+    try:
+        return _run_kind(doc, path, out, kind, ukc, common)
+    except InputError:
+        raise
+    except (ValueError, KeyError, TypeError) as e:
+        raise InputError(f"{path}: {type(e).__name__}: {e}") from None
+
+
+def _run_kind(doc, path, out, kind, ukc, common):
     if kind in ("forcemap", "jacobian"):
         axes = _section(doc, path, "axes", ("delta", "eps_star", "beta", "gamma"), required=("delta", "eps_star"))
         grid = {k: _axis(axes.get(k, 0.0), path, f"axes.{k}") for k in ("delta", "eps_star", "beta", "gamma")}

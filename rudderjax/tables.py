@@ -47,7 +47,18 @@ class Table(eqx.Module):
             raise ValueError("Table knots must be strictly increasing")
         if k.size > 1 and k[-1] - k[0] >= TWO_PI - 1e-12:
             raise ValueError("Table knots span a full period; drop the duplicated end knot (periodic tables close on themselves)")
-        self.knots = tuple(float(x) for x in k)
+        # Knots are kept in [-pi, pi) (the values rotated with them), so every table starts in the
+        # range of arctan2 and the 'principal' fast path is valid for all of them.
+        wrapped = np.mod(k + np.pi, TWO_PI) - np.pi
+        order = np.argsort(wrapped, kind="stable")
+        if not np.array_equal(order, np.arange(k.size)):
+            values = np.asarray(values)[order] if isinstance(values, (np.ndarray, list, tuple)) else jnp.asarray(values)[order]
+        knots_sorted = wrapped[order]
+        if knots_sorted.size > 1 and (
+            np.min(np.diff(knots_sorted)) <= 1e-12 or knots_sorted[0] + TWO_PI - knots_sorted[-1] <= 1e-12
+        ):
+            raise ValueError("Table knots coincide (modulo 360 deg)")
+        self.knots = tuple(float(x) for x in knots_sorted)
         self.values = values
 
     def __check_init__(self):
@@ -145,8 +156,8 @@ def evaluate_tables(tables, x, *, principal: bool = False):
     k0 = knots[0]
     if principal and k0 <= -np.pi + 1e-12:
         xw = x  # [-pi, pi] lies in [k0, k0 + 2 pi] (x = pi is k0 + 2 pi, the closing knot, when k0 = -pi)
-    elif principal and k0 < np.pi:
-        xw = jnp.where(x < k0, x + TWO_PI, x)
+    elif principal:
+        xw = jnp.where(x < k0, x + TWO_PI, x)  # k0 in (-pi, pi): one shift brings [-pi, k0) into the period
     else:
         xw = x - TWO_PI * jnp.floor((x - k0) / TWO_PI)  # exactly x when x is inside the period
     closed = np.concatenate([np.asarray(knots), [k0 + TWO_PI]])

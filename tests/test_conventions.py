@@ -62,3 +62,27 @@ def test_torque_forms(kcs):
     assert float(f512.F_Q) == pytest.approx(float(f29.F_Q), rel=1e-12)  # c_P(alpha), F_Q(...) null by default
     with pytest.raises(ValueError, match="torque_model"):
         rj.rudder_forces(kcs, c, u=u, v=v, r=r, n=n, delta=d, torque_model="9.9")
+
+
+def test_atan2_values_and_gradients_at_signed_zeros_and_on_the_diagonal():
+    import jax
+
+    from rudderjax._misc import safe_atan2
+
+    for y, x in [(0.0, 1.0), (-0.0, 1.0), (1.0, 1.0), (-1.0, -1.0), (2.0, -2.0), (0.3, 0.0), (-0.0, -1.0)]:
+        assert float(safe_atan2(y, x)) == pytest.approx(float(np.arctan2(y, x)), abs=1e-15)
+        gy, gx = jax.grad(safe_atan2, argnums=(0, 1))(y, x)
+        r2 = x * x + y * y
+        assert float(gy) == pytest.approx(x / r2, abs=1e-12), (y, x)
+        assert float(gx) == pytest.approx(-y / r2, abs=1e-12), (y, x)
+    assert np.isnan(float(safe_atan2(np.nan, 1.0)))
+
+
+def test_force_gradient_at_zero_sway_matches_central_difference(kcs):
+    import jax
+
+    f = lambda v: rj.rudder_forces(kcs, u=2.0, v=v, r=0.0, n=10.0, delta=0.0).F_Y  # noqa: E731
+    h = 1e-6
+    fd = (float(f(h)) - float(f(-h))) / (2 * h)
+    assert float(jax.grad(f)(0.0)) == pytest.approx(fd, rel=2e-2)
+    assert float(jax.grad(f)(-0.0)) == pytest.approx(fd, rel=2e-2)

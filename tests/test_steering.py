@@ -226,3 +226,23 @@ def test_scenario_file(tmp_path):
     assert (tmp_path / "out" / "scenario.png").is_file()
     # ordered to 5 deg at 2 s, frozen at 3 s after about a second at 2.32 deg/s
     assert 1.5 < result["final_delta_deg"] < 3.0
+
+
+def test_scenario_file_errors_name_file_and_key(tmp_path):
+    import pytest as _pytest
+
+    from rudderjax.io import InputError
+    from rudderjax.steering import steer_case as _steer_case
+
+    for text, needle in [
+        ("[run]\ndurration = 10\n", "run.durration"),
+        ("[failure]\nkind = 'oil-loss'\ntfail = 3.0\n", "failure.tfail"),
+        ("[motion]\nt = [0.0, 10.0]\nu = [1.0, 1.0]\n", "motion.n"),
+        ("[gear]\nQ_max_kNm = 'lots'\n", "ValueError"),
+        ("[wind]\nspeed = 3\n", "wind"),
+    ]:
+        p = tmp_path / "bad.toml"
+        p.write_text(text)
+        with _pytest.raises(InputError) as e:
+            _steer_case(str(p), "kcs-full", tmp_path / "o")
+        assert str(p) in str(e.value) and needle in str(e.value), str(e.value)

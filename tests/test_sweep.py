@@ -97,6 +97,8 @@ def test_resume_after_interruption(kcs, grid, tmp_path):
     resumed.close()
     with pytest.raises(ValueError, match="cannot resume"):
         force_map(kcs, delta=[0.0], eps_star=[0.0, 10.0], out=path, resume=True, progress=False)
+    with pytest.raises(ValueError, match="cannot resume"):  # another chunk layout maps chunks to other slabs
+        force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=50, out=path, resume=True, progress=False)
 
 
 _TWO_DEVICES = r"""
@@ -236,6 +238,11 @@ def test_sweep_files_run_end_to_end(tmp_path):
         ('kind = "forcemap"\nship = "kcs"\ntorque_model = "9"\n', "torque_model"),
         ('kind = "fig7"\nship = "kcs"\n[fig7]\nzeta = [1.0]\n', "fig7.eps_star"),
         ('kind = "forcemap"\nship = "nosuchship"\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "nosuchship"),
+        ('kind = "fig7"\nship = "kcs"\n[fig7]\neps_star = [120.0]\n', "first-quadrant"),
+        ('kind = "fig7"\nship = "kcs"\nukc = [1.0, 0.5]\n[fig7]\neps_star = [10.0]\n', "one ukc"),
+        ('kind = "fig7"\nship = "kcs"\n[run]\nresume = true\n[fig7]\neps_star = [10.0]\n', "do not apply"),
+        ('kind = "forcemap"\nship = "kcs"\ncoefficients = 3\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "coefficients"),
+        ('kind = "forcemap"\nship = "kcs"\nukc = 0.3\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "ukc"),
     ],
 )
 def test_malformed_sweep_file_names_file_and_key(tmp_path, text, needle):

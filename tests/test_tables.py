@@ -45,3 +45,29 @@ def test_validation():
         Table.from_degrees([0, 10], [1, 2, 3])
     with pytest.raises(ValueError, match="finite"):
         Table.from_degrees([0, 10], [1, np.nan])
+
+
+def test_knots_outside_the_principal_range_are_normalised():
+    """A table given on 0..270 deg (or mirrored to -270..0) is the same function, also on the fast path."""
+    k = np.array([0.0, 100.0, 190.0, 270.0])
+    v = np.array([1.0, 3.0, 2.0, 4.0])
+    t = Table.from_degrees(k, v)
+    x = np.deg2rad(np.linspace(-180, 180, 721))
+    want = np.interp(np.rad2deg(x), np.r_[k - 360, k, k + 360], np.r_[v, v, v])
+    np.testing.assert_allclose(np.asarray(t(x)), want, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(t(x, principal=True)), want, atol=1e-12)
+    m = t.mirrored()
+    np.testing.assert_allclose(np.asarray(m(x, principal=True)), np.asarray(t(-x)), atol=1e-12)
+    assert min(t.knots) >= -np.pi and max(t.knots) < np.pi
+
+
+def test_many_knot_and_irregular_tables_match_numpy():
+    rng = np.random.default_rng(5)
+    for n in (13, 40, 360):
+        k = np.sort(rng.choice(np.arange(-180.0, 180.0, 0.5), n, replace=False))
+        v = rng.normal(size=n)
+        t = Table.from_degrees(k, v)
+        x = rng.uniform(-20, 20, 2000)
+        wrapped = np.mod(np.rad2deg(x) + 180.0, 360.0) - 180.0
+        want = np.interp(wrapped, np.r_[k - 360, k, k + 360], np.r_[v, v, v])
+        np.testing.assert_allclose(np.asarray(t(x)), want, atol=1e-10)
