@@ -14,22 +14,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
 from .plots import plot_force_map
 from .ship import Ship
 from .sweep import force_map as sweep_force_map
-from .sweep import reference_speed
+from .sweep import grid_points, reference_speed
 
 __all__ = ["reference_speed", "operating_points", "force_map", "plot_force_map", "write_force_map"]
 
 
 def operating_points(ship: Ship, eps_star_rad, V_ref=None):
     """(u [m/s], n [1/s]) on the constant-V_ref circle for apparent loading angles eps* [rad]."""
-    V = reference_speed(ship) if V_ref is None else V_ref
-    return V * jnp.sin(eps_star_rad), V * jnp.cos(eps_star_rad) / (0.7 * jnp.pi * ship.propeller.D_P)
+    u, _, _, n = grid_points(ship, eps_star_rad, 0.0, 0.0, reference_speed(ship) if V_ref is None else V_ref)
+    return u, n
 
 
 def force_map(

@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
+from ._misc import wrap_angle
 from .coefficients import CoefficientsByUKC, _module_to_json
 from .kinematics import apparent_loading_angle, drift_angle, yaw_angle
 from .model import evaluate, select_coefficients
@@ -83,14 +84,13 @@ def _make_kernel(ship, torque_model, V_ref, outputs):
     def point(c, delta, eps_star, beta, gamma):
         u, v, r, n = grid_points(ship, eps_star, beta, gamma, V_ref)
         out = evaluate(ship, c, u, v, r, n, delta, torque_model=torque_model)
-        wrap = lambda a: jnp.rad2deg((a + jnp.pi) % (2 * jnp.pi) - jnp.pi)  # noqa: E731
         every = {
             "F_X": lambda: out.F_X,
             "F_Y": lambda: out.F_Y,
             "F_Q": lambda: out.F_Q,
             "u_R": lambda: out.flow_y.u_R,
             "v_R": lambda: out.flow_y.v_R,
-            "alpha": lambda: wrap(out.flow_y.alpha),
+            "alpha": lambda: jnp.rad2deg(wrap_angle(out.flow_y.alpha)),
             "beta_R": lambda: jnp.rad2deg(out.flow_y.beta_R),
         }
         return {k: every[k]() for k in outputs}  # only what is asked for is computed

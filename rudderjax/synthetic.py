@@ -201,18 +201,7 @@ def generate_campaign(
         rms = float(np.sqrt(np.mean(arrays[k] ** 2)))
         arrays[k] = arrays[k] + noise * rms * rng.standard_normal(arrays[k].size)
     return Campaign(
-        test_id=arrays["test_id"],
-        test_type=arrays["test_type"],
-        ukc=arrays["ukc"],
-        u=arrays["u"],
-        v=arrays["v"],
-        r=arrays["r"],
-        n=arrays["n"],
-        delta=arrays["delta"],
-        F_X=arrays["F_X"],
-        F_Y=arrays["F_Y"],
-        F_Q=arrays["F_Q"],
-        T_P=arrays["T_P"],
+        **{k: arrays[k] for k in ("test_id", "test_type", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")},
         sample=arrays["sample"].astype(float),
         extra={"t": np.asarray([repr(float(x)) for x in arrays["t"]], dtype=str)},
         source="synthetic",
