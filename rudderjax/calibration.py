@@ -1,42 +1,154 @@
-"""Calibration: fit every coefficient table and scalar to a captive-test campaign by Levenberg-Marquardt.
+"""Calibration: fit every coefficient table and scalar to a captive-test campaign.
 
-First version (issue 4, in progress): one joint Levenberg-Marquardt fit per ukc of all table values
-(on the ship's knots refined by a uniform grid, :func:`rudderjax.sensitivity.refine_tables`) and of
-eta and delta0, with
+The fit, per under-keel clearance (one coefficient set per ukc):
 
-* constraints by reparameterisation (K_m, eta in (0, 1) by a sigmoid; zeta, k_Hv, k_Hr > 0 by a
-  softplus; w_T < 1 as 1 - softplus; uplift, delta0 and the torque tables free);
-* residuals (model - measured) / sd(measured) per component, samples whose component was not
-  measured left out;
-* a smoothness penalty on the second differences of every periodic table (``smoothness``);
-* an optional Huber loss (``huber``: the residual scale beyond which a sample counts linearly);
-* a held-out split by test_id, so that the reported statistics are out of sample;
-* standard errors from the Gauss-Newton approximation (J^T J)^-1 s^2, and a flag where a value
-  is not identifiable from the campaign (no data gradient).
+1. **Knot layout.** Every table of the start set is refined onto the union of its own knots and a
+   uniform grid every ``knot_step_deg`` (:func:`rudderjax.sensitivity.refine_tables`); the values at
+   those knots, eta and delta0 are the parameters. ``start="null"`` puts the plain model on that
+   layout (constant K_m = 0.6, zeta = 1, w_T = 0, one k_H = 0.5, no uplift, no torque terms,
+   eta = D_P/b, delta0 = 0): a deliberately poor start.
+2. **w_T from the thrust identity** where the campaign has ``T_P``: (4.1) is solved for the
+   loading angle eps of every sample with the propeller's C_T(eps) (:func:`wake_from_thrust`), which
+   gives w_T = 1 - tan(eps) 0.7 pi n D_P / u per sample; the w_T(eps*) table is the weighted least
+   squares fit of those values (weights (dT/dw_T)^2, so a sample counts by how much its thrust says
+   about w_T) and is then held fixed. Without ``T_P`` w_T is fitted with the forces.
+3. **Staged Levenberg-Marquardt** (:data:`SCHEDULES`). Default "graduated": the longitudinal and
+   lateral inflow sets tied into one shared set, fitted to all samples with the smoothness weight
+   x100, then x10, then x1 (a stiff pass finds the overall shape of every table, later passes let
+   the data sharpen it), then a joint refinement with the two sets apart. "paper" first runs the
+   paper's order -- bollard pull -> K_m(delta), delta0; quadrant 1 -> zeta, eta, k_H, w_T; quadrant
+   4 -> uplift; quadrants 2 and 3 -> zeta, k_H, w_T; torque -> the torque tables -- each stage on
+   the samples that inform it (and those of the stages before), then the graduated passes.
+   Measured: "graduated" reaches the same loss from the null model as from the truth on every
+   synthetic campaign tried; the paper's order sometimes stops in a worse minimum.
+4. **Second start.** The whole fit is repeated from a second start (the ship's coefficients if the
+   first was the null model, the null model otherwise). The lower loss is kept, and the result says
+   whether both reached the same loss (``same_loss``); if not, the report says so: no silent local
+   minimum.
 
-Jacobians come from ``jax.jacfwd``; every iteration is one compiled call. Not yet here: the staged
-order of the paper, the thrust identity for w_T, the scipy comparison benchmark.
+Residuals are (model - measured) / sd(measured) per component over the fitting samples; a sample
+whose component was not measured is left out of that component. Constraints by reparameterisation:
+K_m and eta in (0, 1) by a sigmoid; zeta, k_Hv, k_Hr > 0 by a softplus; w_T < 1 as 1 - softplus;
+uplift, delta0 and the torque tables free. A smoothness penalty ``smoothness`` x (second difference
+of neighbouring knot values) is added for every periodic table, and an optional Huber loss
+(``huber``: the normalised residual beyond which a sample counts linearly) guards against outliers.
+
+Uncertainty: standard errors from the Gauss-Newton approximation s^2 (J^T J + R^T R)^-1 at the
+optimum (J the data Jacobian in the natural parameters, R the smoothness rows, s^2 the residual
+variance). A value is *identifiable* when its standard error is below 5 % of max(|value|, 0.05);
+values with no data gradient at all (e.g. a torque table the chosen torque model does not use, or a
+knot no sample reaches) are reported with their reason.
+
+Every Jacobian comes from ``jax.jacfwd`` of one compiled residual function per campaign size (the
+samples are padded to a common length across ukc and stages, with zero weight), so a fit compiles
+twice (residual and Jacobian) whatever the number of stages, starts and ukc.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import hashlib
+import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .campaign import FORCES, Campaign
-from .coefficients import Coefficients, CoefficientsByUKC
+from .coefficients import Coefficients, CoefficientsByUKC, null_coefficients
+from .kinematics import apparent_loading_angle, quadrant
 from .model import evaluate, select_coefficients
-from .sensitivity import parameters, refine_tables
+from .propeller import thrust
+from .sensitivity import _paths, _table_of, parameters, refine_tables, with_parameters
 from .ship import Ship
+from .tables import Table
 
-__all__ = ["FitResult", "heldout_mask", "regression_stats", "fit_ukc"]
+__all__ = [
+    "Stage",
+    "STAGES",
+    "SCHEDULES",
+    "FitResult",
+    "CampaignFit",
+    "heldout_mask",
+    "regression_stats",
+    "relayout",
+    "start_coefficients",
+    "wake_from_thrust",
+    "fit_ukc",
+    "fit_campaign",
+    "torque_tables_used",
+]
 
 _SIGMOID = ("K_m", "eta")
 _SOFTPLUS = ("zeta", "k_Hv", "k_Hr")
+_BOLLARD_DEG = 5.0  # |eps*| (or |180 - |eps*||) below which a sample counts as bollard pull
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One stage of the staged fit: the parameters it frees, the samples and components it fits them on.
+
+    Attributes:
+        name: short name used in reports.
+        samples: sample groups, any of "bollard" (|eps*| or 180 deg - |eps*| below 5 deg), "Q1",
+            "Q2", "Q3", "Q4" (quadrants of (u, n)), or "all".
+        free: glob patterns on the coefficient names (e.g. "*.K_m", "torque.*", "w_T", "*").
+        components: the force components whose residuals the stage fits.
+        tied: move each longitudinal inflow coefficient together with its lateral counterpart (one
+            shared inflow set): the lateral force, much the larger, fixes the shared shape first.
+        smoothing: multiplier on the smoothness weight in this stage (graduated smoothing: a stiff
+            first pass finds the overall shape of every table, later passes let the data sharpen it).
+    """
+
+    name: str
+    samples: tuple
+    free: tuple
+    components: tuple = ("F_X", "F_Y")
+    tied: bool = True
+    smoothing: float = 1.0
+
+
+_STIFF = 100.0
+_GRADUATED = (
+    Stage("shared set, smoothness x100", ("all",), ("*",), FORCES, smoothing=_STIFF),
+    Stage("shared set, smoothness x10", ("all",), ("*",), FORCES, smoothing=10.0),
+    Stage("shared set", ("all",), ("*",), FORCES),
+    Stage("joint: longitudinal and lateral sets apart", ("all",), ("*",), FORCES, tied=False),
+)
+# The paper's order (sec. 4-5). Each stage keeps the samples of the stages before it, so that a
+# table shared by several quadrants (K_m(delta) is used everywhere) is not pulled away from what the
+# earlier samples fixed; it runs with stiff smoothing and is followed by the graduated passes.
+_PAPER = (
+    Stage("bollard pull: K_m(delta), delta0", ("bollard",), ("*.K_m", "*.delta0"), smoothing=_STIFF),
+    Stage(
+        "quadrant 1: zeta, eta, k_Hv, k_Hr, w_T",
+        ("bollard", "Q1"),
+        ("*.zeta", "*.eta", "*.k_Hv", "*.k_Hr", "w_T"),
+        smoothing=_STIFF,
+    ),
+    Stage("quadrant 4: vortex-ring uplift", ("bollard", "Q1", "Q4"), ("*.uplift",), smoothing=_STIFF),
+    Stage("quadrants 2 and 3: zeta, k_Hv, k_Hr, w_T", ("all",), ("*.zeta", "*.k_Hv", "*.k_Hr", "w_T"), smoothing=_STIFF),
+    Stage("torque tables", ("all",), ("torque.*",), ("F_Q",), smoothing=_STIFF),
+)
+SCHEDULES = {
+    "graduated": _GRADUATED,
+    "paper": _PAPER + _GRADUATED,
+    "joint": _GRADUATED[-1:],
+}
+"""Fit schedules (sequences of :class:`Stage`). Measured on synthetic KCS campaigns (README,
+"Calibration"): "graduated" (stiff-to-final smoothing on a shared longitudinal/lateral set, then the
+sets apart) reaches the same loss from the null model as from the true coefficients; "paper" (the
+paper's quadrant order first) and "joint" (everything at once) can stop in a worse local minimum,
+which the second start then reports."""
+STAGES = SCHEDULES["graduated"]
+
+_TORQUE_TABLES = {"2.9": (), "5.3": ("c_P_eps", "F_Q_beta", "F_Q_gamma"), "5.12": ("c_P_alpha", "F_Q_eps")}
+
+
+def torque_tables_used(torque_model: str) -> tuple:
+    """Names of the torque tables that enter the chosen torque model."""
+    return tuple(f"torque.{t}" for t in _TORQUE_TABLES[torque_model])
 
 
 def heldout_mask(campaign: Campaign, fraction: float = 0.2, seed: int = 0) -> np.ndarray:
@@ -67,13 +179,39 @@ def regression_stats(modelled, measured) -> dict:
     }
 
 
+# ------------------------------------------------------------------------------------------
+# parameter layout and transforms
+
+
+def relayout(layout: Coefficients, source: Coefficients) -> Coefficients:
+    """``layout``'s knots with ``source``'s values (each source table evaluated at the layout's knots)."""
+    values = []
+    for name, get in _paths(layout):
+        t = _table_of(layout, name)
+        values.append(jnp.asarray(get(source)) if t is None else jnp.asarray(_table_of(source, name)(jnp.asarray(t.knots))))
+    return with_parameters(layout, values)
+
+
+def start_coefficients(ship: Ship, start=None, *, ukc: float = 1.0, knot_step_deg: float = 15.0) -> Coefficients:
+    """The start set of a fit on its knot layout: ``None`` the ship's set, ``"null"`` the plain model, or a set."""
+    if isinstance(start, str):
+        if start != "null":
+            raise ValueError(f"start must be None, 'null' or a coefficient set, got {start!r}")
+        layout = refine_tables(select_coefficients(ship.coefficients, ukc), knot_step_deg)
+        return relayout(layout, null_coefficients(eta=float(ship.propeller.D_P / ship.rudder.height)))
+    c = ship.coefficients if start is None else start
+    return refine_tables(select_coefficients(c, ukc if isinstance(c, CoefficientsByUKC) else None), knot_step_deg)
+
+
+def _field(name):
+    return name.split("@")[0].split(".")[-1]
+
+
 def _transforms(names):
     """Per parameter: 0 free, 1 sigmoid (0, 1), 2 softplus (> 0), 3 one minus softplus (< 1)."""
-    kind = []
-    for nm in names:
-        field = nm.split("@")[0].split(".")[-1]
-        kind.append(1 if field in _SIGMOID else 2 if field in _SOFTPLUS else 3 if field == "w_T" else 0)
-    return np.asarray(kind)
+    return np.asarray(
+        [1 if _field(n) in _SIGMOID else 2 if _field(n) in _SOFTPLUS else 3 if _field(n) == "w_T" else 0 for n in names]
+    )
 
 
 def _forward(z, kind):
@@ -105,21 +243,283 @@ def _smoothness_rows(names):
     return np.asarray(rows, int).reshape(-1, 3)
 
 
+def _matches(names, patterns):
+    return np.asarray([any(fnmatch.fnmatchcase(n.split("@")[0], p) for p in patterns) for n in names])
+
+
+# ------------------------------------------------------------------------------------------
+# w_T from the thrust identity (4.1)
+
+
+def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothness: float = 0.01, min_speed: float | None = None):
+    """w_T(eps*) from the measured thrust: solve (4.1) for eps per sample, then fit the table.
+
+    Per sample with n != 0 and |u| >= ``min_speed`` (default 10 % of the ship's reference speed),
+    (4.1) reads T_P / (pi/8 rho D_P^2 (0.7 pi n D_P)^2) = C_T,total(eps) / cos^2(eps), solved on a fine
+    grid within the quadrant of eps* (1 - w_T > 0 keeps eps there) for the root nearest eps*; then
+    w_T = 1 - tan(eps) 0.7 pi n D_P / u. Solutions outside -1 < w_T < 1 are left out (counted).
+    The table on ``layout``'s knots is the weighted least-squares fit of those values, weights
+    (dT/dw_T)^2 at the current table (two passes), with the smoothness penalty of the force fit and a
+    weak pull (1e-6 of the best-informed knot's weight) towards ``layout``'s values, so that a knot
+    the thrust does not inform keeps its start value. A knot is *identified by the thrust* when less
+    than 1 % of its value comes from that pull and its standard error is below 5 % of
+    max(|value|, 0.05); the force fit holds those and fits the others.
+
+    Returns:
+        (table, info): the fitted w_T table and a dict with the per-sample ``eps_star``, ``w_T``,
+        ``weight``, per knot ``stderr`` and ``identified``, ``used`` and the ``excluded`` counts by reason.
+    """
+    prop = ship.propeller
+    D_P, rho = float(prop.D_P), float(ship.rho)
+    u, n, T = campaign.u, campaign.n, campaign.T_P
+    min_speed = 0.1 * float(ship.u_ref) if min_speed is None else min_speed
+    measured = np.isfinite(T)
+    excluded = {
+        "T_P not measured": int((~measured).sum()),
+        "n = 0 (no loading angle to solve for)": int((measured & (n == 0)).sum()),
+        f"|u| < {min_speed:.3g} m/s (w_T does not change the thrust near bollard pull)": int(
+            (measured & (n != 0) & (np.abs(u) < min_speed)).sum()
+        ),
+    }
+    ok = measured & (n != 0) & (np.abs(u) >= min_speed)
+    u, n, T = u[ok], n[ok], T[ok]
+    nD = 0.7 * np.pi * n * D_P
+    eps_star = np.arctan2(u, nD)
+    target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
+    # grid inside the quadrant of eps*: eps in (lo, lo + 90 deg)
+    lo = np.floor(eps_star / (np.pi / 2)) * (np.pi / 2)
+    s = np.linspace(1e-4, 1 - 1e-4, 2001)
+    grid = lo[:, None] + s[None, :] * (np.pi / 2)
+    h = np.asarray(prop.C_T.total(jnp.asarray(grid))) / np.cos(grid) ** 2 - target[:, None]
+    cross = np.signbit(h[:, :-1]) != np.signbit(h[:, 1:])
+    dist = np.where(cross, np.abs(grid[:, :-1] - eps_star[:, None]), np.inf)
+    j = np.argmin(dist, axis=1)
+    rows = np.arange(j.size)
+    solved = np.isfinite(dist[rows, j])
+    h0, h1 = h[rows, j], h[rows, j + 1]
+    e0, e1 = grid[rows, j], grid[rows, j + 1]
+    eps = e0 + (e1 - e0) * h0 / np.where(h0 - h1 == 0, 1.0, h0 - h1)
+    w_T = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
+    excluded["no root of (4.1) in the quadrant of eps*"] = int((~solved).sum())
+    excluded["solution of (4.1) outside -1 < w_T < 1"] = int((solved & ~(np.abs(w_T) < 1)).sum())
+    keep = solved & (np.abs(w_T) < 1)
+    u, n, eps_star, w_T = u[keep], n[keep], eps_star[keep], w_T[keep]
+    knots = np.asarray(layout.knots)
+    basis = np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(eps_star)))(jnp.asarray(layout.values)))
+    names = [f"w_T@{k:+.0f}deg" for k in layout.knots_deg()]
+    D = np.zeros((0, len(names)))
+    for a, b, c in _smoothness_rows(names):
+        row = np.zeros(len(names))
+        row[[a, b, c]] += (1.0, -2.0, 1.0)
+        D = np.vstack([D, row])
+    theta0 = np.asarray(layout.values, float)
+    dT_dw = jax.jit(jax.vmap(jax.grad(lambda w, uu, nn: thrust(prop.C_T, uu, nn, rho=rho, D_P=D_P, w_T=w))))
+    theta = theta0
+    for _ in range(2):  # weights at the start table, then at the fitted one
+        weight = np.asarray(dT_dw(jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n))) ** 2
+        # in the units of the force fit: thrust residuals over the spread of the measured thrust
+        wn = weight / max(float(np.var(T)), 1e-300)
+        G = basis.T @ (wn[:, None] * basis)
+        ridge = 1e-6 * max(float(np.max(np.diag(G))), 1e-300)
+        A = G + smoothness**2 * D.T @ D + ridge * np.eye(len(names))
+        theta = np.linalg.solve(A, basis.T @ (wn * w_T) + ridge * theta0)
+    res = w_T - basis @ theta
+    dof = max(w_T.size - len(names), 1)
+    s2 = float(np.sum(wn * res**2)) / dof
+    A_inv = np.linalg.inv(A)
+    stderr = np.sqrt(np.clip(np.diag(A_inv) * s2, 0, None))
+    # the share of a knot's value that comes from the pull towards the start rather than from data
+    shrinkage = ridge * np.abs(A_inv).sum(axis=1)  # d(value)/d(start values), summed over the knots
+    stderr = np.where((np.diag(G) > 0) & (shrinkage < 0.01), stderr, np.inf)
+    info = {
+        "eps_star": eps_star,
+        "w_T": w_T,
+        "weight": weight,
+        "stderr": stderr,
+        "identified": stderr < 0.05 * np.maximum(np.abs(theta), 0.05),
+        "used": int(w_T.size),
+        "excluded": {k: v for k, v in excluded.items() if v},
+    }
+    return Table(knots=knots, values=np.asarray(theta)), info
+
+
+# ------------------------------------------------------------------------------------------
+# the fit
+
+
 @dataclasses.dataclass
 class FitResult:
-    """A fitted coefficient set with its uncertainty and statistics (one ukc)."""
+    """A fitted coefficient set with its uncertainty and statistics (one ukc).
+
+    Attributes:
+        coefficients: the fitted set (on the fit's knot layout).
+        names, theta, stderr: parameter names (``table@knot``), fitted values, Gauss-Newton standard errors.
+        identifiable: per parameter, stderr < 5 % of max(|value|, 0.05).
+        reasons: per parameter not identifiable, why ("no data gradient", "not used by torque model ...",
+            "fixed by the thrust identity", "standard error ...").
+        loss: final loss (sum of squared normalised residuals plus the smoothness penalty).
+        stages: per start, per stage: name, loss after it, iterations.
+        starts: per start: its name and final loss; same_loss: whether they agree (relative 1e-3).
+        stats_fit, stats_heldout: :func:`regression_stats` per component, fitting and held-out samples.
+        counts: samples used per component and those not measured; excluded: other exclusions by reason.
+        wake: how w_T was obtained ("thrust identity" or "fitted") and the thrust-identity details.
+        predicted: (F_X, F_Y, F_Q) modelled at every sample of this ukc (NaN-free), for plots.
+        mask: the samples of this ukc in the campaign; heldout: which of those are held out.
+        seconds: wall time of the fit.
+    """
 
     coefficients: Coefficients
     names: list
     theta: np.ndarray
     stderr: np.ndarray
     identifiable: np.ndarray
+    reasons: dict
     loss: float
     iterations: int
     converged: bool
+    stages: list
+    starts: list
+    same_loss: bool
     stats_fit: dict
     stats_heldout: dict
     counts: dict
+    excluded: dict
+    wake: dict
+    predicted: np.ndarray
+    mask: np.ndarray
+    heldout: np.ndarray
+    seconds: float
+
+
+def _arrays(campaign: Campaign, mask, length):
+    """Padded operating points, measurements and weights of the samples in ``mask``."""
+    sub = campaign.select(mask)
+    m = len(sub)
+    pad = length - m
+
+    def padded(x, fill):
+        return np.concatenate([np.asarray(x, float), np.full(pad, fill)])
+
+    pts = np.stack(
+        [padded(sub.u, 1.0), padded(sub.v, 0.0), padded(sub.r, 0.0), padded(sub.n, 1.0), padded(np.deg2rad(sub.delta), 0.0)]
+    )
+    meas = np.stack([padded(getattr(sub, k), np.nan) for k in FORCES])
+    w = np.isfinite(meas).astype(float)
+    return pts, np.where(np.isfinite(meas), meas, 0.0), w, sub
+
+
+def _stage_mask(groups, u, n, D_P):
+    e = np.asarray(apparent_loading_angle(jnp.asarray(u), jnp.asarray(n), D_P=D_P))
+    q = np.asarray(quadrant(jnp.asarray(u), jnp.asarray(n)))
+    masks = {
+        "bollard": (np.abs(e) < np.deg2rad(_BOLLARD_DEG)) | (np.pi - np.abs(e) < np.deg2rad(_BOLLARD_DEG)),
+        **{f"Q{k}": q == k for k in (1, 2, 3, 4)},
+        "all": np.ones(u.shape, bool),
+    }
+    out = np.zeros(u.shape, bool)
+    for g in groups:
+        out |= masks[g]
+    return out
+
+
+class _Problem:
+    """The compiled residual and Jacobian of one ship, layout and torque model (shared by ukc and stages)."""
+
+    def __init__(self, ship, layout, *, torque_model, smoothness, huber):
+        self.layout = layout
+        theta0, self.names, self.rebuild = parameters(layout)
+        self.kind = _transforms(self.names)
+        self.smooth = _smoothness_rows(self.names)
+        kind, smooth, rebuild = jnp.asarray(self.kind), self.smooth, self.rebuild
+
+        def model(z, pts):
+            out = evaluate(ship, rebuild(_forward(z, kind)), *pts, torque_model=torque_model)
+            return jnp.stack([out.F_X, out.F_Y, out.F_Q])
+
+        def residuals(z, pts, meas, w, scale, smooth_factor):
+            r = (model(z, pts) - meas) / scale[:, None] * w
+            if huber is not None:  # sqrt of the Huber loss, sign kept: least squares on it is Huber
+                a = jnp.abs(r)
+                r = jnp.sign(r) * jnp.sqrt(jnp.where(a <= huber, a * a, 2 * huber * a - huber * huber))
+            theta = _forward(z, kind)
+            reg = (
+                smoothness * smooth_factor * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]])
+                if smooth.size
+                else jnp.zeros(0)
+            )
+            return jnp.concatenate([r.ravel(), reg])
+
+        self.model = jax.jit(model)
+        self.residuals = jax.jit(residuals)
+        self.jacobian = jax.jit(jax.jacfwd(residuals))
+        self.forward = lambda z: np.asarray(_forward(jnp.asarray(z), kind))
+        self.inverse = lambda theta: _inverse(theta, self.kind)
+
+
+def _directions(names, free, tied):
+    """Columns of the parameter directions a stage moves: one per free parameter, with each longitudinal
+    parameter moved together with its lateral counterpart when ``tied`` (one shared inflow set)."""
+    index = {nm: i for i, nm in enumerate(names)}
+    cols = []
+    for i, nm in enumerate(names):
+        if not free[i]:
+            continue
+        if tied and nm.startswith("longitudinal.") and free[index.get("lateral." + nm[13:], i)]:
+            continue  # moved with its lateral counterpart
+        col = np.zeros(len(names))
+        col[i] = 1.0
+        if tied and nm.startswith("lateral."):
+            j = index.get("longitudinal." + nm[8:])
+            if j is not None and free[j]:
+                col[j] = 1.0
+        cols.append(col)
+    return np.asarray(cols).reshape(-1, len(names)).T
+
+
+def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
+    """Minimise |r(z)|^2 over z = z0 + P y (Marquardt scaling, adaptive damping)."""
+    z = np.asarray(z, float).copy()
+    r = np.asarray(problem.residuals(jnp.asarray(z), *args))
+    loss = float(r @ r)
+    lam, converged, it = 1e-3, False, 0
+    if P.shape[1] == 0:
+        return z, loss, 0, True
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
+        J = np.asarray(problem.jacobian(jnp.asarray(z), *args)) @ P
+        g = J.T @ r
+        H = J.T @ J
+        d = np.diag(H) + 1e-12 * max(float(np.max(np.diag(H))), 1e-300)
+        while True:
+            z_new = z + P @ np.linalg.solve(H + lam * np.diag(d), -g)
+            r_new = np.asarray(problem.residuals(jnp.asarray(z_new), *args))
+            loss_new = float(r_new @ r_new)
+            if np.isfinite(loss_new) and loss_new < loss:
+                break
+            lam *= 10.0
+            if lam > 1e12:
+                break
+        if not (loss_new < loss):
+            converged = True
+            break
+        improvement = (loss - loss_new) / max(loss, 1e-300)
+        z, r, loss = z_new, r_new, loss_new
+        lam = max(lam / 3.0, 1e-9)
+        if improvement < tol:
+            converged = True
+            break
+    return z, loss, it, converged
+
+
+def _run_stages(problem, z, base_free, stage_args, stages, *, max_iter, tol):
+    log, its, converged = [], 0, True
+    for stage, args in zip(stages, stage_args):
+        free = base_free & _matches(problem.names, stage.free)
+        P = _directions(problem.names, free, stage.tied)
+        z, loss, it, conv = _levenberg_marquardt(problem, z, P, args, max_iter=max_iter, tol=tol)
+        log.append({"stage": stage.name, "loss": loss, "iterations": it, "free": int(P.shape[1])})
+        its += it
+        converged = conv
+    return z, loss, its, converged, log
 
 
 def fit_ukc(
@@ -128,110 +528,160 @@ def fit_ukc(
     *,
     ukc: float = 1.0,
     start=None,
+    second_start: bool | object = True,
     knot_step_deg: float = 15.0,
-    smoothness: float = 0.3,
+    smoothness: float = 0.01,
     huber: float | None = None,
     heldout: np.ndarray | None = None,
     torque_model: str = "5.3",
+    schedule: str = "graduated",
+    wake: str = "auto",
     max_iter: int = 60,
     tol: float = 1e-10,
+    _problem=None,
+    _length=None,
 ) -> FitResult:
-    """Fit all coefficients at one ukc by Levenberg-Marquardt (see the module docstring)."""
+    """Fit all coefficients at one ukc (see the module docstring).
+
+    Args:
+        ship: the ship (its propeller, rudder and, for ``start=None``, its coefficients).
+        campaign: the campaign; the samples at ``ukc`` are used.
+        start: None (the ship's set), "null" (the plain model on the ship's knots) or a coefficient set.
+        second_start: repeat the fit from a second start and compare the losses: True (null if the
+            first start is not "null", else the ship's set), False, or a start as for ``start``.
+        knot_step_deg: the uniform knot spacing added to every table.
+        smoothness: weight of the second-difference penalty; huber: Huber threshold (None = least squares).
+        heldout: boolean mask over the campaign of held-out samples (not fitted; reported apart).
+        torque_model: "2.9", "5.3" or "5.12".
+        schedule: a key of :data:`SCHEDULES`: "graduated" (default), "paper" or "joint".
+        wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
+    """
+    t0 = time.perf_counter()
     sel = np.isclose(campaign.ukc, ukc)
     if not sel.any():
         raise ValueError(f"the campaign has no samples at ukc = {ukc}")
     held = np.zeros(len(campaign), bool) if heldout is None else np.asarray(heldout, bool)
-    c0 = start if start is not None else ship.coefficients
-    c0 = refine_tables(select_coefficients(c0, ukc if isinstance(c0, CoefficientsByUKC) else None), knot_step_deg)
-    theta0, names, rebuild = parameters(c0)
-    kind = _transforms(names)
-    z0 = jnp.asarray(_inverse(np.asarray(theta0), kind))
-    smooth = _smoothness_rows(names)
-
-    def arrays(mask):
-        sub = campaign.select(mask)
-        pts = [jnp.asarray(getattr(sub, k)) for k in ("u", "v", "r", "n")] + [jnp.deg2rad(jnp.asarray(sub.delta))]
-        meas = np.stack([getattr(sub, k) for k in FORCES])
-        w = np.isfinite(meas)
-        return pts, jnp.asarray(np.where(w, meas, 0.0)), jnp.asarray(w.astype(float))
-
+    c_start = start_coefficients(ship, start, ukc=ukc, knot_step_deg=knot_step_deg)
+    problem = _problem or _Problem(ship, c_start, torque_model=torque_model, smoothness=smoothness, huber=huber)
+    c_start = relayout(problem.layout, c_start)  # one layout for every ukc of a campaign fit
+    names = problem.names
     fit_mask, test_mask = sel & ~held, sel & held
-    pts, meas, w = arrays(fit_mask)
-    scale = jnp.asarray([float(np.nanstd(getattr(campaign, k)[fit_mask])) or 1.0 for k in FORCES])
+    length = _length or int(fit_mask.sum())
+    pts, meas, w, sub = _arrays(campaign, fit_mask, length)
+    scale = np.asarray([float(np.nanstd(getattr(sub, k))) if np.isfinite(getattr(sub, k)).sum() > 1 else 1.0 for k in FORCES])
+    scale = np.where(scale > 0, scale, 1.0)
 
-    def model(z, pts):
-        out = evaluate(ship, rebuild(_forward(z, kind)), *pts, torque_model=torque_model)
-        return jnp.stack([out.F_X, out.F_Y, out.F_Q])
+    # w_T: from the thrust identity, or fitted
+    use_thrust = wake == "thrust" or (wake == "auto" and sub.T_P is not None and np.isfinite(sub.T_P).any())
+    if wake == "thrust" and (sub.T_P is None or not np.isfinite(sub.T_P).any()):
+        raise ValueError("wake='thrust' needs a campaign with measured T_P")
+    wake_info = {"source": "fitted"}
+    base_free = np.ones(len(names), bool)
+    unused_torque = [
+        t
+        for t in ("torque.c_P_eps", "torque.c_P_alpha", "torque.F_Q_beta", "torque.F_Q_gamma", "torque.F_Q_eps")
+        if t not in torque_tables_used(torque_model)
+    ]
+    base_free &= ~_matches(names, unused_torque)
+    wT_table = None
+    if use_thrust:
+        wT_table, info = wake_from_thrust(ship, sub, c_start.w_T, smoothness=smoothness)
+        wi = np.flatnonzero(_matches(names, ("w_T",)))
+        base_free[wi[info["identified"]]] = False  # held at the thrust-identity value; the others are fitted
+        wake_info = {"source": "thrust identity (4.1)", **info}
 
-    def residuals(z):
-        r = (model(z, pts) - meas) / scale[:, None] * w
-        if huber is not None:  # sqrt of the Huber loss, sign kept: least squares on it is Huber
-            a = jnp.abs(r)
-            r = jnp.sign(r) * jnp.sqrt(jnp.where(a <= huber, a * a, 2 * huber * a - huber * huber))
-        theta = _forward(z, kind)
-        reg = smoothness * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]]) if smooth.size else jnp.zeros(0)
-        return jnp.concatenate([r.ravel(), reg])
+    def with_wake(c):
+        if wT_table is None:
+            return c
+        return _set_w_T(c, wT_table)
 
-    res_j = jax.jit(residuals)
-    jac_j = jax.jit(jax.jacfwd(residuals))
-    z = z0
-    r = res_j(z)
-    loss = float(r @ r)
-    lam, converged, it = 1e-3, False, 0
-    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
-        J = jac_j(z)
-        g = J.T @ r
-        H = J.T @ J
-        while True:
-            step = jnp.linalg.solve(H + lam * jnp.diag(jnp.diag(H) + 1e-12), -g)
-            r_new = res_j(z + step)
-            loss_new = float(r_new @ r_new)
-            if loss_new < loss:
-                break
-            lam *= 10.0
-            if lam > 1e12:
-                break
-        if loss_new >= loss:
-            converged = True
-            break
-        improvement = (loss - loss_new) / max(loss, 1e-300)
-        z, r, loss = z + step, r_new, loss_new
-        lam = max(lam / 3.0, 1e-9)
-        if improvement < tol:
-            converged = True
-            break
+    # starts
+    starts = [("given" if start is None or not isinstance(start, str) else start, c_start)]
+    if second_start is True:
+        alt = "null" if not (isinstance(start, str) and start == "null") else None
+        starts.append(
+            (
+                "null model" if alt == "null" else "ship coefficients",
+                start_coefficients(ship, alt, ukc=ukc, knot_step_deg=knot_step_deg),
+            )
+        )
+    elif second_start is not False and second_start is not None:
+        starts.append(("second start", start_coefficients(ship, second_start, ukc=ukc, knot_step_deg=knot_step_deg)))
+    if starts[0][0] == "given" and start is None:
+        starts[0] = ("ship coefficients", c_start)
+
+    if schedule not in SCHEDULES:
+        raise ValueError(f"schedule must be one of {list(SCHEDULES)}, got {schedule!r}")
+    stages = SCHEDULES[schedule]
+    stage_args = []
+    for st in stages:
+        m = _stage_mask(st.samples, pts[0], pts[3], float(ship.propeller.D_P)) & (np.arange(length) < len(sub))
+        comp = np.asarray([k in st.components for k in FORCES], float)
+        stage_args.append(tuple(jnp.asarray(a) for a in (pts, meas, w * m[None, :] * comp[:, None], scale, st.smoothing)))
+    full_args = stage_args[-1]
+
+    results = []
+    for label, c in starts:
+        c = relayout(c_start, with_wake(c))
+        theta0, _, _ = parameters(c)
+        z0 = problem.inverse(np.asarray(theta0))
+        z, loss, its, conv, log = _run_stages(problem, z0, base_free, stage_args, stages, max_iter=max_iter, tol=tol)
+        results.append((loss, label, z, its, conv, log))
+    best = min(range(len(results)), key=lambda i: results[i][0])
+    loss, _, z, its, conv, _ = results[best]
+    losses = [r[0] for r in results]
+    same = bool(max(losses) - min(losses) <= 1e-3 * max(min(losses), 1e-12))
 
     # Gauss-Newton standard errors in theta, from the data part of the Jacobian
-    n_data = int(np.sum(np.asarray(w)))
-    J = np.asarray(jac_j(z))
-    rows = 3 * meas.shape[1]
-    J_data = J[:rows]
-    dtheta_dz = np.asarray(jax.jacfwd(lambda zz: _forward(zz, kind))(z)).diagonal()
-    J_theta = J_data / np.where(dtheta_dz == 0, 1.0, dtheta_dz)[None, :]
-    JtJ = J_theta.T @ J_theta
-    dof = max(n_data - J.shape[1], 1)
-    s2 = float(np.asarray(r[:rows]) @ np.asarray(r[:rows])) / dof
-    reg_J = J[rows:] / np.where(dtheta_dz == 0, 1.0, dtheta_dz)[None, :] if J.shape[0] > rows else np.zeros((0, J.shape[1]))
+    free = base_free
+    J = np.asarray(problem.jacobian(jnp.asarray(z), *full_args))
+    r = np.asarray(problem.residuals(jnp.asarray(z), *full_args))
+    rows = 3 * length
+    dtheta_dz = np.asarray(jax.vmap(jax.grad(lambda zz, k: _forward(zz, k)))(jnp.asarray(z), jnp.asarray(problem.kind)))
+    conv_J = J / np.where(dtheta_dz == 0, 1.0, dtheta_dz)[None, :]
+    J_data, J_reg = conv_J[:rows][:, free], conv_J[rows:][:, free]
+    n_data = int(np.asarray(full_args[2]).sum())
+    dof = max(n_data - int(free.sum()), 1)
+    s2 = float(r[:rows] @ r[:rows]) / dof
     # A proper inverse (eigen-decomposition with a floor), not a pseudo-inverse: a direction the data
     # do not fix (e.g. zeta and w_T apart at n = 0, where only zeta (1 - w_T) enters) gets a large
     # standard error instead of none.
-    A = JtJ + reg_J.T @ reg_J
+    A = J_data.T @ J_data + J_reg.T @ J_reg
     evals, evecs = np.linalg.eigh(A)
     floor = 1e-12 * max(float(evals.max()), 1e-300)
     cov = (evecs / np.maximum(evals, floor)) @ evecs.T * s2
-    stderr = np.sqrt(np.clip(np.diag(cov), 0, None))
-    theta_now = np.asarray(_forward(z, kind))
-    identifiable = stderr < 0.05 * np.maximum(np.abs(theta_now), 0.05)
-    theta = np.asarray(_forward(z, kind))
-    fitted = rebuild(jnp.asarray(theta))
+    stderr = np.full(len(names), np.nan)
+    stderr[free] = np.sqrt(np.clip(np.diag(cov), 0, None))
+    theta = problem.forward(z)
+    if use_thrust:
+        wi = np.flatnonzero(_matches(names, ("w_T",)))[wake_info["identified"]]
+        stderr[wi] = wake_info["stderr"][wake_info["identified"]]
+    identifiable = np.isfinite(stderr) & (stderr < 0.05 * np.maximum(np.abs(theta), 0.05))
+    no_gradient = np.zeros(len(names), bool)
+    no_gradient[free] = np.all(J_data == 0, axis=0)
+    reasons = {}
+    for i, nm in enumerate(names):
+        if identifiable[i]:
+            continue
+        if _matches([nm], unused_torque)[0]:
+            reasons[nm] = f"not used by torque model {torque_model}"
+        elif no_gradient[i]:
+            reasons[nm] = "no data gradient: no sample of the campaign reaches this value"
+        else:
+            reasons[nm] = (
+                f"standard error {stderr[i]:.3g} is more than 5 % of max(|value|, 0.05) = {max(abs(theta[i]), 0.05):.3g}"
+            )
+    fitted = problem.rebuild(jnp.asarray(theta))
+
+    # statistics and predictions at every sample of this ukc
+    all_pts, _, _, all_sub = _arrays(campaign, sel, int(sel.sum()))
+    pred = np.asarray(problem.model(jnp.asarray(z), jnp.asarray(all_pts)))
+    held_sel = held[sel]
 
     def stats(mask):
         if not mask.any():
             return {}
-        p, m_meas, _ = arrays(mask)
-        m_mod = np.asarray(model(z, p))
-        sub = campaign.select(mask)
-        return {k: regression_stats(m_mod[i], getattr(sub, k)) for i, k in enumerate(FORCES)}
+        return {k: regression_stats(pred[i][mask], getattr(all_sub, k)[mask]) for i, k in enumerate(FORCES)}
 
     return FitResult(
         coefficients=fitted,
@@ -239,10 +689,104 @@ def fit_ukc(
         theta=theta,
         stderr=stderr,
         identifiable=identifiable,
+        reasons=reasons,
         loss=loss,
-        iterations=it,
-        converged=converged,
-        stats_fit=stats(fit_mask),
-        stats_heldout=stats(test_mask),
-        counts=campaign.select(sel).counts(),
+        iterations=its,
+        converged=conv,
+        stages=[{"start": r[1], "loss": r[0], "stages": r[5]} for r in results],
+        starts=[{"start": r[1], "loss": r[0]} for r in results],
+        same_loss=same,
+        stats_fit=stats(~held_sel),
+        stats_heldout=stats(held_sel),
+        counts=campaign.select(fit_mask).counts(),
+        excluded={"held out (whole tests)": int(test_mask.sum())},
+        wake=wake_info,
+        predicted=pred,
+        mask=sel,
+        heldout=held_sel,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _set_w_T(c: Coefficients, table: Table) -> Coefficients:
+    return Coefficients(w_T=table, longitudinal=c.longitudinal, lateral=c.lateral, torque=c.torque)
+
+
+@dataclasses.dataclass
+class CampaignFit:
+    """Per-ukc fits of a campaign, with pooled statistics (the paper's Tables 2 and 3)."""
+
+    coefficients: CoefficientsByUKC
+    per_ukc: dict
+    stats_fit: dict
+    stats_heldout: dict
+    n_samples: int
+    torque_model: str
+    seconds: float
+    schedule: str = "graduated"
+
+
+def fit_campaign(
+    ship: Ship,
+    campaign: Campaign,
+    *,
+    ukc=None,
+    heldout_fraction: float = 0.2,
+    seed: int = 0,
+    progress=None,
+    **options,
+) -> CampaignFit:
+    """Fit one coefficient set per ukc of the campaign (options as :func:`fit_ukc`), held-out split by test_id.
+
+    ``progress``: a callable given a message per ukc (e.g. ``print``).
+    """
+    t0 = time.perf_counter()
+    levels = (
+        sorted({float(x) for x in np.unique(campaign.ukc)}, reverse=True)
+        if ukc is None
+        else [float(x) for x in np.atleast_1d(ukc)]
+    )
+    held = heldout_mask(campaign, heldout_fraction, seed) if heldout_fraction else np.zeros(len(campaign), bool)
+    torque_model = options.get("torque_model", "5.3")
+    lengths = [int((np.isclose(campaign.ukc, u) & ~held).sum()) for u in levels]
+    length = max(lengths)
+    start = options.get("start")
+    layout = start_coefficients(ship, start, ukc=levels[0], knot_step_deg=options.get("knot_step_deg", 15.0))
+    problem = _Problem(
+        ship, layout, torque_model=torque_model, smoothness=options.get("smoothness", 0.01), huber=options.get("huber")
+    )
+    per = {}
+    for u in levels:
+        res = fit_ukc(ship, campaign, ukc=u, heldout=held, _problem=problem, _length=length, **options)
+        per[u] = res
+        if progress is not None:
+            progress(
+                f"ukc {u:g}: loss {res.loss:.5g} after {res.iterations} iterations, "
+                f"held-out R2 "
+                + ", ".join(f"{k} {res.stats_heldout.get(k, {}).get('r2', float('nan')):.4f}" for k in FORCES)
+                + f" ({res.seconds:.1f} s)"
+            )
+    # pooled statistics over all ukc
+    pred = np.full((3, len(campaign)), np.nan)
+    for res in per.values():
+        pred[:, res.mask] = res.predicted
+    in_fit = np.zeros(len(campaign), bool)
+    for u in levels:
+        in_fit |= np.isclose(campaign.ukc, u)
+
+    def pooled(mask):
+        if not mask.any():
+            return {}
+        return {k: regression_stats(pred[i][mask], getattr(campaign, k)[mask]) for i, k in enumerate(FORCES)}
+
+    coeffs = CoefficientsByUKC(ukc=tuple(levels), sets=tuple(per[u].coefficients for u in levels))
+    return CampaignFit(
+        coefficients=coeffs,
+        per_ukc=per,
+        stats_fit=pooled(in_fit & ~held),
+        stats_heldout=pooled(in_fit & held),
+        n_samples=int(in_fit.sum()),
+        torque_model=torque_model,
+        seconds=time.perf_counter() - t0,
+        schedule=options.get("schedule", "graduated"),
     )

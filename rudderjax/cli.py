@@ -1,4 +1,4 @@
-"""Command line: ``rudderjax forcemap``, ``rudderjax sweep FILE``, ``rudderjax steer --case CASE`` (each ``--out DIR``)."""
+"""Command line: ``rudderjax forcemap``, ``sweep FILE``, ``steer --case``, ``campaign``, ``fit CAMPAIGN`` (each ``--out``)."""
 
 from __future__ import annotations
 
@@ -72,6 +72,36 @@ def _campaign(args) -> int:
     return 0
 
 
+def _fit(args) -> int:
+    from .calibration import SCHEDULES, fit_campaign
+    from .campaign import load_campaign
+    from .coefficients import load_coefficients
+    from .fitreport import write_fit_report
+    from .ship import load_ship
+
+    ship = load_ship(args.ship)
+    campaign = load_campaign(args.campaign)
+    start = {"null": "null", "ship": None}.get(args.start) if args.start in ("null", "ship") else load_coefficients(args.start)
+    if args.schedule not in SCHEDULES:
+        raise InputError(f"--schedule must be one of {list(SCHEDULES)}")
+    levels = sorted({float(u) for u in campaign.ukc}, reverse=True) if not args.ukc else args.ukc
+    tests = len(set(campaign.test_id.tolist()))
+    print(f"rudderjax fit: {campaign.source}: {len(campaign)} samples in {tests} tests, ukc {levels}; ship {ship.name}")
+    fit = fit_campaign(
+        ship, campaign, ukc=levels, heldout_fraction=args.heldout, seed=args.seed, progress=lambda m: print("  " + m, flush=True),
+        start=start, knot_step_deg=args.knot_step, smoothness=args.smoothness, huber=args.huber,
+        torque_model=args.torque_model, schedule=args.schedule, second_start=not args.no_second_start,
+    )  # fmt: skip
+    for f in write_fit_report(fit, campaign, ship, args.out):
+        print(f"wrote {f}")
+    for split, stats in (("fit", fit.stats_fit), ("held out", fit.stats_heldout)):
+        print(f"  {split}: " + ", ".join(f"{k} R2 {s['r2']:.5f} slope {s['slope']:.4f}" for k, s in stats.items()))
+    bad = [u for u, r in fit.per_ukc.items() if not r.same_loss]
+    if bad:
+        print(f"  note: at ukc {bad} the two starts did not reach the same loss (a local minimum); the lower is kept")
+    return 0
+
+
 def main(argv=None) -> int:
     import jax
 
@@ -112,6 +142,24 @@ def main(argv=None) -> int:
     ca.add_argument("--seed", type=int, default=0)
     ca.add_argument("--q4-oscillation", type=float, default=0.0, help="Fig. 11 lateral-force oscillation amplitude")
     ca.add_argument("--null", nargs="*", default=[], help="coefficients set to their null value, e.g. lateral.uplift")
+    fi = sub.add_parser(
+        "fit", formatter_class=fmt, help="calibrate every coefficient against a captive-test campaign (CSV or Parquet)"
+    )
+    fi.add_argument("campaign", help="campaign file (format: README, 'Captive-test campaigns')")
+    fi.add_argument("--ship", default="kcs", help="built-in ship or ship TOML")
+    fi.add_argument("--out", required=True, help="output folder (coefficients.json, report.json, report.md, PNG)")
+    fi.add_argument("--ukc", type=float, nargs="*", default=None, help="ukc values to fit (default: all in the campaign)")
+    fi.add_argument(
+        "--start", default="ship", help="start: 'ship' (its coefficients), 'null' (plain model) or a coefficient file"
+    )
+    fi.add_argument("--no-second-start", action="store_true", help="skip the second start (the local-minimum check)")
+    fi.add_argument("--schedule", default="graduated", help="fit schedule: graduated, paper or joint")
+    fi.add_argument("--knot-step", type=float, default=15.0, help="uniform knot spacing added to every table [deg]")
+    fi.add_argument("--smoothness", type=float, default=0.01, help="weight of the second-difference penalty")
+    fi.add_argument("--huber", type=float, default=None, help="Huber threshold on normalised residuals (default: least squares)")
+    fi.add_argument("--heldout", type=float, default=0.2, help="fraction of tests held out (by test_id)")
+    fi.add_argument("--seed", type=int, default=0, help="seed of the held-out split")
+    fi.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12"])
     args = parser.parse_args(argv)
     try:
         if args.command == "forcemap":
@@ -122,6 +170,8 @@ def main(argv=None) -> int:
             return _steer(args)
         if args.command == "campaign":
             return _campaign(args)
+        if args.command == "fit":
+            return _fit(args)
     except InputError as e:
         print(f"rudderjax: error: {e}", file=sys.stderr)
         return 2

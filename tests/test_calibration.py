@@ -1,12 +1,34 @@
-"""Calibration (first part): Levenberg-Marquardt fit of every coefficient, held-out statistics."""
+"""Calibration: the thrust identity for w_T, recovery of the true coefficients within their standard
+errors, held-out statistics, the local-minimum check, Huber against outliers, unmeasured components,
+the report and the command line."""
+
+import dataclasses
+import json
 
 import numpy as np
 import pytest
 
 import rudderjax as rj
-from rudderjax.calibration import fit_ukc, heldout_mask, regression_stats
-from rudderjax.coefficients import null_coefficients
+from rudderjax import calibration as cal
+from rudderjax.calibration import fit_campaign, fit_ukc, heldout_mask, regression_stats, relayout, wake_from_thrust
+from rudderjax.cli import main
+from rudderjax.coefficients import load_coefficients
+from rudderjax.fitreport import write_fit_report
+from rudderjax.sensitivity import parameters
 from rudderjax.synthetic import generate_campaign
+
+
+@pytest.fixture(scope="module")
+def small_1():
+    """Small campaign at ukc 1.0, 2 % noise (the recovery case)."""
+    return generate_campaign(rj.load_ship("kcs"), size="small", noise=0.02, seed=1, ukc=(1.0,))
+
+
+@pytest.fixture(scope="module")
+def recovery(small_1):
+    kcs = rj.load_ship("kcs")
+    held = heldout_mask(small_1, 0.2)
+    return fit_ukc(kcs, small_1, start="null", heldout=held)
 
 
 def test_regression_stats_are_the_papers_trend_line():
@@ -25,19 +47,134 @@ def test_heldout_split_is_by_test_and_seeded(kcs):
     np.testing.assert_array_equal(m, heldout_mask(c, 0.25, seed=4))
 
 
-def test_fit_from_poor_start_predicts_heldout_tests(kcs):
-    """From the plain model (constant K_m, zeta, w_T, one k_H, no uplift, no torque terms) the joint fit
-    of all tables reaches held-out R^2 >= 0.99 for F_X, F_Y and >= 0.97 for F_Q on 2 % noise."""
-    camp = generate_campaign(kcs, size="small", noise=0.02, seed=1, ukc=(1.0,))
-    held = heldout_mask(camp, 0.2)
-    start = null_coefficients(eta=0.7, K_m=0.5, zeta=0.9, w_T=0.2, k_H=0.6)
-    res = fit_ukc(kcs, camp, start=start, heldout=held)
-    assert res.converged
+def test_wake_from_thrust_recovers_w_T_exactly_without_noise(kcs):
+    camp = generate_campaign(kcs, size="small", noise=0.0, ukc=(1.0,))
+    layout = cal.start_coefficients(kcs, "null").w_T
+    table, info = wake_from_thrust(kcs, camp, layout)
+    truth = kcs.coefficients[1.0].w_T
+    # per sample: (4.1) solved for eps gives the true w_T(eps*)
+    np.testing.assert_allclose(info["w_T"], np.asarray(truth(info["eps_star"])), atol=1e-4)
+    # the table at the knots the thrust identifies
+    ok = info["identified"]
+    assert ok.sum() >= 5
+    np.testing.assert_allclose(np.asarray(table.values)[ok], np.asarray(truth(np.asarray(table.knots)))[ok], atol=2e-3)
+    # every left-out sample is counted with its reason
+    n0 = int(np.sum(camp.n == 0))
+    assert info["excluded"]["n = 0 (no loading angle to solve for)"] == n0
+    assert info["used"] + sum(info["excluded"].values()) == len(camp)
+
+
+def test_recovery_within_standard_errors_and_heldout_r2(kcs, recovery):
+    """2 % noise, start from the plain model: every identifiable value within 3 standard errors of the
+    truth (and most within 2), held-out R^2 >= 0.99 (F_X, F_Y) and >= 0.97 (F_Q)."""
+    res = recovery
+    truth = np.asarray(parameters(relayout(res.coefficients, kcs.coefficients[1.0]))[0])
+    ok = res.identifiable
+    assert ok.sum() >= 40
+    z = (res.theta[ok] - truth[ok]) / res.stderr[ok]
+    assert np.all(np.abs(z) < 3.0), sorted(zip(np.abs(z), np.asarray(res.names)[ok]))[-5:]
+    assert np.mean(np.abs(z) < 2.0) >= 0.9
     h = res.stats_heldout
     assert h["F_X"]["r2"] >= 0.99 and h["F_Y"]["r2"] >= 0.99 and h["F_Q"]["r2"] >= 0.97, h
     for k in ("F_X", "F_Y", "F_Q"):
         assert abs(h[k]["slope"] - 1) < 0.05
-    # the fitted set is a usable coefficient set
-    f = rj.rudder_forces(kcs, res.coefficients, u=0.5, v=0.0, r=0.0, n=5.0, delta=10.0)
-    assert np.isfinite(float(f.F_Y))
-    assert res.identifiable.any() and (~res.identifiable).any()  # a small campaign does not fix every knot
+    # the non-identifiable ones carry a reason
+    assert set(res.reasons) == {n for n, i in zip(res.names, ok) if not i}
+    assert any("not used by torque model 5.3" in v for v in res.reasons.values())
+
+
+def test_poor_start_reaches_the_loss_of_the_truth(recovery):
+    """The graduated schedule from the plain model ends at the loss of the fit started at the truth."""
+    losses = {s["start"]: s["loss"] for s in recovery.starts}
+    assert set(losses) == {"null", "ship coefficients"}
+    assert recovery.same_loss
+    assert losses["null"] == pytest.approx(losses["ship coefficients"], rel=1e-3)
+    assert recovery.loss == min(losses.values())
+
+
+def test_local_minimum_is_reported_not_hidden(kcs, small_1):
+    """A fit that stops in a local minimum (the 'joint' schedule from the plain model, no graduated
+    smoothing) is caught by the second start: same_loss is False, the lower loss is kept, the report says so."""
+    held = heldout_mask(small_1, 0.2)
+    res = fit_ukc(kcs, small_1, start="null", heldout=held, schedule="joint")
+    losses = [s["loss"] for s in res.starts]
+    assert res.loss == min(losses)
+    assert res.same_loss == (max(losses) - min(losses) <= 1e-3 * min(losses))
+    assert not res.same_loss  # measured: 2.33 from the plain model against 0.41 from the truth
+    fit = cal.CampaignFit(
+        coefficients=rj.CoefficientsByUKC(ukc=(1.0,), sets=(res.coefficients,)),
+        per_ukc={1.0: res},
+        stats_fit={},
+        stats_heldout={},
+        n_samples=len(small_1),
+        torque_model="5.3",
+        seconds=res.seconds,
+        schedule="joint",
+    )
+    from rudderjax.fitreport import _markdown, report_dict
+
+    doc = report_dict(fit)
+    assert doc["fit"]["ukc"]["1.0"]["same_loss"] is False
+    assert "did NOT reach the same loss" in _markdown(doc, fit, campaign_name="c", ship_name="kcs")
+
+
+def test_huber_resists_outliers(kcs):
+    camp = generate_campaign(kcs, size="small", noise=0.01, seed=5, ukc=(1.0,))
+    rng = np.random.default_rng(0)
+    bad = rng.choice(len(camp), size=len(camp) // 25, replace=False)
+    F_Y = camp.F_Y.copy()
+    F_Y[bad] += 0.5 * np.std(F_Y) * rng.choice([-1, 1], bad.size)
+    dirty = dataclasses.replace(camp, F_Y=F_Y)
+    truth = np.asarray(parameters(cal.start_coefficients(kcs, None))[0])
+    err = {}
+    for huber in (None, 0.05):
+        res = fit_ukc(kcs, dirty, start=None, second_start=False, schedule="joint", huber=huber)
+        ok = res.identifiable & np.array([n.startswith("lateral.") for n in res.names])
+        err[huber] = np.sqrt(np.mean((res.theta[ok] - truth[ok]) ** 2))
+    assert err[0.05] < 0.5 * err[None], err
+
+
+def test_unmeasured_torque_is_left_out_and_counted(kcs):
+    camp = generate_campaign(kcs, size="small", noise=0.02, seed=2, ukc=(1.0,))
+    F_Q = camp.F_Q.copy()
+    gone = np.char.find(camp.test_id.astype(str), "drift") >= 0
+    F_Q[gone] = np.nan
+    res = fit_ukc(kcs, dataclasses.replace(camp, F_Q=F_Q), start=None, second_start=False, schedule="joint", max_iter=15)
+    assert res.counts["F_Q"]["not_measured"] == int(gone.sum())
+    assert res.counts["F_X"]["not_measured"] == 0
+    assert res.stats_fit["F_Q"]["n"] == int((~gone).sum())
+    assert np.isfinite(res.loss)
+
+
+def test_fit_command_writes_report_and_a_coefficient_file_forcemap_accepts(kcs, tmp_path, capsys):
+    camp_file = tmp_path / "c.csv"
+    args = ["campaign", "--ship", "kcs", "--size", "small", "--ukc", "1.0", "0.2", "--seed", "3", "--out", str(camp_file)]
+    assert main(args) == 0
+    out = tmp_path / "fit"
+    assert main(["fit", str(camp_file), "--ship", "kcs", "--out", str(out), "--no-second-start", "--schedule", "joint"]) == 0
+    for f in ("coefficients.json", "report.json", "report.md", "scatter.png", "tables.png", "residuals.png"):
+        assert (out / f).is_file(), f
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["n_samples"] == 760 and doc["coefficients"] == "coefficients.json"
+    for part in ("components", "heldout"):
+        assert set(doc[part]) == {"F_X", "F_Y", "F_Q"}
+        for s in doc[part].values():
+            assert {"slope", "intercept", "r2", "rmse"} <= set(s)
+    assert set(doc["per_ukc"]) == {"1.0", "0.2"} and set(doc["per_ukc"]["0.2"]) == {"F_X", "F_Y", "F_Q"}
+    assert doc["components"]["F_Y"]["r2"] > 0.99
+    coeffs = load_coefficients(out / "coefficients.json")
+    assert set(coeffs.ukc) == {1.0, 0.2}
+    assert main(["forcemap", "--ship", "kcs", "--coefficients", str(out / "coefficients.json"), "--ukc", "0.2",
+                 "--eps-step", "30", "--delta-step", "35", "--out", str(tmp_path / "fm")]) == 0  # fmt: skip
+    assert (tmp_path / "fm" / "forcemap.nc").is_file()
+
+
+def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
+    camp = generate_campaign(kcs, size="small", noise=0.02, seed=3, ukc=(0.5, 0.1))
+    messages = []
+    fit = fit_campaign(kcs, camp, start=None, second_start=False, schedule="joint", max_iter=20, progress=messages.append)
+    assert fit.coefficients.ukc == (0.5, 0.1) and len(messages) == 2
+    n_fit = sum(r.stats_fit["F_Y"]["n"] for r in fit.per_ukc.values())
+    assert fit.stats_fit["F_Y"]["n"] == n_fit
+    files = write_fit_report(fit, camp, kcs, tmp_path / "r", truth=kcs.coefficients)
+    assert all(f.is_file() for f in files)

@@ -1,0 +1,132 @@
+"""Benchmark of the calibration: rudderjax's Levenberg-Marquardt (jax.jacfwd Jacobians) against
+scipy.optimize.least_squares with a finite-difference Jacobian, on the same problem, in one run.
+
+The problem: one ukc of a synthetic KCS campaign (2 % noise), every table value, eta and delta0 free
+(the "joint" schedule: one Levenberg-Marquardt run), the same reparameterised residual vector, the
+same start. scipy gets the *jitted* JAX residual function, so the comparison measures the Jacobian
+strategy and the optimiser, not Python against XLA. Time to same loss: the wall time until the
+optimiser first evaluates a loss within 1e-6 (relative) of rudderjax's final loss, compilation
+included for rudderjax; where scipy never gets there its final loss and total time are printed and
+the ratio is a lower bound. Also printed: the cost of one reverse-mode gradient of the loss, and of
+one forward-mode Jacobian, relative to one loss evaluation.
+
+Run:  python benchmarks/bench_fit.py [--size small|paper] [--start ship|null] [--method trf|lm]
+Needs scipy (pip install -e ".[bench]").
+"""
+
+import argparse
+import sys
+import time
+
+import jax
+
+
+def best_of(fn, repeat=5):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--size", default="small", choices=["small", "paper"])
+    ap.add_argument("--start", default="ship", choices=["ship", "null"])
+    ap.add_argument("--method", default="trf", choices=["trf", "lm"])
+    ap.add_argument("--ukc", type=float, default=1.0)
+    args = ap.parse_args(argv)
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+    import numpy as np
+    import scipy
+    from scipy.optimize import least_squares
+
+    import rudderjax as rj
+    from rudderjax import calibration as cal
+    from rudderjax.synthetic import generate_campaign
+
+    ship = rj.load_ship("kcs")
+    camp = generate_campaign(ship, size=args.size, noise=0.02, seed=1, ukc=(args.ukc,))
+    start = None if args.start == "ship" else "null"
+    print(f"campaign: {len(camp)} samples at ukc {args.ukc} ({args.size}); start: {args.start}; scipy {scipy.__version__}")
+
+    # rudderjax: the joint schedule, one start, compile included
+    t0 = time.perf_counter()
+    res = cal.fit_ukc(ship, camp, ukc=args.ukc, start=start, second_start=False, schedule="joint", max_iter=200)
+    t_rj = time.perf_counter() - t0
+    target = res.loss
+    print(f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations, {t_rj:.2f} s (compile included)")
+
+    # the same residual vector for scipy
+    c0 = cal.start_coefficients(ship, start, ukc=args.ukc)
+    problem = cal._Problem(ship, c0, torque_model="5.3", smoothness=0.01, huber=None)
+    sub = camp.select(np.isclose(camp.ukc, args.ukc))
+    pts, meas, w, sub = cal._arrays(sub, np.ones(len(sub), bool), len(sub))
+    scale = np.asarray([np.nanstd(getattr(sub, k)) for k in cal.FORCES])
+    if res.wake["source"].startswith("thrust"):
+        c0 = cal._set_w_T(c0, cal.wake_from_thrust(ship, sub, c0.w_T, smoothness=0.01)[0])
+    names = problem.names
+    free = ~cal._matches(names, [t for t in ("torque.c_P_alpha", "torque.F_Q_eps")])
+    if res.wake["source"].startswith("thrust"):
+        wi = np.flatnonzero(cal._matches(names, ("w_T",)))
+        free[wi[res.wake["identified"]]] = False
+    args_j = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 1.0))
+    z_all = problem.inverse(np.asarray(rj.sensitivity.parameters(c0)[0]))
+    idx = np.flatnonzero(free)
+    loss0 = float(np.sum(np.asarray(problem.residuals(jnp.asarray(z_all), *args_j)) ** 2))
+    trace = []
+    t_start = [0.0]
+
+    def fun(y):
+        z = z_all.copy()
+        z[idx] = y
+        r = np.asarray(problem.residuals(jnp.asarray(z), *args_j))
+        trace.append((time.perf_counter() - t_start[0], float(r @ r)))
+        return r
+
+    fun(z_all[idx])  # compile outside the timing (a favour to scipy)
+    trace.clear()
+    t_start[0] = time.perf_counter()
+    opts = dict(jac="2-point", method=args.method, x_scale="jac", max_nfev=200000, xtol=1e-12, ftol=1e-12)
+    out = least_squares(fun, z_all[idx], **opts)
+    t_sp = time.perf_counter() - t_start[0]
+    loss_sp = float(np.sum(out.fun**2))
+    reached = [t for t, ls in trace if ls <= target * (1 + 1e-6)]
+    print(
+        f"scipy least_squares ({args.method}, 2-point): final loss {loss_sp:.8g}, {out.nfev} residual evaluations, "
+        f"{t_sp:.2f} s; start loss {loss0:.6g}"
+    )
+    if reached:
+        print(f"time to rudderjax's loss: scipy {reached[0]:.2f} s, rudderjax {t_rj:.2f} s -> ratio {reached[0] / t_rj:.1f}x")
+    else:
+        print(f"scipy never reached rudderjax's loss; ratio > {t_sp / t_rj:.1f}x (scipy's whole run / rudderjax)")
+
+    # gradient and Jacobian cost relative to one loss evaluation
+    z = jnp.asarray(res_z := problem.inverse(res.theta))
+    del res_z
+
+    def loss(zz):
+        r = problem.residuals(zz, *args_j)
+        return r @ r
+
+    loss_j = jax.jit(loss)
+    grad_j = jax.jit(jax.grad(loss))
+    jac_j = problem.jacobian
+    loss_j(z).block_until_ready()
+    grad_j(z).block_until_ready()
+    jac_j(z, *args_j).block_until_ready()
+    t_l = best_of(lambda: loss_j(z).block_until_ready(), 20)
+    t_g = best_of(lambda: grad_j(z).block_until_ready(), 20)
+    t_J = best_of(lambda: jac_j(z, *args_j).block_until_ready(), 5)
+    print(f"one loss {t_l * 1e3:.2f} ms; reverse-mode gradient {t_g * 1e3:.2f} ms = {t_g / t_l:.1f}x a loss")
+    print(
+        f"forward-mode Jacobian ({len(names)} parameters) {t_J * 1e3:.1f} ms = {t_J / t_l:.0f}x a loss "
+        f"(a 2-point finite-difference Jacobian costs {idx.size + 1} losses)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,280 @@
+"""What a calibration writes: the fitted coefficients, ``report.json``, a markdown report and plots.
+
+``report.json`` (all statistics are the paper's Tables 2/3: the regression of modelled on measured,
+F_mod = slope F_meas + intercept, its R^2, and the rmse in N or N m)::
+
+    {"n_samples": N,
+     "components": {"F_X": {"slope", "intercept", "r2", "rmse", "n"}, "F_Y": {...}, "F_Q": {...}},
+     "per_ukc": {"1.0": {"F_X": {...}, ...}, ...},          # fitting samples
+     "heldout": {...same shape as components...},            # held-out tests (out of sample)
+     "heldout_per_ukc": {...same shape as per_ukc...},
+     "coefficients": "coefficients.json",                    # accepted by forcemap and sweep
+     "fit": {"torque_model", "schedule", "seconds", "ukc": {"1.0": {"loss", "iterations",
+             "converged", "starts": [{"start", "loss"}], "same_loss", "stages", "counts",
+             "excluded", "wake": {"source", "used", "excluded"}, "identifiable", "not_identifiable":
+             {name: reason}}}}}
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .campaign import FORCES, Campaign
+from .coefficients import save_coefficients
+from .kinematics import apparent_loading_angle, drift_angle
+from .plots import _plt
+
+__all__ = ["write_fit_report", "ukc_key"]
+
+_UNITS = {"F_X": "N", "F_Y": "N", "F_Q": "N m"}
+
+
+def ukc_key(u: float) -> str:
+    """The ukc as a report key: "1.0", "0.5", "0.2", "0.1"."""
+    return repr(float(u))
+
+
+def _clean(x):
+    """JSON-safe copy (NaN -> None, numpy -> python)."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not np.isfinite(x) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
+    """The content of ``report.json`` for a :class:`rudderjax.calibration.CampaignFit`."""
+    per_ukc = {ukc_key(u): r.stats_fit for u, r in fit.per_ukc.items()}
+    held = {ukc_key(u): r.stats_heldout for u, r in fit.per_ukc.items()}
+    details = {}
+    for u, r in fit.per_ukc.items():
+        wake = {k: v for k, v in r.wake.items() if k in ("source", "used", "excluded")}
+        details[ukc_key(u)] = {
+            "loss": r.loss,
+            "iterations": r.iterations,
+            "converged": r.converged,
+            "starts": r.starts,
+            "same_loss": r.same_loss,
+            "stages": r.stages,
+            "counts": r.counts,
+            "excluded": r.excluded,
+            "wake": wake,
+            "identifiable": int(np.sum(r.identifiable)),
+            "parameters": len(r.names),
+            "not_identifiable": r.reasons,
+            "seconds": r.seconds,
+        }
+    return _clean(
+        {
+            "n_samples": fit.n_samples,
+            "components": fit.stats_fit,
+            "per_ukc": per_ukc,
+            "heldout": fit.stats_heldout,
+            "heldout_per_ukc": held,
+            "coefficients": coefficients_file,
+            "fit": {"torque_model": fit.torque_model, "schedule": fit.schedule, "seconds": fit.seconds, "ukc": details},
+        }
+    )
+
+
+def _scatter(fit, campaign: Campaign, path):
+    plt = _plt()
+    levels = list(fit.per_ukc)
+    fig, axes = plt.subplots(3, len(levels), figsize=(3.2 * len(levels), 9), squeeze=False)
+    for j, u in enumerate(levels):
+        r = fit.per_ukc[u]
+        sub = campaign.select(r.mask)
+        for i, k in enumerate(FORCES):
+            ax = axes[i, j]
+            meas, mod = getattr(sub, k), r.predicted[i]
+            for sel, colour, label in ((~r.heldout, "0.6", "fitted"), (r.heldout, "C3", "held out")):
+                ax.plot(meas[sel], mod[sel], ".", ms=2, color=colour, label=label)
+            lim = np.nanmax(np.abs(meas)) * 1.05 if np.isfinite(meas).any() else 1.0
+            ax.plot([-lim, lim], [-lim, lim], "k-", lw=0.6)
+            s = r.stats_heldout.get(k) or r.stats_fit.get(k, {})
+            ax.set_title(f"ukc {u:g}, {k}: R2 {s.get('r2', float('nan')):.4f}", fontsize=9)
+            ax.set_xlabel(f"measured {k} [{_UNITS[k]}]", fontsize=8)
+            ax.set_ylabel(f"modelled {k} [{_UNITS[k]}]", fontsize=8)
+    axes[0, 0].legend(fontsize=7, markerscale=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _tables(fit, path, truth=None):
+    plt = _plt()
+    r0 = next(iter(fit.per_ukc.values()))
+    groups = list(dict.fromkeys(nm.split("@")[0] for nm in r0.names if "@" in nm))
+    groups = [
+        g for g in groups if any(r.identifiable[[nm.split("@")[0] == g for nm in r.names]].any() for r in fit.per_ukc.values())
+    ]
+    ncol = 4
+    nrow = max(1, -(-len(groups) // ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4 * ncol, 2.6 * nrow), squeeze=False)
+    for ax in axes.ravel()[len(groups) :]:
+        ax.axis("off")
+    for ax, g in zip(axes.ravel(), groups):
+        for c, (u, r) in enumerate(fit.per_ukc.items()):
+            sel = np.asarray([nm.split("@")[0] == g for nm in r.names])
+            knots = np.asarray([float(nm.split("@")[1][:-3]) for nm in np.asarray(r.names)[sel]])
+            th, se, ok = r.theta[sel], r.stderr[sel], r.identifiable[sel]
+            colour = f"C{c}"
+            ax.plot(knots, th, "-", color=colour, lw=1, label=f"ukc {u:g}")
+            band = np.where(np.isfinite(se), 2 * se, np.nan)
+            ax.fill_between(knots, th - band, th + band, where=ok, color=colour, alpha=0.25, lw=0)
+            ax.plot(knots[~ok], th[~ok], "x", color=colour, ms=3)
+            if truth is not None:
+                from .calibration import relayout
+                from .model import select_coefficients
+                from .sensitivity import parameters
+
+                t = np.asarray(parameters(relayout(r.coefficients, select_coefficients(truth, u)))[0])[sel]
+                ax.plot(knots, t, "k--", lw=0.8, label="truth" if c == 0 else None)
+        ax.set_title(g, fontsize=9)
+        ax.set_xlim(-180, 180)
+        ax.set_xticks([-180, -90, 0, 90, 180])
+        ax.tick_params(labelsize=7)
+    axes.ravel()[0].legend(fontsize=7)
+    fig.suptitle("fitted tables (knot in deg), +-2 standard errors where identifiable, x: not identifiable", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _residuals(fit, campaign: Campaign, ship, path):
+    plt = _plt()
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8.5), squeeze=False)
+    for c, (u, r) in enumerate(fit.per_ukc.items()):
+        sub = campaign.select(r.mask)
+        eps = np.rad2deg(np.asarray(apparent_loading_angle(sub.u, sub.n, D_P=float(ship.propeller.D_P))))
+        beta = np.rad2deg(np.asarray(drift_angle(sub.u, sub.v)))
+        for i, k in enumerate(FORCES):
+            res = r.predicted[i] - getattr(sub, k)
+            for j, (x, lab) in enumerate(((eps, "eps* [deg]"), (sub.delta, "delta [deg]"), (beta, "beta [deg]"))):
+                ax = axes[i, j]
+                ax.plot(x, res, ".", ms=1.5, color=f"C{c}", label=f"ukc {u:g}" if i == j == 0 else None)
+                ax.axhline(0, color="k", lw=0.5)
+                ax.set_xlabel(lab, fontsize=8)
+                ax.set_ylabel(f"{k} modelled - measured [{_UNITS[k]}]", fontsize=8)
+                ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7, markerscale=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _markdown(doc, fit, *, campaign_name, ship_name):
+    lines = [
+        f"# Calibration report: {campaign_name}",
+        "",
+        f"Ship `{ship_name}`, torque model ({fit.torque_model}), schedule `{doc['fit']['schedule']}`, "
+        f"{doc['n_samples']} samples, {fit.seconds:.1f} s. Fitted coefficients: `{doc['coefficients']}`.",
+        "",
+        "## Modelled against measured (the paper's Tables 2 and 3)",
+        "",
+        "Trend line F_mod = slope F_meas + intercept, its R^2, and the rmse, over the fitting samples and",
+        "over the held-out tests (out of sample).",
+        "",
+        "| ukc | split | component | slope | intercept | R^2 | rmse | n |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def rows(ukc, split, stats):
+        for k in FORCES:
+            s = stats.get(k)
+            if s:
+                cells = (
+                    ukc,
+                    split,
+                    k,
+                    f"{s['slope']:.4f}",
+                    f"{s['intercept']:.4g}",
+                    f"{s['r2']:.5f}",
+                    f"{s['rmse']:.4g}",
+                    s["n"],
+                )
+                lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+
+    rows("all", "fit", doc["components"])
+    rows("all", "held out", doc["heldout"])
+    for key in doc["per_ukc"]:
+        rows(key, "fit", doc["per_ukc"][key])
+        rows(key, "held out", doc["heldout_per_ukc"][key])
+    lines += ["", "## Starts, stages and identifiability", ""]
+    for key, d in doc["fit"]["ukc"].items():
+        starts = ", ".join(f"{s['start']}: {s['loss']:.6g}" for s in d["starts"])
+        verdict = (
+            "both starts reached the same loss"
+            if d["same_loss"]
+            else "**the starts did NOT reach the same loss: a local minimum; the lower is reported**"
+        )
+        lines += [
+            f"### ukc {key}",
+            "",
+            f"- final loss {d['loss']:.6g} after {d['iterations']} iterations; starts: {starts}; {verdict}.",
+            f"- w_T: {d['wake']['source']}"
+            + (f", {d['wake'].get('used', 0)} samples used" if "used" in d["wake"] else "")
+            + "".join(f"; left out: {v} ({k})" for k, v in d["wake"].get("excluded", {}).items()),
+            "- samples per component: "
+            + ", ".join(f"{k} {v['used']} used, {v['not_measured']} not measured" for k, v in d["counts"].items())
+            + "".join(f"; {v} {k}" for k, v in d["excluded"].items()),
+            f"- {d['identifiable']} of {d['parameters']} values identifiable (standard error < 5 % of max(|value|, 0.05)).",
+            "",
+            "| stage | loss | iterations | directions |",
+            "|---|---|---|---|",
+        ]
+        for s in d["stages"][0]["stages"]:
+            lines.append(f"| {s['stage']} | {s['loss']:.6g} | {s['iterations']} | {s['free']} |")
+        reasons = {}
+        for name, why in d["not_identifiable"].items():
+            kind = (
+                why.split(":")[0]
+                if why.startswith("no data")
+                else "standard error too large"
+                if why.startswith("standard")
+                else why
+            )
+            reasons.setdefault(kind, []).append(name)
+        lines += ["", "Not identifiable from this campaign (by reason):", ""]
+        for kind, names in reasons.items():
+            shown = ", ".join(names[:12]) + (f", ... ({len(names)} in all)" if len(names) > 12 else "")
+            lines.append(f"- {kind}: {shown}")
+        lines.append("")
+    lines += [
+        "## Figures",
+        "",
+        "![modelled vs measured](scatter.png)",
+        "",
+        "![fitted tables](tables.png)",
+        "",
+        "![residuals](residuals.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_fit_report(fit, campaign: Campaign, ship, out_dir, *, truth=None) -> list:
+    """Write coefficients.json, report.json, report.md, scatter.png, tables.png, residuals.png to ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    coef = save_coefficients(out / "coefficients.json", fit.coefficients)
+    doc = report_dict(fit, coefficients_file=coef.name)
+    (out / "report.json").write_text(json.dumps(doc, indent=1))
+    _scatter(fit, campaign, out / "scatter.png")
+    _tables(fit, out / "tables.png", truth=truth)
+    _residuals(fit, campaign, ship, out / "residuals.png")
+    md = _markdown(doc, fit, campaign_name=Path(campaign.source).name or "campaign", ship_name=ship.name)
+    (out / "report.md").write_text(md)
+    return [coef, out / "report.json", out / "report.md", out / "scatter.png", out / "tables.png", out / "residuals.png"]
