@@ -52,16 +52,21 @@ def main(argv=None):
     start = None if args.start == "ship" else "null"
     print(f"campaign: {len(camp)} samples at ukc {args.ukc} ({args.size}); start: {args.start}; scipy {scipy.__version__}")
 
-    # rudderjax: the joint schedule, one start, compile included
-    t0 = time.perf_counter()
-    res = cal.fit_ukc(ship, camp, ukc=args.ukc, start=start, second_start=False, schedule="joint", max_iter=200)
-    t_rj = time.perf_counter() - t0
-    target = res.loss
-    print(f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations, {t_rj:.2f} s (compile included)")
-
-    # the same residual vector for scipy
+    # rudderjax: the joint schedule, one start; first call compiles, the second reuses the compilation
     c0 = cal.start_coefficients(ship, start, ukc=args.ukc)
     problem = cal._Problem(ship, c0, torque_model="5.3", smoothness=0.01, huber=None)
+    opts = dict(ukc=args.ukc, start=start, second_start=False, schedule="joint", max_iter=200, _problem=problem)
+    t0 = time.perf_counter()
+    res = cal.fit_ukc(ship, camp, **opts)
+    t_cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = cal.fit_ukc(ship, camp, **opts)
+    t_rj = time.perf_counter() - t0
+    target = res.loss
+    print(
+        f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations; {t_rj:.2f} s compiled "
+        f"({t_cold:.2f} s on the first call, compilation included); {problem.pattern[3]} Jacobian colours"
+    )
     sub = camp.select(np.isclose(camp.ukc, args.ukc))
     pts, meas, w, sub = cal._arrays(sub, np.ones(len(sub), bool), len(sub))
     scale = np.asarray([np.nanstd(getattr(sub, k)) for k in cal.FORCES])
@@ -99,9 +104,15 @@ def main(argv=None):
         f"{t_sp:.2f} s; start loss {loss0:.6g}"
     )
     if reached:
-        print(f"time to rudderjax's loss: scipy {reached[0]:.2f} s, rudderjax {t_rj:.2f} s -> ratio {reached[0] / t_rj:.1f}x")
+        print(
+            f"time to rudderjax's loss: scipy {reached[0]:.2f} s, rudderjax {t_rj:.2f} s -> ratio {reached[0] / t_rj:.1f}x "
+            f"({reached[0] / t_cold:.1f}x against rudderjax's first call with compilation)"
+        )
     else:
-        print(f"scipy never reached rudderjax's loss; ratio > {t_sp / t_rj:.1f}x (scipy's whole run / rudderjax)")
+        print(
+            f"scipy never reached rudderjax's loss; ratio > {t_sp / t_rj:.1f}x (scipy's whole run / rudderjax), "
+            f"> {t_sp / t_cold:.1f}x against rudderjax's first call"
+        )
 
     # gradient and Jacobian cost relative to one loss evaluation
     z = jnp.asarray(res_z := problem.inverse(res.theta))
@@ -113,17 +124,20 @@ def main(argv=None):
 
     loss_j = jax.jit(loss)
     grad_j = jax.jit(jax.grad(loss))
-    jac_j = problem.jacobian
+    problem.set_pattern(pts, free)
     loss_j(z).block_until_ready()
     grad_j(z).block_until_ready()
-    jac_j(z, *args_j).block_until_ready()
+    problem.jacobian(z, *args_j)
+    problem.jacobian_dense(z, *args_j).block_until_ready()
     t_l = best_of(lambda: loss_j(z).block_until_ready(), 20)
     t_g = best_of(lambda: grad_j(z).block_until_ready(), 20)
-    t_J = best_of(lambda: jac_j(z, *args_j).block_until_ready(), 5)
+    t_J = best_of(lambda: problem.jacobian(z, *args_j), 5)
+    t_D = best_of(lambda: problem.jacobian_dense(z, *args_j).block_until_ready(), 5)
     print(f"one loss {t_l * 1e3:.2f} ms; reverse-mode gradient {t_g * 1e3:.2f} ms = {t_g / t_l:.1f}x a loss")
     print(
-        f"forward-mode Jacobian ({len(names)} parameters) {t_J * 1e3:.1f} ms = {t_J / t_l:.0f}x a loss "
-        f"(a 2-point finite-difference Jacobian costs {idx.size + 1} losses)"
+        f"Jacobian ({idx.size} free of {len(names)} parameters): coloured forward mode {t_J * 1e3:.1f} ms = "
+        f"{t_J / t_l:.0f}x a loss, "
+        f"dense jax.jacfwd {t_D * 1e3:.1f} ms = {t_D / t_l:.0f}x; a 2-point finite-difference one costs {idx.size + 1} losses"
     )
     return 0
 

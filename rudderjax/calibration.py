@@ -440,7 +440,8 @@ class _Problem:
             r = (model(z, pts) - meas) / scale[:, None] * w
             if huber is not None:  # sqrt of the Huber loss, sign kept: least squares on it is Huber
                 a = jnp.abs(r)
-                r = jnp.sign(r) * jnp.sqrt(jnp.where(a <= huber, a * a, 2 * huber * a - huber * huber))
+                tail = jnp.sign(r) * jnp.sqrt(jnp.maximum(2 * huber * a - huber * huber, huber * huber))
+                r = jnp.where(a <= huber, r, tail)  # no sqrt at r = 0, where its derivative is not finite
             theta = _forward(z, kind)
             reg = (
                 smoothness * smooth_factor * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]])
@@ -449,11 +450,97 @@ class _Problem:
             )
             return jnp.concatenate([r.ravel(), reg])
 
+        def compressed(z, seeds, *args):
+            # one forward-mode pass per colour: the columns of a colour never share a row
+            return jax.vmap(lambda t: jax.jvp(lambda zz: residuals(zz, *args), (z,), (t,))[1], out_axes=1)(seeds.T)
+
+        self.ship = ship
         self.model = jax.jit(model)
         self.residuals = jax.jit(residuals)
-        self.jacobian = jax.jit(jax.jacfwd(residuals))
+        self.jacobian_dense = jax.jit(jax.jacfwd(residuals))
+        self._compressed = jax.jit(compressed)
         self.forward = lambda z: np.asarray(_forward(jnp.asarray(z), kind))
         self.inverse = lambda theta: _inverse(theta, self.kind)
+        self.pattern = None
+
+    def set_pattern(self, pts, columns):
+        """Colour the Jacobian for the operating points ``pts`` (5 x N): only ``columns`` (bool) are computed."""
+        S = _sparsity(self.names, self.layout, pts, self.ship, self.smooth)
+        S[:, ~np.asarray(columns, bool)] = False
+        colour = _colour(S)
+        n_colours = int(colour.max()) + 1 if colour.size else 0
+        width = max(8, -(-n_colours // 8) * 8)  # padded: one compilation for nearby colour counts
+        seeds = np.zeros((len(self.names), width))
+        on = colour >= 0
+        seeds[np.flatnonzero(on), colour[on]] = 1.0
+        self.pattern = (S, colour, jnp.asarray(seeds), n_colours)
+
+    def jacobian(self, z, *args):
+        """The residual Jacobian (rows x parameters), from the coloured forward passes; columns outside
+        the pattern's ``columns`` are zero."""
+        S, colour, seeds, _ = self.pattern
+        Jc = np.asarray(self._compressed(jnp.asarray(z), seeds, *args))
+        return np.where(S, Jc[:, np.maximum(colour, 0)], 0.0)
+
+
+_TABLE_ARGUMENT = {"K_m": 4, "zeta": "eps", "uplift": "eps", "w_T": "eps", "c_P_eps": "eps", "F_Q_eps": "eps"}
+_TABLE_ARGUMENT.update({"k_Hv": "beta", "F_Q_beta": "beta", "k_Hr": "gamma", "F_Q_gamma": "gamma", "c_P_alpha": None})
+_COMPONENT_ROWS = {"w_T": (0, 1, 2), "longitudinal": (0,), "lateral": (1, 2), "torque": (2,)}
+
+
+def _sparsity(names, layout, pts, ship, smooth):
+    """Which residual rows each parameter can change: a table value only the samples whose argument
+    (delta, eps*, beta or gamma: data, not parameters) lies between its neighbouring knots, in the
+    components its set feeds (longitudinal: F_X; lateral: F_Y, F_Q; torque: F_Q; w_T: all); c_P(alpha),
+    whose argument moves with the parameters, and the scalars every sample of their components."""
+    pts = np.asarray(pts)
+    u, v, r, n, delta = pts
+    args = {
+        4: delta,
+        "eps": np.asarray(apparent_loading_angle(jnp.asarray(u), jnp.asarray(n), D_P=float(ship.propeller.D_P))),
+        "beta": np.arctan2(-v, u),
+        "gamma": np.arctan2(0.5 * r * float(ship.L_pp), u),
+    }
+    N = u.size
+    S = np.zeros((3 * N + len(smooth), len(names)), bool)
+    position = {}
+    for i, nm in enumerate(names):
+        group = nm.split("@")[0]
+        comps = _COMPONENT_ROWS["w_T" if group == "w_T" else group.split(".")[0]]
+        support = np.ones(N, bool)
+        if "@" in nm and _TABLE_ARGUMENT[_field(nm)] is not None:
+            knots = np.asarray(_table_of(layout, group).knots)
+            j = position[group] = position.get(group, -1) + 1
+            m = knots.size
+            if m > 2:
+                lo, hi = knots[(j - 1) % m], knots[(j + 1) % m]
+                width = (hi - lo) % (2 * np.pi)
+                support = (args[_TABLE_ARGUMENT[_field(nm)]] - lo) % (2 * np.pi) <= width + 1e-9
+        for c in comps:
+            S[c * N : (c + 1) * N, i] = support
+    for row, idx in enumerate(smooth):
+        S[3 * N + row, idx] = True
+    return S
+
+
+def _colour(S):
+    """Greedy colouring of the columns of the pattern S: columns of one colour share no row (-1: empty column)."""
+    colour = np.full(S.shape[1], -1)
+    used = []  # rows covered by each colour
+    order = np.argsort(-S.sum(axis=0), kind="stable")
+    for i in order:
+        col = S[:, i]
+        if not col.any():
+            continue
+        for c, rows in enumerate(used):
+            if not (rows & col).any():
+                colour[i] = c
+                rows |= col
+                break
+        else:
+            colour[i] = len(used)
+            used.append(col.copy())
+    return colour
 
 
 def _directions(names, free, tied):
@@ -619,6 +706,7 @@ def fit_ukc(
         comp = np.asarray([k in st.components for k in FORCES], float)
         stage_args.append(tuple(jnp.asarray(a) for a in (pts, meas, w * m[None, :] * comp[:, None], scale, st.smoothing)))
     full_args = stage_args[-1]
+    problem.set_pattern(pts, base_free)
 
     results = []
     for label, c in starts:

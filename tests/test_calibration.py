@@ -178,3 +178,21 @@ def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
     assert fit.stats_fit["F_Y"]["n"] == n_fit
     files = write_fit_report(fit, camp, kcs, tmp_path / "r", truth=kcs.coefficients)
     assert all(f.is_file() for f in files)
+
+
+@pytest.mark.parametrize("torque_model, huber", [("5.3", None), ("5.12", 0.05)])
+def test_coloured_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
+    """The compressed (coloured) forward-mode Jacobian the fit uses equals jax.jacfwd, padded rows included."""
+    import jax.numpy as jnp
+
+    c = cal.start_coefficients(kcs, None)
+    prob = cal._Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber)
+    pts, meas, w, sub = cal._arrays(small_1, np.ones(len(small_1), bool), len(small_1) + 7)
+    scale = np.asarray([np.nanstd(getattr(sub, k)) for k in cal.FORCES])
+    args = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 3.0))
+    z = prob.inverse(np.asarray(parameters(c)[0])) + 0.1 * np.random.default_rng(0).standard_normal(len(prob.names))
+    prob.set_pattern(pts, np.ones(len(prob.names), bool))
+    assert prob.pattern[3] < len(prob.names) / 5  # far fewer forward passes than parameters
+    dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args))
+    assert np.all(np.isfinite(dense))
+    np.testing.assert_allclose(prob.jacobian(z, *args), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
