@@ -36,6 +36,7 @@ def main(argv=None):
     ap.add_argument("--start", default="ship", choices=["ship", "null"])
     ap.add_argument("--method", default="trf", choices=["trf", "lm"])
     ap.add_argument("--ukc", type=float, default=1.0)
+    ap.add_argument("--scipy-limit", type=float, default=600.0, help="stop scipy after this many seconds")
     args = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
@@ -59,13 +60,16 @@ def main(argv=None):
     t0 = time.perf_counter()
     res = cal.fit_ukc(ship, camp, **opts)
     t_cold = time.perf_counter() - t0
+    problem.trace = []
     t0 = time.perf_counter()
     res = cal.fit_ukc(ship, camp, **opts)
-    t_rj = time.perf_counter() - t0
+    t_fit = time.perf_counter() - t0
     target = res.loss
+    lm_trace, problem.trace = problem.trace, None
+    t_rj = next(t for t, ls in lm_trace if ls <= target * (1 + 1e-6))  # the optimiser loop alone
     print(
-        f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations; {t_rj:.2f} s compiled "
-        f"({t_cold:.2f} s on the first call, compilation included); {problem.pattern[3]} Jacobian colours"
+        f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations; optimiser loop {t_rj:.2f} s, whole fit_ukc "
+        f"{t_fit:.2f} s compiled ({t_cold:.2f} s on the first call, compilation included); {problem.pattern[3]} Jacobian colours"
     )
     sub = camp.select(np.isclose(camp.ukc, args.ukc))
     pts, meas, w, sub = cal._arrays(sub, np.ones(len(sub), bool), len(sub))
@@ -82,31 +86,40 @@ def main(argv=None):
     idx = np.flatnonzero(free)
     loss0 = float(np.sum(np.asarray(problem.residuals(jnp.asarray(z_all), *args_j)) ** 2))
     trace = []
-    t_start = [0.0]
+    t_start = [time.perf_counter()]
 
     def fun(y):
         z = z_all.copy()
         z[idx] = y
         r = np.asarray(problem.residuals(jnp.asarray(z), *args_j))
         trace.append((time.perf_counter() - t_start[0], float(r @ r)))
+        if len(trace) % 2000 == 0:
+            best = min(ls for _, ls in trace)
+            print(f"  scipy: {len(trace)} residual evaluations, {trace[-1][0]:.1f} s, best loss {best:.8g}", flush=True)
+        if trace[-1][0] > args.scipy_limit:
+            raise TimeoutError
         return r
 
     fun(z_all[idx])  # compile outside the timing (a favour to scipy)
     trace.clear()
     t_start[0] = time.perf_counter()
     opts = dict(jac="2-point", method=args.method, x_scale="jac", max_nfev=200000, xtol=1e-12, ftol=1e-12)
-    out = least_squares(fun, z_all[idx], **opts)
+    try:
+        out = least_squares(fun, z_all[idx], **opts)
+        loss_sp, nfev, note = float(np.sum(out.fun**2)), out.nfev, ""
+    except TimeoutError:
+        loss_sp, nfev, note = min(ls for _, ls in trace), len(trace), f" (stopped at the {args.scipy_limit:g} s limit)"
     t_sp = time.perf_counter() - t_start[0]
-    loss_sp = float(np.sum(out.fun**2))
     reached = [t for t, ls in trace if ls <= target * (1 + 1e-6)]
     print(
-        f"scipy least_squares ({args.method}, 2-point): final loss {loss_sp:.8g}, {out.nfev} residual evaluations, "
-        f"{t_sp:.2f} s; start loss {loss0:.6g}"
+        f"scipy least_squares ({args.method}, 2-point): final loss {loss_sp:.8g}, {nfev} residual evaluations, "
+        f"{t_sp:.2f} s{note}; start loss {loss0:.6g}"
     )
     if reached:
         print(
-            f"time to rudderjax's loss: scipy {reached[0]:.2f} s, rudderjax {t_rj:.2f} s -> ratio {reached[0] / t_rj:.1f}x "
-            f"({reached[0] / t_cold:.1f}x against rudderjax's first call with compilation)"
+            f"time to rudderjax's loss, optimiser loops: scipy {reached[0]:.2f} s, rudderjax {t_rj:.2f} s -> ratio "
+            f"{reached[0] / t_rj:.1f}x; against the whole fit_ukc {reached[0] / t_fit:.1f}x compiled, "
+            f"{reached[0] / t_cold:.2f}x on its first call (compilation included)"
         )
     else:
         print(

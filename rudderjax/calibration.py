@@ -462,6 +462,7 @@ class _Problem:
         self.forward = lambda z: np.asarray(_forward(jnp.asarray(z), kind))
         self.inverse = lambda theta: _inverse(theta, self.kind)
         self.pattern = None
+        self.trace = None  # a list to record (seconds since the start of each LM run, loss) per accepted step
 
     def set_pattern(self, pts, columns):
         """Colour the Jacobian for the operating points ``pts`` (5 x N): only ``columns`` (bool) are computed."""
@@ -571,8 +572,12 @@ def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
     lam, converged, it = 1e-3, False, 0
     if P.shape[1] == 0:
         return z, loss, 0, True
+    select = np.all(P.sum(axis=0) == 1) and np.all(P.max(axis=0) == 1)
+    cols = np.argmax(P, axis=0)  # used when every direction is one parameter: a column selection
+    t0 = time.perf_counter()
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
-        J = np.asarray(problem.jacobian(jnp.asarray(z), *args)) @ P
+        J = problem.jacobian(jnp.asarray(z), *args)
+        J = J[:, cols] if select else J @ P
         g = J.T @ r
         H = J.T @ J
         d = np.diag(H) + 1e-12 * max(float(np.max(np.diag(H))), 1e-300)
@@ -590,6 +595,8 @@ def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
             break
         improvement = (loss - loss_new) / max(loss, 1e-300)
         z, r, loss = z_new, r_new, loss_new
+        if problem.trace is not None:
+            problem.trace.append((time.perf_counter() - t0, loss))
         lam = max(lam / 3.0, 1e-9)
         if improvement < tol:
             converged = True
