@@ -143,7 +143,11 @@ paper's quadrant order first) and "joint" (everything at once) can stop in a wor
 which the second start then reports."""
 STAGES = SCHEDULES["graduated"]
 
-_TORQUE_TABLES = {"2.9": (), "5.3": ("c_P_eps", "F_Q_beta", "F_Q_gamma"), "5.12": ("c_P_alpha", "F_Q_eps")}
+_TORQUE_TABLES = {
+    "2.9": (),
+    "5.3": ("c_P_eps", "F_Q_beta", "F_Q_gamma"),
+    "5.12": ("c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"),  # (5.12) keeps the drift and yaw terms of (5.3)
+}
 
 
 def torque_tables_used(torque_model: str) -> tuple:
