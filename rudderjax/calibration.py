@@ -147,6 +147,7 @@ _TORQUE_TABLES = {
     "2.9": (),
     "5.3": ("c_P_eps", "F_Q_beta", "F_Q_gamma"),
     "5.12": ("c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"),  # (5.12) keeps the drift and yaw terms of (5.3)
+    "combined": ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"),
 }
 
 

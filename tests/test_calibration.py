@@ -205,7 +205,7 @@ def test_torque_tables_used_match_the_model(kcs):
     c = kcs.coefficients[1.0]
     pts = (np.array([0.5, -0.3, 0.4]), np.array([0.05, -0.02, 0.0]), np.array([0.01, 0.0, -0.02]), np.array([5.0, 4.0, -3.0]))
     delta = np.deg2rad(np.array([10.0, -20.0, 5.0]))
-    for model in ("2.9", "5.3", "5.12"):
+    for model in ("2.9", "5.3", "5.12", "combined"):
         g = jax.grad(lambda cc, m=model: rj.evaluate(kcs, cc, *pts, delta, torque_model=m).F_Q.sum())(c)
         used = {f"torque.{f}" for f in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps")
                 if np.any(np.asarray(getattr(g.torque, f).values) != 0)}  # fmt: skip

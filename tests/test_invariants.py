@@ -193,3 +193,27 @@ def test_torque_terms_follow_5_3_and_5_12(kcs):
     want = base + F_Y * float(t.c_P_alpha(f512.alpha)) * ch + drift + yaw + prop
     assert float(f512.F_Q) == pytest.approx(want, rel=1e-12)
     assert abs(drift) > 1e-4 * abs(base) and abs(yaw) > 1e-4 * abs(base) and abs(prop) > 1e-4 * abs(base)
+
+
+def test_combined_torque_model_reduces_to_5_3_and_5_12(kcs):
+    """'combined' is (5.3) where c_P(alpha) = F_Q(eps*) = 0 and (5.12) where c_P(eps*) = 0."""
+    import equinox as eqx
+
+    from rudderjax.tables import Table
+
+    c = kcs.coefficients[1.0]
+    extra = (Table.from_degrees([-180, 0, 90], [0.02, -0.05, 0.03]), Table.constant(1e-3), Table.constant(0.01))
+    t = eqx.tree_at(lambda x: (x.torque.c_P_alpha, x.torque.F_Q_eps, x.torque.F_Q_beta), c, extra)
+    u, v, r, n, d = (
+        np.array([0.5, -0.3]),
+        np.array([0.05, 0.01]),
+        np.array([0.01, -0.02]),
+        np.array([5.0, 4.0]),
+        np.array([0.2, -0.3]),
+    )
+    no_512 = eqx.tree_at(lambda x: (x.torque.c_P_alpha, x.torque.F_Q_eps), t, (Table.constant(0.0), Table.constant(0.0)))
+    no_53 = eqx.tree_at(lambda x: x.torque.c_P_eps, t, Table.constant(0.0))
+    np.testing.assert_allclose(rj.evaluate(kcs, no_512, u, v, r, n, d, torque_model="combined").F_Q,
+                               rj.evaluate(kcs, no_512, u, v, r, n, d, torque_model="5.3").F_Q, rtol=1e-13)  # fmt: skip
+    np.testing.assert_allclose(rj.evaluate(kcs, no_53, u, v, r, n, d, torque_model="combined").F_Q,
+                               rj.evaluate(kcs, no_53, u, v, r, n, d, torque_model="5.12").F_Q, rtol=1e-13)  # fmt: skip
