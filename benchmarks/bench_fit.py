@@ -17,17 +17,12 @@ Needs scipy (pip install -e ".[bench]").
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import jax
 
-
-def best_of(fn, repeat=5):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from timing import best_of  # noqa: E402
 
 
 def main(argv=None):

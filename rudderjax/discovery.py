@@ -157,16 +157,21 @@ def _bins(sub: Campaign, ship: Ship):
     return out
 
 
+def _squares(pred, sub: Campaign):
+    """Per measured component: (name, measured mask, squared residual / sd^2, NaN where not measured)."""
+    for i, k in enumerate(FORCES):
+        meas = getattr(sub, k)
+        ok = np.isfinite(meas)
+        if ok.sum() >= 2:
+            yield k, ok, np.where(ok, ((pred[i] - np.where(ok, meas, 0.0)) / np.std(meas[ok])) ** 2, np.nan)
+
+
 def localise(pred, sub: Campaign, ship: Ship, *, top: int = 8):
     """Bins that carry most of the residual sum of squares, per component (share of that component's SS)."""
     bins = _bins(sub, ship)
     rows = []
-    for i, k in enumerate(FORCES):
-        meas = getattr(sub, k)
-        ok = np.isfinite(meas)
-        if ok.sum() < 2:
-            continue
-        res2 = np.where(ok, ((pred[i] - np.where(ok, meas, 0.0)) / np.std(meas[ok])) ** 2, 0.0)
+    for k, ok, res2 in _squares(pred, sub):
+        res2 = np.where(ok, res2, 0.0)
         total = float(res2.sum()) or 1.0
         for name, m in bins.items():
             cnt = int((m & ok).sum())
@@ -187,12 +192,7 @@ def localise(pred, sub: Campaign, ship: Ship, *, top: int = 8):
 def _unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05):
     """Bins whose mean squared residual is above ``factor`` x the median per-test mean square."""
     rows = []
-    for i, k in enumerate(FORCES):
-        meas = getattr(sub, k)
-        ok = np.isfinite(meas)
-        if ok.sum() < 2:
-            continue
-        res2 = np.where(ok, ((pred[i] - np.where(ok, meas, 0.0)) / np.std(meas[ok])) ** 2, np.nan)
+    for k, ok, res2 in _squares(pred, sub):
         per_test = [np.nanmean(res2[sub.test_id == t]) for t in np.unique(sub.test_id)]
         ref = float(np.nanmedian(per_test))
         total = float(np.nansum(res2)) or 1.0
