@@ -156,12 +156,29 @@ def torque_tables_used(torque_model: str) -> tuple:
     return tuple(f"torque.{t}" for t in _TORQUE_TABLES[torque_model])
 
 
-def heldout_mask(campaign: Campaign, fraction: float = 0.2, seed: int = 0) -> np.ndarray:
-    """Samples of the held-out tests: a test is held out when the hash of (seed, test_id) falls below ``fraction``."""
+def _hash(seed, tid):
+    return int(hashlib.sha256(f"{seed}:{tid}".encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
+
+
+def heldout_mask(campaign: Campaign, fraction: float = 0.2, seed: int = 0, *, by_type: bool = False) -> np.ndarray:
+    """Samples of the held-out tests, whole tests only.
+
+    A test is held out when the hash of (seed, test_id) falls below ``fraction``. With ``by_type``,
+    the split is stratified instead: within each test type (and ukc), the ceil(fraction x count)
+    tests with the lowest hashes are held out, so that every kind of test is represented.
+    """
     out = np.zeros(len(campaign), bool)
-    for tid in np.unique(campaign.test_id):
-        h = int(hashlib.sha256(f"{seed}:{tid}".encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
-        if h < fraction:
+    if not by_type:
+        for tid in np.unique(campaign.test_id):
+            if _hash(seed, tid) < fraction:
+                out[campaign.test_id == tid] = True
+        return out
+    keys = {}
+    for tid, tt, u in zip(campaign.test_id, campaign.test_type, campaign.ukc):
+        keys.setdefault((tt, float(u)), set()).add(tid)
+    for tids in keys.values():
+        tids = sorted(tids, key=lambda t: _hash(seed, t))
+        for tid in tids[: int(np.ceil(fraction * len(tids)))] if fraction > 0 else []:
             out[campaign.test_id == tid] = True
     return out
 

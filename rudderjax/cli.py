@@ -1,4 +1,4 @@
-"""Command line: ``rudderjax forcemap``, ``sweep FILE``, ``steer --case``, ``campaign``, ``fit CAMPAIGN`` (each ``--out``)."""
+"""Command line: ``rudderjax forcemap | sweep | steer | campaign | fit | discover`` (each ``--out DIR``)."""
 
 from __future__ import annotations
 
@@ -102,6 +102,32 @@ def _fit(args) -> int:
     return 0
 
 
+def _discover(args) -> int:
+    from .campaign import load_campaign
+    from .discovery import discover, write_discovery_report
+    from .ship import load_ship
+
+    ship = load_ship(args.ship)
+    campaign = load_campaign(args.campaign)
+    print(
+        f"rudderjax discover: {campaign.source}: {len(campaign)} samples; ship {ship.name}; "
+        f"base: plain + {args.base or 'nothing'}"
+    )
+    try:
+        report = discover(
+            ship, campaign, base=tuple(args.base), ukc=args.ukc, heldout_fraction=args.heldout, seed=args.seed,
+            alpha=args.alpha, progress=lambda m: print("  " + m, flush=True),
+        )  # fmt: skip
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    for f in write_discovery_report(report, ship, args.out):
+        print(f"wrote {f}")
+    print(f"  named: {report['final'] or 'nothing'}; held-out gap {report['gap_base']:.4f} -> {report['gap_final']:.4f}")
+    for u in report["unexplained"]:
+        print(f"  unexplained: {u['where']} ({u['share']:.0%} of the residual)")
+    return 0
+
+
 def main(argv=None) -> int:
     import jax
 
@@ -160,6 +186,17 @@ def main(argv=None) -> int:
     fi.add_argument("--heldout", type=float, default=0.2, help="fraction of tests held out (by test_id)")
     fi.add_argument("--seed", type=int, default=0, help="seed of the held-out split")
     fi.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12"])
+    di = sub.add_parser(
+        "discover", formatter_class=fmt, help="find the effects the model misses in a campaign (score tests, refits, report)"
+    )
+    di.add_argument("campaign", help="campaign file")
+    di.add_argument("--ship", default="kcs", help="built-in ship or ship TOML")
+    di.add_argument("--base", nargs="*", default=[], help="effects already in the base model (default: the plain model)")
+    di.add_argument("--ukc", type=float, default=None, help="ukc to study (default: the largest in the campaign)")
+    di.add_argument("--heldout", type=float, default=0.2, help="fraction of tests held out (by test_id)")
+    di.add_argument("--seed", type=int, default=0, help="seed of the held-out split")
+    di.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level of the score tests")
+    di.add_argument("--out", required=True, help="output folder (report.json, report.md, residual_maps.png)")
     args = parser.parse_args(argv)
     try:
         if args.command == "forcemap":
@@ -172,6 +209,8 @@ def main(argv=None) -> int:
             return _campaign(args)
         if args.command == "fit":
             return _fit(args)
+        if args.command == "discover":
+            return _discover(args)
     except InputError as e:
         print(f"rudderjax: error: {e}", file=sys.stderr)
         return 2

@@ -16,9 +16,14 @@ it, refit, and show the gap shrink (the paper's own method, made systematic).
    p < alpha / (number of candidates) (Bonferroni). Why the score test: it asks of every candidate the
    same question -- would the data pull this effect's parameters away from their null? -- at the cost
    of one Jacobian, so that all candidates are ranked before any is fitted.
-4. **Confirm** the best significant candidate by refitting with it: it is added only if the
-   Bayesian information criterion of the fit falls and the held-out gap shrinks; otherwise the next
-   significant one is tried.
+4. **Confirm** by refitting: the leading significant candidates (``confirm_top``, by the score) are
+   each refitted; a candidate counts only if the Bayesian information criterion of the fit falls and
+   the held-out gap shrinks by at least ``min_gain`` (5 %) and by at least ``min_excess_share`` (half)
+   of its excess over the noise (:func:`noise_gap`): an effect that only nibbles at a disagreement it
+   does not explain is not named. Of those, the one with the lowest BIC is added. The score test is
+   a local statement at the null; the refit decides between effects that can mimic each other
+   (zeta(eps*) in quadrant 4 against the uplift, c_P(alpha) against c_P(eps*)), and BIC prefers the
+   one with fewer parameters when both fit as well.
 5. **Repeat** until no candidate is significant and confirmed. What is left is reported as
    *unexplained* where a bin's mean squared residual is well above the noise level (5 x the median
    over tests), never attributed to an effect that did not help.
@@ -44,7 +49,7 @@ from .kinematics import quadrant
 from .sensitivity import parameters
 from .ship import Ship
 
-__all__ = ["ParameterIndex", "discover", "write_discovery_report", "score_tests", "gap"]
+__all__ = ["ParameterIndex", "discover", "write_discovery_report", "score_tests", "gap", "plain_coefficients"]
 
 _STEPS = (100.0, 10.0, 1.0)
 
@@ -70,6 +75,17 @@ class ParameterIndex:
         return np.asarray(self._knots.get(group, []))
 
 
+def plain_coefficients(ship: Ship, ukc: float = 1.0, *, K_m: float = 0.605, zeta: float = 0.956, k_H: float = 0.5):
+    """The plain model as a truth for synthetic studies: constant K_m, zeta, one k_H, eta = D_P/b,
+    delta0 = 0, no uplift, no torque terms, and the ship's w_T(eps*) (the thrust measures it)."""
+    from .coefficients import Coefficients, null_coefficients
+    from .model import select_coefficients
+
+    p = null_coefficients(eta=float(ship.propeller.D_P / ship.rudder.height), K_m=K_m, zeta=zeta, k_H=k_H)
+    w_T = select_coefficients(ship.coefficients, ukc).w_T
+    return Coefficients(w_T=w_T, longitudinal=p.longitudinal, lateral=p.lateral, torque=p.torque)
+
+
 def _matrix(pairs, p):
     P = np.zeros((p, len(pairs)))
     for k, (idx, w) in enumerate(pairs):
@@ -84,6 +100,20 @@ def gap(pred, meas):
         ok = np.isfinite(meas[i])
         if ok.sum() > 1:
             terms.append(np.mean(((pred[i][ok] - meas[i][ok]) / np.std(meas[i][ok])) ** 2))
+    return float(np.sqrt(np.mean(terms)))
+
+
+def noise_gap(pred, meas, test_id):
+    """The gap the noise alone would leave: per component, the median over tests of the mean squared
+    normalised residual, pooled as :func:`gap` pools. A disagreement confined to some tests leaves it
+    near the noise level."""
+    terms = []
+    for i in range(3):
+        ok = np.isfinite(meas[i])
+        if ok.sum() > 1:
+            r2 = ((pred[i] - np.where(ok, meas[i], 0.0)) / np.std(meas[i][ok])) ** 2
+            per = [np.mean(r2[ok & (test_id == t)]) for t in np.unique(test_id[ok])]
+            terms.append(np.median(per))
     return float(np.sqrt(np.mean(terms)))
 
 
@@ -221,6 +251,9 @@ def discover(
     max_steps: int = 6,
     smoothness: float = 0.01,
     max_iter: int = 40,
+    confirm_top: int = 3,
+    min_gain: float = 0.05,
+    min_excess_share: float = 0.5,
     progress=None,
 ) -> dict:
     """Run the workflow (module docstring) at one ukc; returns the report as a dict (see :func:`write_discovery_report`)."""
@@ -232,7 +265,7 @@ def discover(
             raise ValueError(f"unknown base effect {b!r}; the library has {list(EFFECTS)}")
     candidates = [c for c in (candidates or EFFECTS) if c not in base]
     sel = np.isclose(campaign.ukc, ukc)
-    held = heldout_mask(campaign, heldout_fraction, seed) & sel
+    held = heldout_mask(campaign, heldout_fraction, seed, by_type=True) & sel  # every kind of test in both splits
     fit_mask = sel & ~held
     layout = start_coefficients(ship, "null", ukc=ukc)
     problem = _Problem(ship, layout, torque_model="combined", smoothness=smoothness, huber=None)
@@ -278,6 +311,7 @@ def discover(
             "loss": loss,
             "bic": float(bic),
             "gap": gap(pred_held, hmeas),
+            "noise_gap": noise_gap(pred_held, hmeas, hsub.test_id),
             "pred": pred_fit,
             "pred_held": pred_held,
         }
@@ -303,12 +337,16 @@ def discover(
         threshold = alpha / max(len(remaining), 1)
         significant = [c for c in ranked if scores[c]["p_value"] < threshold]
         say("  scores: " + ", ".join(f"{c} z={scores[c]['z']:.1f}" for c in ranked[:5]))
-        accepted = None
-        for c in significant:
+        # refit the leading significant candidates; keep the one with the lowest BIC among those that
+        # also shrink the held-out gap by at least min_gain (a fitted effect that does not help is never named)
+        trials = {}
+        for c in significant[:confirm_top]:
             trial = fit([*active, c])
-            if trial["bic"] < current["bic"] and trial["gap"] < current["gap"]:
-                accepted = (c, trial)
-                break
+            excess = max(current["gap"] - current["noise_gap"], 0.0)  # the part of the gap above the noise
+            helps = trial["gap"] < (1 - min_gain) * current["gap"] and current["gap"] - trial["gap"] >= min_excess_share * excess
+            if trial["bic"] < current["bic"] and helps:
+                trials[c] = trial
+                continue
             report["rejected"].append(
                 {
                     "effect": c,
@@ -319,9 +357,10 @@ def discover(
                 }
             )
             say(f"  {c}: significant but not confirmed (gap {current['gap']:.4f} -> {trial['gap']:.4f})")
-        if accepted is None:
+        if not trials:
             break
-        c, trial = accepted
+        c = min(trials, key=lambda k: trials[k]["bic"])
+        trial = trials[c]
         e = EFFECTS[c]
         report["steps"].append(
             {

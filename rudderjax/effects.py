@@ -12,9 +12,10 @@ with ``"null"``), so every table starts constant and a direction's null is its z
 Kinds of direction:
 
 * *shape* (``contrasts``): the knot values of a table minus their mean (m - 1 directions); the
-  level stays with the base's constant. K_m(delta), zeta(eps*), k_Hv(beta).
+  level stays with the base's constant. K_m(delta), zeta(eps*).
 * *table* (``knots``): every knot value on its own: the table's null is a fixed value (uplift 1,
-  torque tables 0) or it comes apart from a shared constant (k_Hr).
+  torque tables 0), or it comes apart from a shared constant (k_Hr), or every knot but an anchor
+  (k_Hv(beta) with k_Hv(0) = the shared k_H).
 * *scalar*: eta, delta0.
 
 Adding an effect is one :func:`register` call here with a function that returns its directions.
@@ -24,9 +25,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import numpy as np
 
-__all__ = ["Effect", "EFFECTS", "register", "base_directions", "effect_directions", "effect_names"]
+from .tables import Table
+
+__all__ = ["Effect", "EFFECTS", "register", "base_directions", "effect_directions", "effect_names", "with_effect"]
 
 _SETS = ("longitudinal", "lateral")
 
@@ -44,6 +48,9 @@ class Effect:
             directions; ``index(group)`` gives the parameter indices of a coefficient (e.g.
             "lateral.K_m") in knot order; ``separate``: whether the longitudinal and lateral sets are
             apart (``separate_xy`` active).
+        example: ``example(c, amplitude) -> Coefficients``: ``c`` (a plain set) with the effect
+            present at a nominal shape times ``amplitude`` (1 = the nominal size); used to hide the
+            effect in synthetic campaigns and to measure detection limits.
     """
 
     name: str
@@ -51,19 +58,110 @@ class Effect:
     description: str
     where: str
     build: object
+    example: object = None
 
 
 EFFECTS: dict = {}
 
 
-def register(name, section, description, where):
-    """Decorator: register the direction builder of an effect under ``name``."""
+def register(name, section, description, where, example):
+    """Decorator: register the direction builder of an effect under ``name`` with its ``example``."""
 
     def deco(build):
-        EFFECTS[name] = Effect(name=name, section=section, description=description, where=where, build=build)
+        EFFECTS[name] = Effect(name=name, section=section, description=description, where=where, build=build, example=example)
         return build
 
     return deco
+
+
+_GRID = np.arange(-180.0, 180.0, 15.0)
+
+
+def _table(f):
+    """A table on a 15 deg grid from f(angle in rad)."""
+    return Table.from_degrees(_GRID, [float(f(np.deg2rad(k))) for k in _GRID])
+
+
+def _both(field):
+    return lambda c: (getattr(c.longitudinal, field), getattr(c.lateral, field))
+
+
+def _set_both(c, field, value):
+    return eqx.tree_at(_both(field), c, (value, value))
+
+
+def with_effect(c, name: str, amplitude: float = 1.0):
+    """``c`` with effect ``name`` present (its nominal example shape times ``amplitude``)."""
+    if name not in EFFECTS:
+        raise ValueError(f"unknown effect {name!r}; the library has {list(EFFECTS)}")
+    return EFFECTS[name].example(c, float(amplitude))
+
+
+def _ex_km(c, A):
+    K0 = float(np.mean(np.asarray(c.lateral.K_m.values)))
+    return _set_both(c, "K_m", _table(lambda d: K0 * (1 + 0.25 * A * np.cos(2 * d))))
+
+
+def _ex_sep(c, A):
+    K0 = float(np.mean(np.asarray(c.longitudinal.K_m.values)))
+    eta = float(np.asarray(c.longitudinal.eta))
+    return eqx.tree_at(
+        lambda x: (x.longitudinal.K_m, x.longitudinal.eta),
+        c,
+        (Table.constant(K0 * (1 + 0.25 * A)), np.asarray(eta * (1 - 0.1 * A))),
+    )
+
+
+def _ex_wake(c, A):
+    z0 = float(np.mean(np.asarray(c.lateral.zeta.values)))
+    # largest at |eps*| = 45 and 135 deg, where the propeller is loaded and the thrust fixes w_T
+    return _set_both(c, "zeta", _table(lambda e: z0 * (1 + 0.3 * A * np.sin(2 * e))))
+
+
+def _ex_eta(c, A):
+    return _set_both(c, "eta", np.asarray(float(np.asarray(c.lateral.eta)) * (1 - 0.15 * A)))
+
+
+def _ex_delta0(c, A):
+    return _set_both(c, "delta0", np.asarray(np.deg2rad(2.0 * A)))
+
+
+def _ex_kHv(c, A):
+    k0 = float(np.mean(np.asarray(c.lateral.k_Hv.values)))
+    return _set_both(c, "k_Hv", _table(lambda b: k0 * (1 + A * np.sin(b) ** 2)))
+
+
+def _ex_kHr(c, A):
+    k0 = float(np.mean(np.asarray(c.lateral.k_Hr.values)))
+    return _set_both(c, "k_Hr", _table(lambda g: k0 * (1 + 0.5 * A + A * np.sin(g) ** 2)))
+
+
+def _ex_uplift(c, A):
+    # the shape of the default (README): a bump over -25 deg < eps* < 0 peaking at 1 + 0.5 A at -12.5 deg
+    k = [-180.0, -25.0, -20.0, -12.5, -5.0, 0.0]
+    return _set_both(c, "uplift", Table.from_degrees(k, [1.0, 1.0, 1 + 0.2 * A, 1 + 0.5 * A, 1 + 0.25 * A, 1.0]))
+
+
+def _ex_cp(c, A):
+    return eqx.tree_at(
+        lambda x: x.torque.c_P_eps, c, _table(lambda e: -0.15 * A * np.cos(e) ** 2 if abs(e) <= np.pi / 2 else 0.0)
+    )
+
+
+def _ex_fq_by(c, A):
+    return eqx.tree_at(
+        lambda x: (x.torque.F_Q_beta, x.torque.F_Q_gamma),
+        c,
+        (_table(lambda b: 0.1 * A * np.sin(b)), _table(lambda g: 0.1 * A * np.sin(g))),
+    )
+
+
+def _ex_fq_prop(c, A):
+    return eqx.tree_at(
+        lambda x: (x.torque.c_P_alpha, x.torque.F_Q_eps),
+        c,
+        (_table(lambda a: -0.1 * A * np.cos(a) ** 2), _table(lambda e: 0.02 * A * np.cos(e))),
+    )
 
 
 def effect_names() -> list:
@@ -124,6 +222,7 @@ def base_directions(index, *, separate=False, w_T_knots=()):
     "4.2-4.3, Fig. 5",
     "jet contraction K_m depends on the rudder angle",
     "all quadrants with propeller action, over delta",
+    example=_ex_km,
 )
 def _km(index, separate):
     return _contrasts(index, "K_m", separate)
@@ -134,6 +233,7 @@ def _km(index, separate):
     "4.2, Table 2",
     "separate K_m, eta and delta0 for the longitudinal and the lateral force",
     "F_X against F_Y, everywhere",
+    example=_ex_sep,
 )
 def _sep(index, separate):
     idx = index("longitudinal.K_m")
@@ -145,6 +245,7 @@ def _sep(index, separate):
     "4.19",
     "wake ratio zeta (w_R) depends on the propeller loading eps*",
     "over eps*, where the ship speed term matters",
+    example=_ex_wake,
 )
 def _wake(index, separate):
     return _contrasts(index, "zeta", False)
@@ -155,19 +256,34 @@ def _wake(index, separate):
     "4.21",
     "share of the rudder in the propeller jet eta fitted instead of D_P/b",
     "where the jet dominates (near bollard pull)",
+    example=_ex_eta,
 )
 def _eta(index, separate):
     return _scalar(index, "eta", _SETS if not separate else ("lateral",))
 
 
-@register("neutral_angle", "2.3-2.4", "neutral rudder angle delta0 differs from 0", "small rudder angles, lateral force")
+@register(
+    "neutral_angle",
+    "2.3-2.4",
+    "neutral rudder angle delta0 differs from 0",
+    "small rudder angles, lateral force",
+    example=_ex_delta0,
+)
 def _delta0(index, separate):
     return _scalar(index, "delta0", _SETS if not separate else ("lateral",))
 
 
-@register("straightening_drift", "4.22", "flow straightening k_Hv depends on the drift angle beta", "drift tests, over beta")
+@register(
+    "straightening_drift",
+    "4.22",
+    "flow straightening k_Hv depends on the drift angle beta",
+    "drift tests, over beta",
+    example=_ex_kHv,
+)
 def _kHv(index, separate):
-    return _contrasts(index, "k_Hv", False)
+    # every k_Hv knot but beta = 0 on its own: k_Hv(0) stays the shared k_H that k_Hr also keeps
+    knots = index.knots_deg("lateral.k_Hv")
+    return _knots(index, "k_Hv", False, keep=lambda j: abs(knots[j]) > 1e-9)
 
 
 @register(
@@ -175,6 +291,7 @@ def _kHv(index, separate):
     "4.22",
     "flow straightening for yaw k_Hr separate from k_Hv and dependent on the yaw angle gamma",
     "yaw tests, over gamma",
+    example=_ex_kHr,
 )
 def _kHr(index, separate):
     return _knots(index, "k_Hr", False)
@@ -185,6 +302,7 @@ def _kHr(index, separate):
     "4.4.2-4.4.3, Fig. 13",
     "vortex-ring uplift of K_m in quadrant 4",
     "quadrant 4 (u < 0, n > 0), -90 deg < eps* < 0",
+    example=_ex_uplift,
 )
 def _uplift(index, separate):
     # knots strictly inside quadrant 4: uplift(0) = 1 keeps u_R continuous, and at -90 deg (n = 0) there is no jet
@@ -192,12 +310,24 @@ def _uplift(index, separate):
     return _knots(index, "uplift", False, keep=lambda j: -90.0 < knots[j] < 0.0)
 
 
-@register("cp_loading", "5.1-5.3, Fig. 16", "centre of pressure shifts with the propeller loading c_P(eps*)", "torque, over eps*")
+@register(
+    "cp_loading",
+    "5.1-5.3, Fig. 16",
+    "centre of pressure shifts with the propeller loading c_P(eps*)",
+    "torque, over eps*",
+    example=_ex_cp,
+)
 def _cp(index, separate):
     return [(index("torque.c_P_eps")[j : j + 1], np.ones(1)) for j in range(index("torque.c_P_eps").size)]
 
 
-@register("torque_drift_yaw", "5.3", "torque terms in drift F_Q(beta) and yaw F_Q(gamma)", "torque in drift and yaw tests")
+@register(
+    "torque_drift_yaw",
+    "5.3",
+    "torque terms in drift F_Q(beta) and yaw F_Q(gamma)",
+    "torque in drift and yaw tests",
+    example=_ex_fq_by,
+)
 def _fq_by(index, separate):
     out = []
     for g in ("torque.F_Q_beta", "torque.F_Q_gamma"):
@@ -210,6 +340,7 @@ def _fq_by(index, separate):
     "5.12",
     "centre of pressure over the inflow angle c_P(alpha) and a propulsion torque rho n^2 D_P^5 F_Q(eps*)",
     "torque, over alpha and eps*",
+    example=_ex_fq_prop,
 )
 def _fq_prop(index, separate):
     out = []

@@ -158,8 +158,10 @@ if __name__ == "__main__":
     write("01_quickstart.ipynb", QUICKSTART)
     write("02_sweeps_and_sensitivity.ipynb", SWEEPS)
     from make_notebook_03_calibration import CALIBRATION
+    from make_notebook_04_discovery import DISCOVERY
     from make_notebook_05_steering import STEERING
 
     write("03_calibration.ipynb", CALIBRATION)
+    write("04_discovery.ipynb", DISCOVERY)
 
     write("05_steering.ipynb", STEERING)

@@ -1,14 +1,15 @@
 """Discrepancy workflow (issue 5, first part): the effect library and the score-test loop on hidden effects."""
 
-import equinox as eqx
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
 import rudderjax as rj
 from rudderjax.calibration import start_coefficients
-from rudderjax.coefficients import Coefficients, null_coefficients
-from rudderjax.discovery import ParameterIndex, discover, write_discovery_report
-from rudderjax.effects import EFFECTS, base_directions, effect_directions
+from rudderjax.discovery import ParameterIndex, discover, plain_coefficients, write_discovery_report
+from rudderjax.effects import EFFECTS, base_directions, effect_directions, with_effect
 from rudderjax.sensitivity import parameters
 from rudderjax.synthetic import generate_campaign
 
@@ -16,16 +17,9 @@ NAMES = ["km_rudder_angle", "separate_xy", "wake_loading", "eta_free", "neutral_
          "straightening_yaw", "vortex_ring_uplift", "cp_loading", "torque_drift_yaw", "torque_propulsion"]  # fmt: skip
 
 
-def _plain(kcs):
-    d = kcs.coefficients[1.0]
-    p = null_coefficients(eta=float(kcs.propeller.D_P / kcs.rudder.height), K_m=0.605, zeta=0.956, k_H=0.5)
-    return Coefficients(w_T=d.w_T, longitudinal=p.longitudinal, lateral=p.lateral, torque=p.torque)
-
-
 def _campaign(kcs, truth, seed=1):
-    return generate_campaign(
-        kcs, rj.CoefficientsByUKC(ukc=(1.0,), sets=(truth,)), size="small", noise=0.02, seed=seed, ukc=(1.0,)
-    )
+    truth = rj.CoefficientsByUKC(ukc=(1.0,), sets=(truth,))
+    return generate_campaign(kcs, truth, size="small", noise=0.02, seed=seed, ukc=(1.0,), torque_model="combined")
 
 
 def test_library_has_the_named_effects_and_their_nulls_are_the_plain_model(kcs):
@@ -50,7 +44,7 @@ def test_library_has_the_named_effects_and_their_nulls_are_the_plain_model(kcs):
 
 @pytest.fixture(scope="module")
 def control(kcs):
-    return discover(kcs, _campaign(kcs, _plain(kcs)))
+    return discover(kcs, _campaign(kcs, plain_coefficients(kcs)))
 
 
 def test_noise_only_control_names_nothing(control):
@@ -58,18 +52,57 @@ def test_noise_only_control_names_nothing(control):
     assert control["unexplained"] == []
 
 
-def test_hidden_wake_loading_is_named_first_and_the_gap_halves(kcs, tmp_path):
-    d = kcs.coefficients[1.0]
-    truth = eqx.tree_at(lambda c: (c.longitudinal.zeta, c.lateral.zeta), _plain(kcs), (d.lateral.zeta, d.lateral.zeta))
-    rep = discover(kcs, _campaign(kcs, truth))
-    assert rep["steps"][0]["effect"] == "wake_loading"
-    assert rep["steps"][0]["gap_after"] < 0.5 * rep["steps"][0]["gap_before"]
+# nominal amplitudes at which each hidden effect stands well above the 2 % noise of the small
+# campaign (the detection limits, lower, are measured by sweeps/discovery_limits.py)
+AMPLITUDE = {name: 1.0 for name in NAMES} | {"wake_loading": 2.5, "vortex_ring_uplift": 3.0}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_hidden_effect_is_named_first_and_the_gap_halves(kcs, name):
+    rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, AMPLITUDE[name])))
+    assert rep["steps"], f"{name}: nothing named (base gap {rep['gap_base']:.4f})"
+    first = rep["steps"][0]
+    assert first["effect"] == name, [s["effect"] for s in rep["steps"]]
+    assert first["gap_after"] <= 0.5 * first["gap_before"], first
+
+
+def test_two_hidden_effects_are_both_found(kcs):
+    truth = with_effect(with_effect(plain_coefficients(kcs), "km_rudder_angle"), "cp_loading")
+    rep = discover(kcs, _campaign(kcs, truth, seed=2))
+    assert set(rep["final"]) == {"km_rudder_angle", "cp_loading"}, rep["final"]
+    assert rep["gap_final"] < 0.25 * rep["gap_base"]
+
+
+def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs):
+    """An invented delta-asymmetry of the lateral force (+15 % for delta > 0) that no library effect has."""
+    camp = _campaign(kcs, plain_coefficients(kcs))
+    camp = dataclasses.replace(camp, F_Y=camp.F_Y * (1 + 0.15 * (camp.delta > 0)))
+    rep = discover(kcs, camp)
+    assert rep["final"] == [], rep["final"]
+    assert rep["unexplained"], "the disagreement is reported"
+    assert any(u["where"].startswith("F_Y") for u in rep["unexplained"])
+    assert all(0 < u["share"] <= 1 for u in rep["unexplained"])
+
+
+def test_report_files(kcs, tmp_path):
+    rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), "neutral_angle")))
     files = write_discovery_report(rep, kcs, tmp_path)
     assert all(f.is_file() for f in files)
-    import json
-
     doc = json.loads((tmp_path / "report.json").read_text())
-    assert doc["base"] == [] and doc["final"][0] == "wake_loading"
+    assert doc["base"] == [] and doc["final"][0] == "neutral_angle"
     for key in ("effect", "where", "statistic", "gap_before", "gap_after"):
         assert key in doc["steps"][0]
     assert isinstance(doc["unexplained"], list)
+    assert "neutral_angle" in (tmp_path / "report.md").read_text()
+
+
+def test_discover_command(kcs, tmp_path):
+    from rudderjax.campaign import write_campaign
+    from rudderjax.cli import main
+
+    camp = _campaign(kcs, with_effect(plain_coefficients(kcs), "eta_free"))
+    path = write_campaign(tmp_path / "c.csv", camp)
+    assert main(["discover", str(path), "--ship", "kcs", "--out", str(tmp_path / "d")]) == 0
+    doc = json.loads((tmp_path / "d" / "report.json").read_text())
+    assert doc["final"][0] == "eta_free"
+    assert main(["discover", str(path), "--ship", "kcs", "--base", "no_such_effect", "--out", str(tmp_path / "e")]) == 2
