@@ -30,7 +30,7 @@ import numpy as np
 
 from .tables import Table
 
-__all__ = ["Effect", "EFFECTS", "register", "base_directions", "effect_directions", "effect_names", "with_effect"]
+__all__ = ["Effect", "EFFECTS", "Shapes", "register", "base_directions", "effect_directions", "effect_names", "with_effect"]
 
 _SETS = ("longitudinal", "lateral")
 
@@ -48,9 +48,10 @@ class Effect:
             directions; ``index(group)`` gives the parameter indices of a coefficient (e.g.
             "lateral.K_m") in knot order; ``separate``: whether the longitudinal and lateral sets are
             apart (``separate_xy`` active).
-        example: ``example(c, amplitude) -> Coefficients``: ``c`` (a plain set) with the effect
-            present at a nominal shape times ``amplitude`` (1 = the nominal size); used to hide the
-            effect in synthetic campaigns and to measure detection limits.
+        example: ``example(c, amplitude, shapes) -> Coefficients``: ``c`` (a plain set) with the
+            effect present at a nominal (or, with a seeded :class:`Shapes`, random) shape times
+            ``amplitude`` (1 = the nominal size); used to hide the effect in synthetic campaigns and
+            to measure detection limits.
     """
 
     name: str
@@ -90,77 +91,128 @@ def _set_both(c, field, value):
     return eqx.tree_at(_both(field), c, (value, value))
 
 
-def with_effect(c, name: str, amplitude: float = 1.0):
-    """``c`` with effect ``name`` present (its nominal example shape times ``amplitude``)."""
+def with_effect(c, name: str, amplitude: float = 1.0, *, seed: int | None = None):
+    """``c`` with effect ``name`` present: its nominal example shape times ``amplitude``, or, with
+    ``seed``, a random shape of the same kind and size (:class:`Shapes`)."""
     if name not in EFFECTS:
         raise ValueError(f"unknown effect {name!r}; the library has {list(EFFECTS)}")
-    return EFFECTS[name].example(c, float(amplitude))
+    return EFFECTS[name].example(c, float(amplitude), Shapes(seed))
 
 
-def _ex_km(c, A):
+class Shapes:
+    """The shapes of the examples: the nominal ones (``seed=None``) or random ones of the same size.
+
+    A random shape is a harmonic series r(x) = sum_{k=1,2} a_k cos kx + b_k sin kx (a, b standard
+    normal), scaled to the nominal shape's largest |value| on a 15 deg grid; ``positive`` squares it
+    first, ``anchor`` subtracts its value there (so that the shape vanishes at the anchor). A random
+    scalar factor is +-(0.7..1.3) with a random sign.
+    """
+
+    def __init__(self, seed=None):
+        self.rng = None if seed is None else np.random.default_rng(seed)
+
+    def __call__(self, nominal, *, positive=False, anchor=None):
+        if self.rng is None:
+            return nominal
+        a, b = self.rng.standard_normal(2), self.rng.standard_normal(2)
+
+        def r(x):
+            return sum(a[k] * np.cos((k + 1) * x) + b[k] * np.sin((k + 1) * x) for k in range(2))
+
+        def raw(x):
+            y = r(x) - (r(anchor) if anchor is not None else 0.0)
+            return y * y if positive else y
+
+        grid = np.deg2rad(_GRID)
+        scale = max(abs(float(nominal(x))) for x in grid) / max(max(abs(float(raw(x))) for x in grid), 1e-12)
+        return lambda x: scale * raw(x)
+
+    def scalar(self):
+        if self.rng is None:
+            return 1.0
+        return float(self.rng.choice([-1.0, 1.0]) * self.rng.uniform(0.7, 1.3))
+
+    def bump(self):
+        """(start, peak, end) in deg of the uplift bump: the default's, or a random one inside (-30, 0)."""
+        if self.rng is None:
+            return -25.0, -12.5, 0.0
+        peak = float(self.rng.uniform(-20.0, -5.0))
+        lo = max(peak - float(self.rng.uniform(5.0, 10.0)), -30.0)
+        return lo, peak, min(peak + float(self.rng.uniform(5.0, 10.0)), 0.0)
+
+
+def _ex_km(c, A, S):
     K0 = float(np.mean(np.asarray(c.lateral.K_m.values)))
-    return _set_both(c, "K_m", _table(lambda d: K0 * (1 + 0.25 * A * np.cos(2 * d))))
+    f = S(lambda d: np.cos(2 * d))
+    return _set_both(c, "K_m", _table(lambda d: K0 * (1 + 0.25 * A * f(d))))
 
 
-def _ex_sep(c, A):
+def _ex_sep(c, A, S):
     K0 = float(np.mean(np.asarray(c.longitudinal.K_m.values)))
     eta = float(np.asarray(c.longitudinal.eta))
     return eqx.tree_at(
         lambda x: (x.longitudinal.K_m, x.longitudinal.eta),
         c,
-        (Table.constant(K0 * (1 + 0.25 * A)), np.asarray(eta * (1 - 0.1 * A))),
+        (Table.constant(K0 * (1 + 0.25 * A * S.scalar())), np.asarray(eta * (1 - 0.1 * A * abs(S.scalar())))),
     )
 
 
-def _ex_wake(c, A):
+def _ex_wake(c, A, S):
     z0 = float(np.mean(np.asarray(c.lateral.zeta.values)))
-    # largest at |eps*| = 45 and 135 deg, where the propeller is loaded and the thrust fixes w_T
-    return _set_both(c, "zeta", _table(lambda e: z0 * (1 + 0.3 * A * np.sin(2 * e))))
+    # nominal: largest at |eps*| = 45 and 135 deg, where the propeller is loaded and the thrust fixes w_T
+    f = S(lambda e: np.sin(2 * e))
+    return _set_both(c, "zeta", _table(lambda e: z0 * (1 + 0.3 * A * f(e))))
 
 
-def _ex_eta(c, A):
-    return _set_both(c, "eta", np.asarray(float(np.asarray(c.lateral.eta)) * (1 - 0.15 * A)))
+def _ex_eta(c, A, S):
+    return _set_both(c, "eta", np.asarray(float(np.asarray(c.lateral.eta)) * (1 - 0.15 * A * abs(S.scalar()))))
 
 
-def _ex_delta0(c, A):
-    return _set_both(c, "delta0", np.asarray(np.deg2rad(2.0 * A)))
+def _ex_delta0(c, A, S):
+    return _set_both(c, "delta0", np.asarray(np.deg2rad(2.0 * A * S.scalar())))
 
 
-def _ex_kHv(c, A):
+def _ex_kHv(c, A, S):
     k0 = float(np.mean(np.asarray(c.lateral.k_Hv.values)))
-    return _set_both(c, "k_Hv", _table(lambda b: k0 * (1 + A * np.sin(b) ** 2)))
+    f = S(lambda b: np.sin(b) ** 2, positive=True, anchor=0.0)
+    return _set_both(c, "k_Hv", _table(lambda b: k0 * (1 + A * f(b))))
 
 
-def _ex_kHr(c, A):
+def _ex_kHr(c, A, S):
     k0 = float(np.mean(np.asarray(c.lateral.k_Hr.values)))
-    return _set_both(c, "k_Hr", _table(lambda g: k0 * (1 + 0.5 * A + A * np.sin(g) ** 2)))
+    f = S(lambda g: np.sin(g) ** 2, positive=True)
+    return _set_both(c, "k_Hr", _table(lambda g: k0 * (1 + 0.5 * A + A * f(g))))
 
 
-def _ex_uplift(c, A):
-    # the shape of the default (README): a bump over -25 deg < eps* < 0 peaking at 1 + 0.5 A at -12.5 deg
-    k = [-180.0, -25.0, -20.0, -12.5, -5.0, 0.0]
-    return _set_both(c, "uplift", Table.from_degrees(k, [1.0, 1.0, 1 + 0.2 * A, 1 + 0.5 * A, 1 + 0.25 * A, 1.0]))
+def _ex_uplift(c, A, S):
+    # nominal: the shape of the default (README), a bump over -25 deg < eps* < 0 peaking at 1 + 0.5 A at -12.5 deg
+    lo, peak, hi = S.bump()
+    k = sorted({-180.0, lo, peak, hi, 0.0})
+    return _set_both(c, "uplift", Table.from_degrees(k, [1 + 0.5 * A if x == peak else 1.0 for x in k]))
 
 
-def _ex_cp(c, A):
+def _ex_cp(c, A, S):
+    f = S(lambda e: 1.0, positive=True)
     return eqx.tree_at(
-        lambda x: x.torque.c_P_eps, c, _table(lambda e: -0.15 * A * np.cos(e) ** 2 if abs(e) <= np.pi / 2 else 0.0)
+        lambda x: x.torque.c_P_eps, c, _table(lambda e: -0.15 * A * f(e) * np.cos(e) ** 2 if abs(e) <= np.pi / 2 else 0.0)
     )
 
 
-def _ex_fq_by(c, A):
+def _ex_fq_by(c, A, S):
+    fb, fg = S(np.sin), S(np.sin)
     return eqx.tree_at(
         lambda x: (x.torque.F_Q_beta, x.torque.F_Q_gamma),
         c,
-        (_table(lambda b: 0.1 * A * np.sin(b)), _table(lambda g: 0.1 * A * np.sin(g))),
+        (_table(lambda b: 0.1 * A * fb(b)), _table(lambda g: 0.1 * A * fg(g))),
     )
 
 
-def _ex_fq_prop(c, A):
+def _ex_fq_prop(c, A, S):
+    fa, fe = S(lambda a: np.cos(a) ** 2), S(np.cos)
     return eqx.tree_at(
         lambda x: (x.torque.c_P_alpha, x.torque.F_Q_eps),
         c,
-        (_table(lambda a: -0.1 * A * np.cos(a) ** 2), _table(lambda e: 0.02 * A * np.cos(e))),
+        (_table(lambda a: -0.1 * A * fa(a)), _table(lambda e: 0.02 * A * fe(e))),
     )
 
 

@@ -106,3 +106,11 @@ def test_discover_command(kcs, tmp_path):
     doc = json.loads((tmp_path / "d" / "report.json").read_text())
     assert doc["final"][0] == "eta_free"
     assert main(["discover", str(path), "--ship", "kcs", "--base", "no_such_effect", "--out", str(tmp_path / "e")]) == 2
+
+
+@pytest.mark.parametrize("name, shape_seed", [("km_rudder_angle", 103), ("straightening_drift", 103), ("torque_drift_yaw", 103)])
+def test_random_shapes_are_named_first(kcs, name, shape_seed):
+    """Random shapes of the same size as the nominal ones (rudderjax.effects.Shapes), another noise seed."""
+    rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, 1.0, seed=shape_seed), seed=3))
+    assert rep["steps"] and rep["steps"][0]["effect"] == name, rep["final"]
+    assert rep["steps"][0]["gap_after"] <= 0.5 * rep["steps"][0]["gap_before"]
