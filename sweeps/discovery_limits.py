@@ -85,18 +85,31 @@ def main(argv=None):
     controls = [r for r in done if r["effect"] is None]
     result = {"noise": NOISE, "false_alarm_rate": sum(bool(r["named"]) for r in controls) / max(len(controls), 1),
               "controls": len(controls), "effects": {}}  # fmt: skip
-    lines = ["| effect | smallest amplitude named first for every seed | gap halved there |", "|---|---|---|"]
+    lines = [
+        "| effect | named first for every seed from amplitude | and the gap halved from | named first (seeds) per amplitude |",
+        "|---|---|---|---|",
+    ]
     for e in args.effects or list(EFFECTS):
-        limit, halved = None, None
+        named = halved = None
+        counts = []
         for a in sorted(AMPLITUDES):
             runs = [r for r in done if r["effect"] == e and r["amplitude"] == a]
-            if runs and all(r["first"] == e for r in runs):
-                limit = a
-                halved = all(r["gap_after_first"] <= 0.5 * r["gap_base"] for r in runs)
-                break
-        result["effects"][e] = {"detection_limit": limit, "gap_halved_at_limit": halved,
-                                "runs": [r for r in done if r["effect"] == e]}  # fmt: skip
-        lines.append(f"| {e} | {limit if limit is not None else f'> {max(AMPLITUDES):g}'} | {halved} |")
+            first = [r["first"] == e for r in runs]
+            half = [r["first"] == e and r["gap_after_first"] <= 0.5 * r["gap_base"] for r in runs]
+            counts.append(f"{sum(first)}/{len(runs)} at {a:g}")
+            named = a if named is None and runs and all(first) else named
+            halved = a if halved is None and runs and all(half) else halved
+        result["effects"][e] = {
+            "detection_limit": named,
+            "gap_halved_from": halved,
+            "runs": [r for r in done if r["effect"] == e],
+        }
+        show = lambda x: f"> {max(AMPLITUDES):g}" if x is None else f"{x:g}"  # noqa: E731
+        lines.append(f"| {e} | {show(named)} | {show(halved)} | {', '.join(counts)} |")
+    wrong = [r for r in done if r["effect"] and r["first"] not in (None, r["effect"])]
+    runs_total = sum(1 for r in done if r["effect"])
+    detail = "".join(f"; {r['effect']} at {r['amplitude']:g} (seed {r['seed']}) named {r['first']}" for r in wrong)
+    lines.append(f"\nMisnamed first: {len(wrong)} of {runs_total} runs{detail}.")
     lines.append(f"\nFalse alarms on {len(controls)} noise-only controls: {result['false_alarm_rate']:.0%}.")
     (out / "limits.json").write_text(json.dumps(result, indent=1))
     (out / "limits.md").write_text("\n".join(lines) + "\n")
