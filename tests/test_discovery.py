@@ -114,3 +114,13 @@ def test_random_shapes_are_named_first(kcs, name, shape_seed):
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, 1.0, seed=shape_seed), seed=3))
     assert rep["steps"] and rep["steps"][0]["effect"] == name, rep["final"]
     assert rep["steps"][0]["gap_after"] <= 0.5 * rep["steps"][0]["gap_before"]
+
+
+@pytest.mark.parametrize(
+    "name, amplitude", [("eta_free", 0.25), ("neutral_angle", 0.25), ("torque_drift_yaw", 0.25), ("separate_xy", 0.5)]
+)
+def test_named_first_down_to_the_measured_detection_limit(kcs, name, amplitude):
+    """At the detection limit measured by sweeps/discovery_limits.py (docs/discovery.md), noise seed 11."""
+    rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, amplitude), seed=11))
+    assert rep["steps"] and rep["steps"][0]["effect"] == name, rep["final"]
+    assert rep["steps"][0]["gap_after"] < rep["steps"][0]["gap_before"]
