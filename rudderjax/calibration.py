@@ -178,7 +178,8 @@ def heldout_mask(campaign: Campaign, fraction: float = 0.2, seed: int = 0, *, by
         keys.setdefault((tt, float(u)), set()).add(tid)
     for tids in keys.values():
         tids = sorted(tids, key=lambda t: _hash(seed, t))
-        for tid in tids[: int(np.ceil(fraction * len(tids)))] if fraction > 0 else []:
+        n_out = min(int(np.ceil(fraction * len(tids))), len(tids) - 1) if fraction > 0 else 0  # a type's only test is fitted
+        for tid in tids[:n_out]:
             out[campaign.test_id == tid] = True
     return out
 
@@ -538,7 +539,8 @@ def _sparsity(names, layout, pts, ship, smooth):
             if m > 2:
                 lo, hi = knots[(j - 1) % m], knots[(j + 1) % m]
                 width = (hi - lo) % (2 * np.pi)
-                support = (args[_TABLE_ARGUMENT[_field(nm)]] - lo) % (2 * np.pi) <= width + 1e-9
+                # a tolerance above float32 rounding: a wider support only costs colours, never accuracy
+                support = (args[_TABLE_ARGUMENT[_field(nm)]] - lo + 1e-5) % (2 * np.pi) <= width + 2e-5
         for c in comps:
             S[c * N : (c + 1) * N, i] = support
     for row, idx in enumerate(smooth):
@@ -594,7 +596,7 @@ def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
     lam, converged, it = 1e-3, False, 0
     if P.shape[1] == 0:
         return z, loss, 0, True
-    select = np.all(P.sum(axis=0) == 1) and np.all(P.max(axis=0) == 1)
+    select = np.all((P != 0).sum(axis=0) == 1) and np.all(P.max(axis=0) == 1)
     cols = np.argmax(P, axis=0)  # used when every direction is one parameter: a column selection
     t0 = time.perf_counter()
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)

@@ -147,13 +147,14 @@ def score_tests(problem, z, P_base, candidates, index, args, *, separate):
     s2 = float(r @ r) / max(n_data - P_base.shape[1], 1)
     Ab = Jb.T @ Jb
     Ab_inv = np.linalg.pinv(Ab, rcond=1e-12)
+    r_eff = r - Jb @ (Ab_inv @ (Jb.T @ r))  # the efficient score: the residual left after the base directions
     out = {}
     for name in candidates:
         Pe = _matrix(effect_directions(name, index, separate=separate), index.n)
         if Pe.shape[1] == 0:
             continue
         Je = J @ Pe
-        g = Je.T @ r
+        g = Je.T @ r_eff
         C = Je.T @ Jb
         I_eff = Je.T @ Je - C @ Ab_inv @ C.T
         evals, evecs = np.linalg.eigh(0.5 * (I_eff + I_eff.T))
@@ -179,6 +180,7 @@ def _bins(sub: Campaign, ship: Ship):
         if t:
             out[f"{t} tests"] = sub.test_type == t
     for name, x, step in (("eps*", eps, 45.0), ("delta", sub.delta, 10.0), ("beta", beta, 30.0), ("gamma", gamma, 10.0)):
+        x = (np.asarray(x, float) + 180.0) % 360.0 - 180.0  # +180 deg (e.g. gamma astern at r = 0) into [-180, 180)
         edges = np.arange(-180.0, 180.0 + step, step)
         for lo, hi in zip(edges[:-1], edges[1:]):
             m = (x >= lo) & (x < hi)
@@ -266,6 +268,8 @@ def discover(
     candidates = [c for c in (candidates or EFFECTS) if c not in base]
     sel = np.isclose(campaign.ukc, ukc)
     held = heldout_mask(campaign, heldout_fraction, seed, by_type=True) & sel  # every kind of test in both splits
+    if not held.any() or held.sum() == sel.sum():
+        raise ValueError(f"discover needs both fitting and held-out tests at ukc {ukc:g}; heldout_fraction = {heldout_fraction}")
     fit_mask = sel & ~held
     layout = start_coefficients(ship, "null", ukc=ukc)
     problem = _Problem(ship, layout, torque_model="combined", smoothness=smoothness, huber=None)
@@ -302,7 +306,10 @@ def discover(
             z, loss, _, _ = _levenberg_marquardt(problem, z, P, a, max_iter=max_iter, tol=1e-10)
         r = np.asarray(problem.residuals(jnp.asarray(z), *args[-1]))[: 3 * pts.shape[1]]
         n = int(w.sum())
-        bic = n * np.log(max(float(r @ r), 1e-300) / n) + P.shape[1] * np.log(n)
+        # BIC counts the parameters the data see: the rank of the data Jacobian along the directions
+        JP = problem.jacobian(jnp.asarray(z), *args[-1])[: 3 * pts.shape[1]] @ P
+        k = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
+        bic = n * np.log(max(float(r @ r), 1e-300) / n) + k * np.log(n)
         pred_fit = np.asarray(problem.model(jnp.asarray(z), jnp.asarray(pts)))
         pred_held = np.asarray(problem.model(jnp.asarray(z), jnp.asarray(hpts)))
         return {

@@ -255,15 +255,15 @@ def _scalar(index, field, sets):
 
 
 def base_directions(index, *, separate=False, w_T_knots=()):
-    """The plain model's directions: constant K_m, zeta, one k_H (k_Hv and k_Hr together), tied sets,
-    and the w_T knots (indices into the w_T table) that the measured thrust does not fix, each on its own."""
+    """The plain model's directions: constant K_m, zeta, one k_H (k_Hv and k_Hr together), the two
+    sets tied (``separate_xy`` adds the longitudinal-only directions on top of these), and the w_T
+    knots (indices into the w_T table) that the measured thrust does not fix, each on its own."""
     out = []
-    for group in _sets(separate):
-        for field in ("K_m", "zeta"):
-            idx = np.concatenate([index(f"{s}.{field}") for s in group])
-            out.append((idx, np.ones(idx.size)))
-        idx = np.concatenate([index(f"{s}.{f}") for s in group for f in ("k_Hv", "k_Hr")])
+    for field in ("K_m", "zeta"):
+        idx = np.concatenate([index(f"{s}.{field}") for s in _SETS])
         out.append((idx, np.ones(idx.size)))
+    idx = np.concatenate([index(f"{s}.{f}") for s in _SETS for f in ("k_Hv", "k_Hr")])
+    out.append((idx, np.ones(idx.size)))
     wi = index("w_T")
     out += [(wi[j : j + 1], np.ones(1)) for j in w_T_knots]
     return out

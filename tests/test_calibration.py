@@ -210,3 +210,16 @@ def test_torque_tables_used_match_the_model(kcs):
         used = {f"torque.{f}" for f in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps")
                 if np.any(np.asarray(getattr(g.torque, f).values) != 0)}  # fmt: skip
         assert used == set(cal.torque_tables_used(model)), model
+
+
+def test_stratified_split_keeps_every_test_type_in_both_splits(kcs):
+    c = generate_campaign(kcs, size="small", noise=0.0, ukc=(1.0,))
+    m = heldout_mask(c, 0.2, seed=3, by_type=True)
+    for t in set(c.test_type.tolist()):
+        tests = set(c.test_id[c.test_type == t].tolist())
+        held = set(c.test_id[(c.test_type == t) & m].tolist())
+        assert 1 <= len(held) < len(tests), t  # at least one held out, at least one fitted
+    for tid in np.unique(c.test_id):
+        assert len(set(m[c.test_id == tid])) == 1
+    one = c.select(c.test_id == c.test_id[0])  # a single test is never held out
+    assert not heldout_mask(one, 0.5, by_type=True).any()
