@@ -98,9 +98,9 @@ def main(argv=None):
     fun(z_all[idx])  # compile outside the timing (a favour to scipy)
     trace.clear()
     t_start[0] = time.perf_counter()
-    opts = dict(jac="2-point", method=args.method, x_scale="jac", max_nfev=200000, xtol=1e-12, ftol=1e-12)
+    scipy_opts = dict(jac="2-point", method=args.method, x_scale="jac", max_nfev=200000, xtol=1e-12, ftol=1e-12)
     try:
-        out = least_squares(fun, z_all[idx], **opts)
+        out = least_squares(fun, z_all[idx], **scipy_opts)
         loss_sp, nfev, note = float(np.sum(out.fun**2)), out.nfev, ""
     except TimeoutError:
         loss_sp, nfev, note = min(ls for _, ls in trace), len(trace), f" (stopped at the {args.scipy_limit:g} s limit)"
@@ -123,8 +123,7 @@ def main(argv=None):
         )
 
     # gradient and Jacobian cost relative to one loss evaluation
-    z = jnp.asarray(res_z := problem.inverse(res.theta))
-    del res_z
+    z = jnp.asarray(problem.inverse(res.theta))
 
     def loss(zz):
         r = problem.residuals(zz, *args_j)

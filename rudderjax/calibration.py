@@ -274,6 +274,12 @@ def _matches(names, patterns):
 # w_T from the thrust identity (4.1)
 
 
+@jax.jit
+def _dthrust_dwake(curve, w_T, u, n, rho, D_P):
+    """dT_P/dw_T per sample, (4.1); compiled once, not per call of :func:`wake_from_thrust`."""
+    return jax.vmap(jax.grad(lambda w, uu, nn: thrust(curve, uu, nn, rho=rho, D_P=D_P, w_T=w)))(w_T, u, n)
+
+
 def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothness: float = 0.01, min_speed: float | None = None):
     """w_T(eps*) from the measured thrust: solve (4.1) for eps per sample, then fit the table.
 
@@ -336,10 +342,9 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         row[[a, b, c]] += (1.0, -2.0, 1.0)
         D = np.vstack([D, row])
     theta0 = np.asarray(layout.values, float)
-    dT_dw = jax.jit(jax.vmap(jax.grad(lambda w, uu, nn: thrust(prop.C_T, uu, nn, rho=rho, D_P=D_P, w_T=w))))
     theta = theta0
     for _ in range(2):  # weights at the start table, then at the fitted one
-        weight = np.asarray(dT_dw(jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n))) ** 2
+        weight = np.asarray(_dthrust_dwake(prop.C_T, jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n), rho, D_P)) ** 2
         # in the units of the force fit: thrust residuals over the spread of the measured thrust
         wn = weight / max(float(np.var(T)), 1e-300)
         G = basis.T @ (wn[:, None] * basis)

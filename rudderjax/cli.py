@@ -198,23 +198,19 @@ def main(argv=None) -> int:
     di.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level of the score tests")
     di.add_argument("--out", required=True, help="output folder (report.json, report.md, residual_maps.png)")
     args = parser.parse_args(argv)
+    commands = {
+        "forcemap": _forcemap,
+        "sweep": _sweep,
+        "steer": _steer,
+        "campaign": _campaign,
+        "fit": _fit,
+        "discover": _discover,
+    }
     try:
-        if args.command == "forcemap":
-            return _forcemap(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        if args.command == "steer":
-            return _steer(args)
-        if args.command == "campaign":
-            return _campaign(args)
-        if args.command == "fit":
-            return _fit(args)
-        if args.command == "discover":
-            return _discover(args)
+        return commands[args.command](args)
     except InputError as e:
         print(f"rudderjax: error: {e}", file=sys.stderr)
         return 2
-    return 1
 
 
 if __name__ == "__main__":

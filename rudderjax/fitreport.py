@@ -22,10 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .calibration import relayout
 from .campaign import FORCES, Campaign
 from .coefficients import save_coefficients
 from .kinematics import apparent_loading_angle, drift_angle
+from .model import select_coefficients
 from .plots import _plt
+from .sensitivity import parameters
 
 __all__ = ["write_fit_report", "ukc_key"]
 
@@ -136,10 +139,6 @@ def _tables(fit, path, truth=None):
             ax.fill_between(knots, th - band, th + band, where=ok, color=colour, alpha=0.25, lw=0)
             ax.plot(knots[~ok], th[~ok], "x", color=colour, ms=3)
             if truth is not None:
-                from .calibration import relayout
-                from .model import select_coefficients
-                from .sensitivity import parameters
-
                 t = np.asarray(parameters(relayout(r.coefficients, select_coefficients(truth, u)))[0])[sel]
                 ax.plot(knots, t, "k--", lw=0.8, label="truth" if c == 0 else None)
         ax.set_title(g, fontsize=9)
