@@ -29,10 +29,10 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", not args.x32)
     import jax.numpy as jnp
     import numpy as np
-    from reference_impls import as_lists, numpy_force_map, prepare, scalar_forces
+    from reference_impls import MATH, NUMPY, as_lists, numpy_force_map, prepare, scalar_forces
 
     import rudderjax as rj
-    from rudderjax.sweep import grid_points, reference_speed
+    from rudderjax.sweep import force_map, grid_points, reference_speed
 
     ship = rj.load_ship("kcs")
     c = ship.coefficients[1.0]
@@ -50,6 +50,19 @@ def main(argv=None):
     dtype = np.float32 if args.x32 else np.float64
     args_j = [jnp.asarray(x, dtype) for x in (u, v, r, n, d)]
 
+    # the force-map engine as force_map runs it: the grid's (u, v, r, n), the model in three
+    # compiled stages (evaluate_staged), chunks on a thread per core
+    axes = dict(delta=np.arange(-35, 36, 1.0), eps_star=np.arange(-180, 181, 2.0), beta=np.arange(-180, 181, 10.0))
+
+    def engine():
+        return force_map(ship, c, **axes, outputs=("F_X", "F_Y", "F_Q"), progress=False)
+
+    t0 = time.perf_counter()
+    ds = engine()
+    first_s = time.perf_counter() - t0
+    t_map = best_of(engine, repeat=5)
+
+    # the model as one jitted XLA program (what grad and the calibration use)
     fwd = jax.jit(lambda c, *a: rj.evaluate(ship, c, *a))
     t0 = time.perf_counter()
     fwd.lower(c, *args_j).compile()
@@ -61,17 +74,20 @@ def main(argv=None):
     tabs, scal = prepare(ship, c)
     Fx, Fy, Fq = numpy_force_map(tabs, scal, u, v, r, n, d)
     agree = max(
-        float(np.max(np.abs(np.asarray(a) - bb)) / np.max(np.abs(bb))) for a, bb in zip((out.F_X, out.F_Y, out.F_Q), (Fx, Fy, Fq))
+        float(np.max(np.abs(np.asarray(a).ravel() - bb)) / np.max(np.abs(bb)))
+        for a, bb in zip((out.F_X, out.F_Y, out.F_Q, ds.F_X, ds.F_Y, ds.F_Q), (Fx, Fy, Fq) * 2)
     )
     t_np = best_of(lambda: numpy_force_map(tabs, scal, u, v, r, n, d), repeat=3)
 
     rng = np.random.default_rng(0)
     idx = rng.choice(N, size=min(args.scalar_points, N), replace=False)
     tl = as_lists(tabs)
-    t = time.perf_counter()
-    sc = [scalar_forces(tl, scal, float(u[i]), float(v[i]), float(r[i]), float(n[i]), float(d[i])) for i in idx]
-    t_scalar = (time.perf_counter() - t) / idx.size * N
-    sc_agree = float(np.max(np.abs(np.array(sc)[:, 1] - Fy[idx])) / np.max(np.abs(Fy)))
+    t_scalar, sc_agree = {}, {}
+    for name, lib, tb in (("math", MATH, tl), ("numpy", NUMPY, tabs)):
+        t = time.perf_counter()
+        sc = [scalar_forces(tb, scal, float(u[i]), float(v[i]), float(r[i]), float(n[i]), float(d[i]), lib) for i in idx]
+        t_scalar[name] = (time.perf_counter() - t) / idx.size * N
+        sc_agree[name] = float(np.max(np.abs(np.array(sc)[:, 1] - Fy[idx])) / np.max(np.abs(Fy)))
 
     target = jnp.asarray(np.asarray(out.F_Y) * 1.01, dtype)
 
@@ -91,22 +107,29 @@ def main(argv=None):
         "cpu_count": os.cpu_count(),
         "precision": "float32" if args.x32 else "float64",
         "points": N,
-        "rudderjax_points_per_s": N / t_jax,
+        "map_points_per_s": N / t_map,
+        "map_first_call_s": first_s,
+        "evaluate_points_per_s": N / t_jax,
         "numpy_points_per_s": N / t_np,
-        "scalar_loop_points_per_s": N / t_scalar,
-        "speedup_vs_numpy": t_np / t_jax,
-        "speedup_vs_scalar_loop": t_scalar / t_jax,
+        "scalar_loop_math_points_per_s": N / t_scalar["math"],
+        "scalar_loop_numpy_points_per_s": N / t_scalar["numpy"],
+        "speedup_vs_numpy": t_np / t_map,
+        "speedup_vs_scalar_loop_numpy": t_scalar["numpy"] / t_map,
+        "speedup_vs_scalar_loop_math": t_scalar["math"] / t_map,
+        "evaluate_speedup_vs_numpy": t_np / t_jax,
         "gradient_over_forward": t_grad / t_loss,
         "compile_s": compile_s,
         "max_rel_diff_numpy": agree,
-        "max_rel_diff_scalar": sc_agree,
+        "max_rel_diff_scalar": max(sc_agree.values()),
     }
     if args.points_1e8:
         res.update(_chunked_1e8(args.x32))
     print(json.dumps(res, indent=1))
     print(
-        f"\nrudderjax {res['rudderjax_points_per_s']:.3g} pt/s | {res['speedup_vs_numpy']:.1f}x NumPy (target >= 10) | "
-        f"{res['speedup_vs_scalar_loop']:.0f}x scalar loop (target >= 1000) | "
+        f"\nforce map {res['map_points_per_s']:.3g} pt/s | {res['speedup_vs_numpy']:.1f}x NumPy (target >= 10) | "
+        f"{res['speedup_vs_scalar_loop_numpy']:.0f}x scalar loop with NumPy scalars, as shipmmg (target >= 1000) | "
+        f"{res['speedup_vs_scalar_loop_math']:.0f}x scalar loop with math | "
+        f"one-program evaluate {res['evaluate_points_per_s']:.3g} pt/s ({res['evaluate_speedup_vs_numpy']:.1f}x NumPy) | "
         f"gradient {res['gradient_over_forward']:.2f}x forward "
         f"(target <= 4) | compile {compile_s:.2f} s"
     )

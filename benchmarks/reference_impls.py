@@ -2,8 +2,11 @@
 
 * :func:`numpy_force_map`: a straightforward vectorised NumPy transcription (np.interp table lookups,
   arctan2 then sin/cos, quadrant branches with np.where), float64.
-* :func:`scalar_forces`: a scalar Python loop body with ``math`` and ``bisect``, as MMG simulation
-  codes evaluate one operating point at a time.
+* :func:`scalar_forces`: a scalar Python loop body, one operating point at a time, as MMG simulation
+  codes evaluate the forces inside their ODE right-hand side. Two libraries for the same body:
+  ``MATH`` (``math`` and ``bisect``: the fastest plain Python) and ``NUMPY`` (NumPy functions on
+  Python floats and ``np.interp`` per table, which is how the open MMG code shipmmg
+  (github.com/ShipMMG/shipmmg, ``mmg_3dof.py``) writes its per-step force evaluation).
 
 Both read the same ship and coefficient tables as rudderjax, and the benchmark checks that they give
 the same numbers before it times them.
@@ -142,69 +145,86 @@ def _s_interp(x, tab):
     return v[i] + t * (v[i + 1] - v[i])
 
 
+def _np_interp(x, tab):
+    return float(_interp(x, tab))
+
+
+class _Lib:
+    """The scalar functions a loop body calls."""
+
+    def __init__(self, atan2, sqrt, hypot, sin, cos, copysign, interp):
+        self.atan2, self.sqrt, self.hypot, self.sin = atan2, sqrt, hypot, sin
+        self.cos, self.copysign, self.interp = cos, copysign, interp
+
+
+MATH = _Lib(math.atan2, math.sqrt, math.hypot, math.sin, math.cos, math.copysign, _s_interp)
+NUMPY = _Lib(np.arctan2, np.sqrt, np.hypot, np.sin, np.cos, np.copysign, _np_interp)
+
+
 def as_lists(tabs):
     """The tables as Python lists, for the scalar loop (done once, as a simulator loads its tables)."""
     return {k: (list(map(float, t[0])), list(map(float, t[1]))) if isinstance(t, tuple) else t for k, t in tabs.items()}
 
 
-def scalar_forces(tl, scal, u, v, r, n, delta):
-    """One operating point at a time, in plain Python (the MMG-code way). Returns (F_X, F_Y, F_Q)."""
+def scalar_forces(tl, scal, u, v, r, n, delta, lib=MATH):
+    """One operating point at a time (the MMG-code way) with the functions of ``lib``. Returns (F_X, F_Y, F_Q)."""
+    atan2, sqrt, interp = lib.atan2, lib.sqrt, lib.interp
     D, L = scal["D"], scal["L"]
-    beta = math.atan2(-v, u)
-    gamma = math.atan2(0.5 * r * L, u)
-    eps_star = math.atan2(u, 0.7 * math.pi * n * D)
-    w_T = _s_interp(eps_star, tl["w_T"])
+    beta = atan2(-v, u)
+    gamma = atan2(0.5 * r * L, u)
+    eps_star = atan2(u, 0.7 * math.pi * n * D)
+    w_T = interp(eps_star, tl["w_T"])
     u_P = (1 - w_T) * u
     n_D = 0.7 * math.pi * n * D
-    eps = math.atan2(u_P, n_D)
-    C_T = _s_interp(eps, tl["C_T"])
-    V_P = math.hypot(u_P, n_D)
-    s = math.sin(eps)
+    eps = atan2(u_P, n_D)
+    C_T = interp(eps, tl["C_T"])
+    V_P = lib.hypot(u_P, n_D)
+    s = lib.sin(eps)
     res = {}
     for d in ("longitudinal", "lateral"):
-        K = _s_interp(delta, tl[f"{d}.K_m"])
-        zeta = _s_interp(eps_star, tl[f"{d}.zeta"])
+        K = interp(delta, tl[f"{d}.K_m"])
+        zeta = interp(eps_star, tl[f"{d}.zeta"])
         eta = tl[f"{d}.eta"]
         if u >= 0 and n >= 0:
-            inner = (1 - K / zeta) * s + K / zeta * math.sqrt(max(s * s + C_T, 0.0))
-            u_R = zeta * math.sqrt(eta * inner**2 + (1 - eta) * s * s) * V_P
+            inner = (1 - K / zeta) * s + K / zeta * sqrt(max(s * s + C_T, 0.0))
+            u_R = zeta * sqrt(eta * inner**2 + (1 - eta) * s * s) * V_P
         elif u >= 0:
-            R = math.sqrt(s * s + abs(C_T))
+            R = sqrt(s * s + abs(C_T))
             rp = (zeta + 1 - K) * s - (1 - K) * R
             inner = (1 + (1 - K) / zeta) * s - (1 - K) / zeta * R
-            sg = math.copysign(1.0, rp) if rp != 0 else 0.0
-            if abs(rp) >= zeta * math.sqrt((1 - eta) / eta) * abs(s):
-                u_R = zeta * sg * math.sqrt(abs(eta * inner**2 + sg * (1 - eta) * s * s)) * V_P
+            sg = lib.copysign(1.0, rp) if rp != 0 else 0.0
+            if abs(rp) >= zeta * sqrt((1 - eta) / eta) * abs(s):
+                u_R = zeta * sg * sqrt(abs(eta * inner**2 + sg * (1 - eta) * s * s)) * V_P
             else:
-                u_R = zeta * math.sqrt(abs(sg * eta * inner**2 + (1 - eta) * s * s)) * V_P
+                u_R = zeta * sqrt(abs(sg * eta * inner**2 + (1 - eta) * s * s)) * V_P
         elif n <= 0:
-            R = math.sqrt(s * s + abs(C_T))
-            u_R = -zeta * math.sqrt(eta * (-s + (1 - K) / zeta * (R + s)) ** 2 + (1 - eta) * s * s) * V_P
+            R = sqrt(s * s + abs(C_T))
+            u_R = -zeta * sqrt(eta * (-s + (1 - K) / zeta * (R + s)) ** 2 + (1 - eta) * s * s) * V_P
         else:
-            R = math.sqrt(s * s + abs(C_T))
-            K4 = K * _s_interp(eps_star, tl[f"{d}.uplift"])
+            R = sqrt(s * s + abs(C_T))
+            K4 = K * interp(eps_star, tl[f"{d}.uplift"])
             rp = (zeta + K4) * s + K4 * R
             inner = (1 + K4 / zeta) * s + K4 / zeta * R
-            sg = math.copysign(1.0, rp) if rp != 0 else 0.0
-            if abs(rp) >= zeta * math.sqrt((1 - eta) / eta) * abs(s):
-                u_R = zeta * sg * math.sqrt(abs(eta * inner**2 - sg * (1 - eta) * s * s)) * V_P
+            sg = lib.copysign(1.0, rp) if rp != 0 else 0.0
+            if abs(rp) >= zeta * sqrt((1 - eta) / eta) * abs(s):
+                u_R = zeta * sg * sqrt(abs(eta * inner**2 - sg * (1 - eta) * s * s)) * V_P
             else:
-                u_R = -zeta * math.sqrt(abs(sg * eta * inner**2 - (1 - eta) * s * s)) * V_P
-        v_R = _s_interp(beta, tl[f"{d}.k_Hv"]) * v - _s_interp(gamma, tl[f"{d}.k_Hr"]) * r * 0.5 * L
-        beta_R = math.atan2(-v_R, u_R)
+                u_R = -zeta * sqrt(abs(sg * eta * inner**2 - (1 - eta) * s * s)) * V_P
+        v_R = interp(beta, tl[f"{d}.k_Hv"]) * v - interp(gamma, tl[f"{d}.k_Hr"]) * r * 0.5 * L
+        beta_R = atan2(-v_R, u_R)
         alpha = delta + tl[f"{d}.delta0"] + beta_R
-        C_L, C_D = _s_interp(alpha, tl["C_L"]), _s_interp(alpha, tl["C_D"])
+        C_L, C_D = interp(alpha, tl["C_L"]), interp(alpha, tl["C_D"])
         q = 0.5 * scal["rho"] * scal["A"] * (u_R * u_R + v_R * v_R)
         res[d] = (
-            q * (C_L * math.sin(beta_R) - C_D * math.cos(beta_R)),
-            q * (C_L * math.cos(beta_R) + C_D * math.sin(beta_R)),
+            q * (C_L * lib.sin(beta_R) - C_D * lib.cos(beta_R)),
+            q * (C_L * lib.cos(beta_R) + C_D * lib.sin(beta_R)),
             alpha,
         )
     F_Y, alpha = res["lateral"][1], res["lateral"][2]
     qs = 0.5 * scal["rho"] * scal["A"] * scal["c"]
     F_Q = (
-        F_Y * (_s_interp(alpha, tl["c_P"]) + _s_interp(eps_star, tl["c_P_eps"])) * scal["c"]
-        + qs * (u * u + v * v) * _s_interp(beta, tl["F_Q_beta"])
-        + qs * (u * u + (0.5 * r * L) ** 2) * _s_interp(gamma, tl["F_Q_gamma"])
+        F_Y * (interp(alpha, tl["c_P"]) + interp(eps_star, tl["c_P_eps"])) * scal["c"]
+        + qs * (u * u + v * v) * interp(beta, tl["F_Q_beta"])
+        + qs * (u * u + (0.5 * r * L) ** 2) * interp(gamma, tl["F_Q_gamma"])
     )
     return res["longitudinal"][0], F_Y, F_Q

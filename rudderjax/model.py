@@ -21,7 +21,15 @@ from .ship import Ship, mirror_ship
 from .tables import evaluate_tables
 from .torque import TORQUE_MODELS, rudder_torque
 
-__all__ = ["RudderForces", "TwinForces", "evaluate", "rudder_forces", "twin_rudder_forces", "select_coefficients"]
+__all__ = [
+    "RudderForces",
+    "TwinForces",
+    "evaluate",
+    "evaluate_staged",
+    "rudder_forces",
+    "twin_rudder_forces",
+    "select_coefficients",
+]
 
 
 class RudderForces(NamedTuple):
@@ -70,20 +78,118 @@ def select_coefficients(coefficients, ukc=None) -> Coefficients:
     return coefficients
 
 
-def _inflow(c: InflowCoefficients, *, u, v, r, n, delta, ship, w_T, C_T, eps_star, beta, gamma):
-    u_R = longitudinal_inflow(
-        u,
-        n,
+class _Point(NamedTuple):
+    """The operating points and their kinematics (stage 1 of the model)."""
+
+    u: object
+    v: object
+    r: object
+    n: object
+    delta: object
+    beta: object
+    gamma: object
+    eps_star: object
+    w_T: object
+    eps: object
+
+
+def _pair(table_x, table_y, x, *, principal=False):
+    """A longitudinal-set and a lateral-set table at the same angles, one lookup when their knots agree."""
+    if table_x.knots == table_y.knots:
+        return evaluate_tables((table_x, table_y), x, principal=principal)
+    return table_x(x, principal=principal), table_y(x, principal=principal)
+
+
+def _stage_kinematics(L_pp, D_P, w_T_table, u, v, r, n, delta) -> _Point:
+    """beta (2.1), gamma (2.2), eps* (4.3), w_T(eps*) and eps (4.2) of broadcast operating points."""
+    u, v, r, n, delta = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta)))
+    beta = drift_angle(u, v)
+    gamma = yaw_angle(u, r, L_pp=L_pp)
+    eps_star = apparent_loading_angle(u, n, D_P=D_P)
+    w_T = w_T_table(eps_star, principal=True)
+    eps = loading_angle(u, n, D_P=D_P, w_T=w_T)
+    return _Point(u=u, v=v, r=r, n=n, delta=delta, beta=beta, gamma=gamma, eps_star=eps_star, w_T=w_T, eps=eps)
+
+
+def _stage_thrust(C_T_table, eps):
+    """The jet thrust coefficient C_T(eps) of the propeller's four-quadrant curve."""
+    return C_T_table(eps, principal=True)
+
+
+def _stage_inflow(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, C_T):
+    """The inflow (u_R (4.4)-(4.13), v_R (4.22), beta_R, V_R, alpha) of both coefficient sets."""
+    zeta = _pair(cx.zeta, cy.zeta, p.eps_star, principal=True)
+    uplift = _pair(cx.uplift, cy.uplift, p.eps_star, principal=True)
+    K_m = _pair(cx.K_m, cy.K_m, p.delta)
+    k_Hv = _pair(cx.k_Hv, cy.k_Hv, p.beta, principal=True)
+    k_Hr = _pair(cx.k_Hr, cy.k_Hr, p.gamma, principal=True)
+    flows = []
+    for j, c in enumerate((cx, cy)):
+        u_R = longitudinal_inflow(p.u, p.n, D_P=D_P, w_T=p.w_T, zeta=zeta[j], K_m=K_m[j], eta=c.eta, C_T=C_T, uplift=uplift[j])
+        v_R = lateral_inflow(p.v, p.r, L_pp=L_pp, k_Hv=k_Hv[j], k_Hr=k_Hr[j])
+        flows.append(flow_at_rudder(u_R, v_R, delta=p.delta, delta0=c.delta0))
+    return tuple(flows)
+
+
+def _stage_open_water(ow, alpha_x, alpha_y):
+    """Open-water C_L, C_D at the longitudinal set's alpha; C_L, C_D, c_P at the lateral set's."""
+    return (*evaluate_tables((ow.C_L, ow.C_D), alpha_x), *evaluate_tables((ow.C_L, ow.C_D, ow.c_P), alpha_y))
+
+
+def _stage_forces(ship: Ship, t, torque_model, p: _Point, flow_x, flow_y, ow_values):
+    """F_X from the longitudinal set, F_Y from the lateral set (2.7)-(2.8), and the torque F_Q."""
+    C_L_x, C_D_x, C_L_y, C_D_y, c_P_y = ow_values
+    rho, A_R = ship.rho, ship.rudder.A_R
+    F_X, _ = rudder_force(flow_x, C_L=C_L_x, C_D=C_D_x, rho=rho, A_R=A_R)
+    _, F_Y = rudder_force(flow_y, C_L=C_L_y, C_D=C_D_y, rho=rho, A_R=A_R)
+    F_Q = rudder_torque(
+        torque_model,
+        F_Y=F_Y,
+        c_P_ow=c_P_y,
+        chord=ship.rudder.chord,
+        rho=rho,
+        A_R=A_R,
+        u=p.u,
+        v=p.v,
+        r=p.r,
+        n=p.n,
+        L_pp=ship.L_pp,
         D_P=ship.propeller.D_P,
-        w_T=w_T,
-        zeta=c.zeta(eps_star, principal=True),
-        K_m=c.K_m(delta),
-        eta=c.eta,
-        C_T=C_T,
-        uplift=c.uplift(eps_star, principal=True),
+        c_P_eps=t.c_P_eps(p.eps_star, principal=True),
+        c_P_alpha=t.c_P_alpha(flow_y.alpha),
+        F_Q_beta=t.F_Q_beta(p.beta, principal=True),
+        F_Q_gamma=t.F_Q_gamma(p.gamma, principal=True),
+        F_Q_eps=t.F_Q_eps(p.eps_star, principal=True),
     )
-    v_R = lateral_inflow(v, r, L_pp=ship.L_pp, k_Hv=c.k_Hv(beta, principal=True), k_Hr=c.k_Hr(gamma, principal=True))
-    return flow_at_rudder(u_R, v_R, delta=delta, delta0=c.delta0)
+    return F_X, F_Y, F_Q
+
+
+def _identity(f):
+    return f
+
+
+def _thrust_and_inflow(L_pp, D_P, C_T_table, cx, cy, p: _Point):
+    return _stage_inflow(L_pp, D_P, cx, cy, p, _stage_thrust(C_T_table, p.eps))
+
+
+def _open_water_and_forces(ship: Ship, t, torque_model, p: _Point, flow_x, flow_y):
+    ow_values = _stage_open_water(ship.rudder.open_water, flow_x.alpha, flow_y.alpha)
+    return _stage_forces(ship, t, torque_model, p, flow_x, flow_y, ow_values)
+
+
+def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_identity) -> RudderForces:
+    """The model as a chain of stages: kinematics -> thrust and inflow -> open water, forces and torque.
+
+    ``stage`` wraps each stage function: the identity inside :func:`evaluate` (one program, which XLA
+    fuses as it likes), a separately compiled executable in :func:`evaluate_staged`.
+    """
+    if torque_model not in TORQUE_MODELS:
+        raise ValueError(f"torque_model must be one of {TORQUE_MODELS}, got {torque_model!r}")
+    L_pp, D_P = ship.L_pp, ship.propeller.D_P
+    p = stage(_stage_kinematics)(L_pp, D_P, c.w_T, u, v, r, n, delta)
+    flow_x, flow_y = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
+    F_X, F_Y, F_Q = stage(_open_water_and_forces)(ship, c.torque, torque_model, p, flow_x, flow_y)
+    return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 
 @functools.partial(jax.jit, static_argnames=("torque_model",))
@@ -92,46 +198,29 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
 
     Pure and jitted; ``jax.vmap`` and ``jax.grad`` go through it. ``torque_model`` is static.
     """
-    if torque_model not in TORQUE_MODELS:
-        raise ValueError(f"torque_model must be one of {TORQUE_MODELS}, got {torque_model!r}")
-    u, v, r, n, delta = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta)))
-    D_P = ship.propeller.D_P
-    beta = drift_angle(u, v)
-    gamma = yaw_angle(u, r, L_pp=ship.L_pp)
-    eps_star = apparent_loading_angle(u, n, D_P=D_P)
-    w_T = coefficients.w_T(eps_star, principal=True)
-    eps = loading_angle(u, n, D_P=D_P, w_T=w_T)
-    C_T = ship.propeller.C_T.jet(eps, principal=True)
-    common = dict(u=u, v=v, r=r, n=n, delta=delta, ship=ship, w_T=w_T, C_T=C_T, eps_star=eps_star, beta=beta, gamma=gamma)
-    flow_x = _inflow(coefficients.longitudinal, **common)
-    flow_y = _inflow(coefficients.lateral, **common)
-    ow = ship.rudder.open_water
-    rho, A_R = ship.rho, ship.rudder.A_R
-    C_L_x, C_D_x = evaluate_tables((ow.C_L, ow.C_D), flow_x.alpha)
-    C_L_y, C_D_y, c_P_y = evaluate_tables((ow.C_L, ow.C_D, ow.c_P), flow_y.alpha)
-    F_X, _ = rudder_force(flow_x, C_L=C_L_x, C_D=C_D_x, rho=rho, A_R=A_R)
-    _, F_Y = rudder_force(flow_y, C_L=C_L_y, C_D=C_D_y, rho=rho, A_R=A_R)
-    t = coefficients.torque
-    F_Q = rudder_torque(
-        torque_model,
-        F_Y=F_Y,
-        c_P_ow=c_P_y,
-        chord=ship.rudder.chord,
-        rho=rho,
-        A_R=A_R,
-        u=u,
-        v=v,
-        r=r,
-        n=n,
-        L_pp=ship.L_pp,
-        D_P=D_P,
-        c_P_eps=t.c_P_eps(eps_star, principal=True),
-        c_P_alpha=t.c_P_alpha(flow_y.alpha),
-        F_Q_beta=t.F_Q_beta(beta, principal=True),
-        F_Q_gamma=t.F_Q_gamma(gamma, principal=True),
-        F_Q_eps=t.F_Q_eps(eps_star, principal=True),
-    )
-    return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=eps_star, eps=eps)
+    return _model(ship, coefficients, u, v, r, n, delta, torque_model)
+
+
+# the stages of evaluate_staged; a table gather opens each one, so that the gather (a scalar loop
+# in XLA) reads stored angles instead of recomputing the chain that produced them
+_STAGES = {
+    _stage_kinematics: jax.jit(_stage_kinematics),
+    _thrust_and_inflow: jax.jit(_thrust_and_inflow),
+    _open_water_and_forces: jax.jit(_open_water_and_forces, static_argnums=(2,)),  # torque_model
+}
+
+
+def evaluate_staged(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torque_model: str = "5.3") -> RudderForces:
+    """:func:`evaluate` as three separately compiled stages, for large forward evaluations (force maps).
+
+    The numbers are those of :func:`evaluate` (tested: equal to round-off). Each stage is its own XLA
+    program, so what one stage computes is stored once and read by the next. Given the whole model
+    as one program, XLA's CPU backend copies shared intermediates into several loops, among them
+    the scalar (not vectorised) loops of the table gathers, and runs the map 1.5-2.5x slower
+    (``benchmarks/bench_forcemap.py`` measures both). Call it on concrete arrays; under ``jit``,
+    ``grad`` or ``vmap`` use :func:`evaluate`.
+    """
+    return _model(ship, coefficients, u, v, r, n, delta, torque_model, stage=_STAGES.__getitem__)
 
 
 def rudder_forces(ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None, torque_model: str = "5.3") -> RudderForces:

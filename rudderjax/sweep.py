@@ -29,8 +29,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import sys
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import jax
@@ -41,7 +44,7 @@ import xarray as xr
 from ._misc import wrap_angle
 from .coefficients import CoefficientsByUKC, _module_to_json
 from .kinematics import apparent_loading_angle, drift_angle, yaw_angle
-from .model import evaluate, select_coefficients
+from .model import evaluate_staged, select_coefficients
 from .ship import Ship
 
 __all__ = ["grid_points", "force_map", "reference_speed", "OUTPUTS"]
@@ -80,22 +83,36 @@ def grid_points(ship: Ship, eps_star, beta, gamma, V_ref):
     return u, v, r, n
 
 
-def _make_kernel(ship, torque_model, V_ref, outputs):
-    def point(c, delta, eps_star, beta, gamma):
-        u, v, r, n = grid_points(ship, eps_star, beta, gamma, V_ref)
-        out = evaluate(ship, c, u, v, r, n, delta, torque_model=torque_model)
-        every = {
-            "F_X": lambda: out.F_X,
-            "F_Y": lambda: out.F_Y,
-            "F_Q": lambda: out.F_Q,
-            "u_R": lambda: out.flow_y.u_R,
-            "v_R": lambda: out.flow_y.v_R,
-            "alpha": lambda: jnp.rad2deg(wrap_angle(out.flow_y.alpha)),
-            "beta_R": lambda: jnp.rad2deg(out.flow_y.beta_R),
-        }
-        return {k: every[k]() for k in outputs}  # only what is asked for is computed
+_OUTPUT_OF = {
+    "F_X": lambda out: out.F_X,
+    "F_Y": lambda out: out.F_Y,
+    "F_Q": lambda out: out.F_Q,
+    "u_R": lambda out: out.flow_y.u_R,
+    "v_R": lambda out: out.flow_y.v_R,
+    "alpha": lambda out: jnp.rad2deg(wrap_angle(out.flow_y.alpha)),
+    "beta_R": lambda out: jnp.rad2deg(out.flow_y.beta_R),
+}
 
-    return jax.jit(jax.vmap(point, in_axes=(None, 0, 0, 0, 0)))
+
+def _expand(pts, delta, size):
+    """The flat chunk of a slab: (u, v, r, n) on its (eps*, beta, gamma) part repeated per delta, padded."""
+    shape = (delta.size, *pts[0].shape)
+    full = [jnp.broadcast_to(p, shape) for p in pts] + [jnp.broadcast_to(delta.reshape(-1, 1, 1, 1), shape)]
+    return [jnp.pad(f.ravel(), (0, size - f.size), mode="edge") for f in full]
+
+
+_expand_jit = jax.jit(_expand, static_argnums=2)
+
+
+def _make_kernel(torque_model, outputs):
+    """kernel(ship, c, u, v, r, n, delta) on flat chunks -> {output: array}: the model as
+    :func:`rudderjax.model.evaluate_staged` (three compiled stages, each vectorised over the chunk)."""
+
+    def kernel(ship, c, *points):
+        out = evaluate_staged(ship, c, *points, torque_model=torque_model)
+        return {k: _OUTPUT_OF[k](out) for k in outputs}
+
+    return kernel
 
 
 def _slabs(shape, chunk_points):
@@ -156,7 +173,8 @@ def force_map(
     ukc=None,
     torque_model: str = "5.3",
     V_ref: float | None = None,
-    chunk_points: int = 1 << 18,
+    chunk_points: int = 1 << 16,
+    workers: int | None = None,
     out=None,
     resume: bool = False,
     progress: bool | None = None,
@@ -173,6 +191,9 @@ def force_map(
         torque_model: "2.9", "5.3" or "5.12".
         V_ref: reference speed [m/s] (default :func:`reference_speed` of the ship).
         chunk_points: points per compiled chunk; the result does not depend on it.
+        workers: chunks evaluated at the same time, each in its own thread (default: the number
+            of CPU cores with one JAX device, 1 when the chunks are sharded over several devices);
+            results are written in grid order and do not depend on it.
         out: a netCDF path: chunks are streamed there and the returned Dataset reads from it.
         resume: continue an interrupted run into ``out`` (the grid and model must be the same).
         progress: show a progress bar (default: when the grid has more than one chunk).
@@ -183,9 +204,10 @@ def force_map(
         n and the paper's eps*, beta, gamma of every grid point; attributes record the ship, the
         coefficients, the torque model and the package version, so the map can be reproduced.
     """
+    outputs = tuple(outputs)
     unknown = set(outputs) - set(OUTPUTS)
-    if unknown:
-        raise ValueError(f"unknown outputs {sorted(unknown)}; choose from {list(OUTPUTS)}")
+    if unknown or not outputs:
+        raise ValueError(f"unknown outputs {sorted(unknown)}; choose one or more of {list(OUTPUTS)}")
     coeffs = ship.coefficients if coefficients is None else coefficients
     ukcs = np.atleast_1d(np.asarray(1.0 if ukc is None else ukc, float))
     axes = {
@@ -215,7 +237,7 @@ def force_map(
     if len(devices) > 1:
         mesh = jax.sharding.Mesh(np.array(devices), ("points",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("points"))
-    kernel = _make_kernel(ship, torque_model, V, tuple(outputs))
+    kernel = _make_kernel(torque_model, outputs)
 
     meta = {
         "ship": ship.name,
@@ -248,28 +270,48 @@ def force_map(
     show = (len(slabs) * len(ukcs) > 1) if progress is None else progress
     bar = _Progress(total, show)
     rad = {k: np.deg2rad(axes[k]) for k in ("delta", "eps_star", "beta", "gamma")}
+    if workers is None:
+        workers = 1 if sharding is not None else max(1, os.cpu_count() or 1)
+
+    uvrn = [np.asarray(kin[k][1]) for k in ("u", "v", "r", "n")]  # on the (eps*, beta, gamma) grid
+
+    def run(c, slab):
+        # u, v, r, n do not depend on delta: the slab's part of the kinematic grid, repeated per delta
+        pts = [x[slab[1:]] for x in uvrn]
+        d = rad["delta"][slab[0]]
+        flat = _expand_jit(pts, d, chunk_size)
+        if sharding is not None:
+            flat = [jax.device_put(f, sharding) for f in flat]
+        res = kernel(ship, c, *flat)
+        shape = (d.size, *pts[0].shape)
+        return {k: np.asarray(res[k])[: math.prod(shape)].reshape(shape) for k in outputs}
+
+    def finish(iu, slab, index, future):
+        block = future.result()
+        if writer:
+            writer.write(iu, slab, block, index)
+        else:
+            for k in outputs:
+                results[k][(iu, *slab)] = block[k]
+        bar.update(block[outputs[0]].size)
+
+    pending = deque()  # chunks in flight, finished in grid order: at most `workers` held in memory
     try:
-        for iu, c in enumerate(sets):
-            for js, slab in enumerate(slabs):
-                index = iu * len(slabs) + js
-                sub = [rad[k][s] for k, s in zip(("delta", "eps_star", "beta", "gamma"), slab)]
-                mesh_pts = np.meshgrid(*sub, indexing="ij")
-                m = mesh_pts[0].size
-                if writer and writer.done(index):
-                    bar.update(m)
-                    continue
-                flat = [np.pad(p.ravel(), (0, chunk_size - m), mode="edge") for p in mesh_pts]
-                if sharding is not None:
-                    flat = [jax.device_put(f, sharding) for f in flat]
-                res = kernel(c, *flat)
-                block = {k: np.asarray(res[k])[:m].reshape(mesh_pts[0].shape) for k in outputs}
-                if writer:
-                    writer.write(iu, slab, block, index)
-                else:
-                    for k in outputs:
-                        results[k][(iu, *slab)] = block[k]
-                bar.update(m)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for iu, c in enumerate(sets):
+                for js, slab in enumerate(slabs):
+                    index = iu * len(slabs) + js
+                    if writer and writer.done(index):
+                        bar.update(math.prod(len(range(*sl.indices(n))) for sl, n in zip(slab, grid_shape)))
+                        continue
+                    pending.append((iu, slab, index, pool.submit(run, c, slab)))
+                    if len(pending) >= workers:
+                        finish(*pending.popleft())
+            while pending:
+                finish(*pending.popleft())
     finally:
+        for *_, future in pending:
+            future.cancel()
         bar.close()
         if writer:
             writer.close()

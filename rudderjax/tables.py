@@ -133,8 +133,8 @@ def evaluate_tables(tables, x, *, principal: bool = False):
       no gather and no search, and a reverse mode made of reductions (no scatter); the comparison
       with each knot is exact, also in float32;
     * many knots: the segment from arithmetic on equally spaced knots, or from buckets no wider than
-      the smallest gap for irregular ones, then one gather of (value, increment) rows shared by all
-      tables.
+      the smallest gap for irregular ones (shared by all tables), then a gather of each table's value
+      and increment.
 
     Args:
         tables: tables with identical knots.
@@ -180,10 +180,11 @@ def evaluate_tables(tables, x, *, principal: bool = False):
         xpj = jnp.asarray(xp, dtype=xw.dtype)
         i = jnp.clip(i + (xw >= xpj[i + 1]), 0, n - 1)  # a bucket holds at most one knot
         w = (xw - xpj[i]) / (xpj[i + 1] - xpj[i])
-    rows = jnp.concatenate([fp[:, :-1], fp[:, 1:] - fp[:, :-1]], axis=0).T  # (n, 2m): values, increments
-    picked = rows[i]
-    m = len(tables)
-    return tuple((picked[..., j] + w * picked[..., m + j]).astype(dtype) for j in range(m))
+    # one 1-D gather per table and array (value, increment): XLA's gather loop is scalar, and
+    # gathering single numbers is 2-3x faster here than gathering (value, increment) rows
+    base, step = fp[:, :-1], fp[:, 1:] - fp[:, :-1]
+    picked = [jnp.take(base[j], i, mode="clip") + w * jnp.take(step[j], i, mode="clip") for j in range(len(tables))]
+    return tuple(p.astype(dtype) for p in picked)
 
 
 _LOOKUPS: dict = {}

@@ -70,6 +70,27 @@ def test_chunked_equals_unchunked_and_streaming(kcs, grid, tmp_path):
     streamed.close()
 
 
+@pytest.mark.parametrize("torque_model", ["2.9", "5.3", "5.12", "combined"])
+def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
+    """evaluate_staged (the force-map engine: three compiled stages) = evaluate (one program), all quadrants."""
+    m = 4000
+    u = rng.uniform(-3, 3, m) * (rng.random(m) > 0.05)  # some u = 0 and n = 0 points
+    n = rng.uniform(-4, 4, m) * (rng.random(m) > 0.05)
+    v, r, d = rng.uniform(-2, 2, m), rng.uniform(-0.05, 0.05, m), np.deg2rad(rng.uniform(-180, 180, m))
+    c = kcs.coefficients[0.5]
+    one = rj.evaluate(kcs, c, u, v, r, n, d, torque_model=torque_model)
+    staged = rj.evaluate_staged(kcs, c, u, v, r, n, d, torque_model=torque_model)
+    for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(staged)):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-12)
+
+
+def test_map_does_not_depend_on_the_number_of_worker_threads(kcs, grid):
+    for workers in (1, 3):
+        m = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=200, workers=workers, progress=False)
+        for k in ("F_X", "F_Y", "F_Q", "beta_R"):
+            np.testing.assert_array_equal(m[k].values, grid[k].values)
+
+
 def test_resume_after_interruption(kcs, grid, tmp_path):
     path = tmp_path / "r.nc"
     import rudderjax.sweep as sw
