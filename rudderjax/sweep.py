@@ -20,8 +20,10 @@ gamma (2.2) of every point, so nothing depends on remembering this rule. gamma m
 
 Large grids are evaluated in fixed-size chunks (one compilation for all chunks), each chunk a
 rectangular slab of the grid, with a progress bar; with ``out=`` every chunk is written to a netCDF
-file as soon as it is computed, and an interrupted run resumes with ``resume=True``. When more than
-one JAX device is present, each chunk is sharded over all of them.
+file as soon as it is computed, and an interrupted run resumes with ``resume=True``. Each chunk runs
+through :func:`rudderjax.model.evaluate_staged` (the model as three compiled, vectorised stages);
+chunks run on one thread per CPU core and are written in grid order. When more than one JAX device
+is present, each chunk is sharded over all of them instead.
 """
 
 from __future__ import annotations
