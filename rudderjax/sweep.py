@@ -97,13 +97,17 @@ _OUTPUT_OF = {
 
 
 def _expand(pts, delta, size):
-    """The flat chunk of a slab: (u, v, r, n) on its (eps*, beta, gamma) part repeated per delta, padded."""
+    """The flat chunk of a slab: (u, v, r, n) on its (eps*, beta, gamma) part repeated per delta, then
+    delta, each padded to ``size`` points with its last value (one write per array)."""
     shape = (delta.size, *pts[0].shape)
-    full = [jnp.broadcast_to(p, shape) for p in pts] + [jnp.broadcast_to(delta.reshape(-1, 1, 1, 1), shape)]
-    return [jnp.pad(f.ravel(), (0, size - f.size), mode="edge") for f in full]
-
-
-_expand_jit = jax.jit(_expand, static_argnums=2)
+    m = math.prod(shape)
+    out = []
+    for x in (*pts, delta.reshape(-1, 1, 1, 1)):
+        buf = np.empty(size)
+        buf[:m].reshape(shape)[...] = x
+        buf[m:] = buf[m - 1]
+        out.append(buf)
+    return out
 
 
 def _make_kernel(torque_model, outputs):
@@ -240,6 +244,7 @@ def force_map(
         mesh = jax.sharding.Mesh(np.array(devices), ("points",))
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("points"))
     kernel = _make_kernel(torque_model, outputs)
+    set_json = [_module_to_json(s) for s in sets]
 
     meta = {
         "ship": ship.name,
@@ -247,7 +252,7 @@ def force_map(
         "torque_model": torque_model,
         "V_ref_m_s": V,
         "axes": {k: v.tolist() for k, v in axes.items()},
-        "coefficients": [_module_to_json(s) for s in sets],
+        "coefficients": set_json,
         "outputs": list(outputs),
         "chunk_size": chunk_size,
         "slabs": len(slabs),
@@ -260,7 +265,7 @@ def force_map(
         "V_ref_m_s": V,
         "kinematics": "U_s = V_ref sin eps*, n = V_ref cos eps*/(0.7 pi D_P), u = U_s cos beta, v = -U_s sin beta, "
         "r = 2 u tan gamma / L_pp",
-        "coefficients_json": json.dumps({f"{u:g}": _module_to_json(s) for u, s in zip(ukcs, sets)}),
+        "coefficients_json": json.dumps({f"{u:g}": j for u, j in zip(ukcs, set_json)}),
         "rudderjax_version": _version(),
         "conventions": "x forward, y starboard, z down; delta > 0 trailing edge to port; F_Q > 0 reduces delta",
         "grid_hash": _grid_hash(meta),
@@ -281,7 +286,7 @@ def force_map(
         # u, v, r, n do not depend on delta: the slab's part of the kinematic grid, repeated per delta
         pts = [x[slab[1:]] for x in uvrn]
         d = rad["delta"][slab[0]]
-        flat = _expand_jit(pts, d, chunk_size)
+        flat = _expand(pts, d, chunk_size)
         if sharding is not None:
             flat = [jax.device_put(f, sharding) for f in flat]
         res = kernel(ship, c, *flat)
@@ -325,19 +330,24 @@ def force_map(
     return _dataset(axes, results, attrs, kin)
 
 
+@jax.jit
+def _grid_kinematics(ship, e, b, g, V):
+    """(u, v, r, n) of the grid angles and the paper's eps* (4.3), beta (2.1), gamma (2.2) [deg]."""
+    u, v, r, n = grid_points(ship, e, b, g, V)
+    n = jnp.broadcast_to(n, u.shape)
+    es = apparent_loading_angle(u, n, D_P=ship.propeller.D_P)
+    return u, v, r, n, *(jnp.rad2deg(a) for a in (es, drift_angle(u, v), yaw_angle(u, r, L_pp=ship.L_pp)))
+
+
 def _kinematics(ship, axes, V):
     e, b, g = np.meshgrid(*(np.deg2rad(axes[k]) for k in ("eps_star", "beta", "gamma")), indexing="ij")
-    u, v, r, n = (np.asarray(x) for x in grid_points(ship, e, b, g, V))
-    D = float(ship.propeller.D_P)
-    es = np.rad2deg(np.asarray(apparent_loading_angle(u, n, D_P=D)))
-    be = np.rad2deg(np.asarray(drift_angle(u, v)))
-    ga = np.rad2deg(np.asarray(yaw_angle(u, r, L_pp=float(ship.L_pp))))
+    u, v, r, n, es, be, ga = (np.asarray(x) for x in _grid_kinematics(ship, e, b, g, V))
     dims = ("eps_star", "beta", "gamma")
     return {
         "u": (dims, u, {"units": "m/s", "long_name": "surge velocity"}),
         "v": (dims, v, {"units": "m/s", "long_name": "sway velocity (positive to starboard)"}),
         "r": (dims, r, {"units": "rad/s", "long_name": "yaw rate (positive bow to starboard)"}),
-        "n": (dims, np.broadcast_to(n, u.shape).copy(), {"units": "1/s", "long_name": "propeller rate"}),
+        "n": (dims, n, {"units": "1/s", "long_name": "propeller rate"}),
         "eps_star_paper": (dims, es, {"units": "deg", "long_name": "apparent loading angle, eq. (4.3)"}),
         "beta_paper": (dims, be, {"units": "deg", "long_name": "drift angle, eq. (2.1)"}),
         "gamma_paper": (dims, ga, {"units": "deg", "long_name": "yaw angle, eq. (2.2)"}),
