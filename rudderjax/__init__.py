@@ -31,6 +31,7 @@ from .io import InputError as InputError
 from .model import RudderForces as RudderForces
 from .model import TwinForces as TwinForces
 from .model import evaluate as evaluate
+from .model import evaluate_grid as evaluate_grid
 from .model import evaluate_staged as evaluate_staged
 from .model import rudder_forces as rudder_forces
 from .model import twin_rudder_forces as twin_rudder_forces

@@ -26,6 +26,7 @@ __all__ = [
     "TwinForces",
     "evaluate",
     "evaluate_staged",
+    "evaluate_grid",
     "rudder_forces",
     "twin_rudder_forces",
     "select_coefficients",
@@ -221,6 +222,33 @@ def evaluate_staged(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *
     ``grad`` or ``vmap`` use :func:`evaluate`.
     """
     return _model(ship, coefficients, u, v, r, n, delta, torque_model, stage=_STAGES.__getitem__)
+
+
+def evaluate_grid(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torque_model: str = "5.3") -> RudderForces:
+    """The model on every (rudder angle, operating point) pair: the force-map engine.
+
+    Args:
+        u, v, r, n: operating points, 1-D arrays of one length M [m/s, m/s, rad/s, 1/s].
+        delta: rudder angles, 1-D, length D [rad].
+
+    Returns:
+        :class:`RudderForces` whose arrays have shape (D, M) (the kinematic ones (1, M)).
+
+    The stages of :func:`evaluate_staged`, with the first one (beta, gamma, eps*, w_T, eps: nothing
+    there depends on delta) run once per operating point instead of once per pair; the others
+    broadcast (1, M) against (D, 1). Every number is that of :func:`evaluate` at the same pair (tested).
+    """
+    pairs_delta = jnp.asarray(delta, dtype=jnp.result_type(float))[:, None]
+
+    def kinematics_once(L_pp, D_P, w_T, u, v, r, n, _):
+        p = _STAGES[_stage_kinematics](L_pp, D_P, w_T, u, v, r, n, jnp.zeros_like(u))
+        return p._replace(**{k: getattr(p, k)[None, :] for k in p._fields if k != "delta"}, delta=pairs_delta)
+
+    def stage(f):
+        return kinematics_once if f is _stage_kinematics else _STAGES[f]
+
+    u = jnp.asarray(u, dtype=jnp.result_type(float))
+    return _model(ship, coefficients, u, v, r, n, None, torque_model, stage=stage)
 
 
 def rudder_forces(ship: Ship, coefficients=None, *, u, v, r, n, delta, ukc=None, torque_model: str = "5.3") -> RudderForces:

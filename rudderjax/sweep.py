@@ -21,7 +21,8 @@ gamma (2.2) of every point, so nothing depends on remembering this rule. gamma m
 Large grids are evaluated in fixed-size chunks (one compilation for all chunks), each chunk a
 rectangular slab of the grid, with a progress bar; with ``out=`` every chunk is written to a netCDF
 file as soon as it is computed, and an interrupted run resumes with ``resume=True``. Each chunk runs
-through :func:`rudderjax.model.evaluate_staged` (the model as three compiled, vectorised stages);
+through :func:`rudderjax.model.evaluate_grid` (the model as three compiled, vectorised stages, the
+first of which, the kinematics, does not depend on delta and runs once per operating point);
 chunks run on one thread per CPU core and are written in grid order. When more than one JAX device
 is present, each chunk is sharded over all of them instead.
 """
@@ -46,7 +47,7 @@ import xarray as xr
 from ._misc import wrap_angle
 from .coefficients import CoefficientsByUKC, _module_to_json
 from .kinematics import apparent_loading_angle, drift_angle, yaw_angle
-from .model import evaluate_staged, select_coefficients
+from .model import evaluate_grid, select_coefficients
 from .ship import Ship
 
 __all__ = ["grid_points", "force_map", "reference_speed", "OUTPUTS"]
@@ -96,26 +97,12 @@ _OUTPUT_OF = {
 }
 
 
-def _expand(pts, delta, size):
-    """The flat chunk of a slab: (u, v, r, n) on its (eps*, beta, gamma) part repeated per delta, then
-    delta, each padded to ``size`` points with its last value (one write per array)."""
-    shape = (delta.size, *pts[0].shape)
-    m = math.prod(shape)
-    out = []
-    for x in (*pts, delta.reshape(-1, 1, 1, 1)):
-        buf = np.empty(size)
-        buf[:m].reshape(shape)[...] = x
-        buf[m:] = buf[m - 1]
-        out.append(buf)
-    return out
-
-
 def _make_kernel(torque_model, outputs):
-    """kernel(ship, c, u, v, r, n, delta) on flat chunks -> {output: array}: the model as
-    :func:`rudderjax.model.evaluate_staged` (three compiled stages, each vectorised over the chunk)."""
+    """kernel(ship, c, u, v, r, n, delta) -> {output: (D, M) array}: the model on every pair of the
+    slab's D rudder angles and M operating points, as :func:`rudderjax.model.evaluate_grid`."""
 
     def kernel(ship, c, *points):
-        out = evaluate_staged(ship, c, *points, torque_model=torque_model)
+        out = evaluate_grid(ship, c, *points, torque_model=torque_model)
         return {k: _OUTPUT_OF[k](out) for k in outputs}
 
     return kernel
@@ -179,7 +166,7 @@ def force_map(
     ukc=None,
     torque_model: str = "5.3",
     V_ref: float | None = None,
-    chunk_points: int = 1 << 16,
+    chunk_points: int = 1 << 17,
     workers: int | None = None,
     out=None,
     resume: bool = False,
@@ -235,10 +222,14 @@ def force_map(
     grid_shape = shape[1:]
     slabs, chunk_size = _slabs(grid_shape, int(chunk_points))
     devices = jax.devices()
-    # pad every chunk to a multiple of 16 points per device: each point then goes through the
-    # vectorised loop body (never a scalar remainder loop), so chunked and unchunked maps agree bit for bit
+    # A slab is (some rudder angles) x (a block of the (eps*, beta, gamma) grid). Every slab is padded
+    # to the same (D, M): one compilation, and M a multiple of 16 points per device, so that every point
+    # goes through the vectorised loop body (never a scalar remainder loop) and chunked and unchunked
+    # maps agree bit for bit.
     quantum = 16 * len(devices)
-    chunk_size = -(-chunk_size // quantum) * quantum
+    d_pad = max(len(range(*sl[0].indices(grid_shape[0]))) for sl in slabs)
+    m_pad = max(math.prod(len(range(*x.indices(n))) for x, n in zip(sl[1:], grid_shape[1:])) for sl in slabs)
+    m_pad = -(-m_pad // quantum) * quantum
     sharding = None
     if len(devices) > 1:
         mesh = jax.sharding.Mesh(np.array(devices), ("points",))
@@ -283,15 +274,18 @@ def force_map(
     uvrn = [np.asarray(kin[k][1]) for k in ("u", "v", "r", "n")]  # on the (eps*, beta, gamma) grid
 
     def run(c, slab):
-        # u, v, r, n do not depend on delta: the slab's part of the kinematic grid, repeated per delta
+        # u, v, r, n do not depend on delta: the slab's block of the kinematic grid, once
         pts = [x[slab[1:]] for x in uvrn]
         d = rad["delta"][slab[0]]
-        flat = _expand(pts, d, chunk_size)
+        m = pts[0].size
+        flat = [np.pad(x.ravel(), (0, m_pad - m), mode="edge") for x in pts]
+        d_flat = np.pad(d, (0, d_pad - d.size), mode="edge")
         if sharding is not None:
             flat = [jax.device_put(f, sharding) for f in flat]
-        res = kernel(ship, c, *flat)
+        res = kernel(ship, c, *flat, d_flat)
         shape = (d.size, *pts[0].shape)
-        return {k: np.asarray(res[k])[: math.prod(shape)].reshape(shape) for k in outputs}
+        # (v_R does not depend on delta and comes back (1, M))
+        return {k: np.broadcast_to(np.asarray(res[k]), (d_pad, m_pad))[: d.size, :m].reshape(shape) for k in outputs}
 
     def finish(iu, slab, index, future):
         block = future.result()

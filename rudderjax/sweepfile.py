@@ -15,7 +15,7 @@ A sweep file names one study (``kind``) and its grid; copy one from ``sweeps/`` 
     gamma = 0.0
 
     [run]                        # optional (forcemap): chunk size and resume
-    chunk_points = 65536
+    chunk_points = 131072
     resume = false
 
     [fig7]                       # kind = "fig7"
@@ -188,7 +188,7 @@ def _forcemap(out, grid, ukc, run, path, *, ship, coefficients, torque_model, V_
     from .plots import plot_sweep
     from .sweep import force_map
 
-    chunk = run.get("chunk_points", 1 << 16)
+    chunk = run.get("chunk_points", 1 << 17)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise InputError(f"{path}: key 'run.chunk_points' must be a positive integer")
     resume = run.get("resume", False)

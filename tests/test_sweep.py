@@ -72,7 +72,7 @@ def test_chunked_equals_unchunked_and_streaming(kcs, grid, tmp_path):
 
 @pytest.mark.parametrize("torque_model", ["2.9", "5.3", "5.12", "combined"])
 def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
-    """evaluate_staged (the force-map engine: three compiled stages) = evaluate (one program), all quadrants."""
+    """evaluate_staged (three compiled stages) and evaluate_grid (the force-map engine) = evaluate, all quadrants."""
     m = 4000
     u = rng.uniform(-3, 3, m) * (rng.random(m) > 0.05)  # some u = 0 and n = 0 points
     n = rng.uniform(-4, 4, m) * (rng.random(m) > 0.05)
@@ -82,6 +82,12 @@ def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
     staged = rj.evaluate_staged(kcs, c, u, v, r, n, d, torque_model=torque_model)
     for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(staged)):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-12)
+    # the grid engine: every (rudder angle, operating point) pair, kinematics once per point
+    dd = np.deg2rad(np.array([-35.0, -3.0, 0.0, 20.0, 170.0]))
+    grid = rj.evaluate_grid(kcs, c, u, v, r, n, dd, torque_model=torque_model)
+    pairs = rj.evaluate(kcs, c, u[None], v[None], r[None], n[None], dd[:, None], torque_model=torque_model)
+    for a, b in zip(jax.tree_util.tree_leaves(pairs), jax.tree_util.tree_leaves(grid)):
+        np.testing.assert_allclose(np.broadcast_to(np.asarray(b), np.shape(a)), np.asarray(a), rtol=1e-13, atol=1e-12)
 
 
 def test_map_does_not_depend_on_the_number_of_worker_threads(kcs, grid):
