@@ -50,8 +50,9 @@ def main(argv=None):
     dtype = np.float32 if args.x32 else np.float64
     args_j = [jnp.asarray(x, dtype) for x in (u, v, r, n, d)]
 
-    # the force-map engine as force_map runs it: the grid's (u, v, r, n), the model in three
-    # compiled stages (evaluate_staged), chunks on a thread per core
+    # the force-map engine as force_map runs it: the kinematic grid once, each slab through
+    # evaluate_grid (three compiled stages, the delta-independent kinematics once per operating
+    # point), chunks on a thread per core
     axes = dict(delta=np.arange(-35, 36, 1.0), eps_star=np.arange(-180, 181, 2.0), beta=np.arange(-180, 181, 10.0))
 
     def engine():
@@ -70,6 +71,11 @@ def main(argv=None):
     out = fwd(c, *args_j)
     jax.block_until_ready(out)
     t_jax = best_of(lambda: jax.block_until_ready(fwd(c, *args_j)))
+
+    # the same three stages on the flat points, each point on its own (no reuse along delta)
+    staged = [jnp.asarray(x) for x in args_j]
+    jax.block_until_ready(rj.evaluate_staged(ship, c, *staged)[:3])
+    t_staged = best_of(lambda: jax.block_until_ready(rj.evaluate_staged(ship, c, *staged)[:3]))
 
     tabs, scal = prepare(ship, c)
     Fx, Fy, Fq = numpy_force_map(tabs, scal, u, v, r, n, d)
@@ -110,6 +116,7 @@ def main(argv=None):
         "map_points_per_s": N / t_map,
         "map_first_call_s": first_s,
         "evaluate_points_per_s": N / t_jax,
+        "evaluate_staged_points_per_s": N / t_staged,
         "numpy_points_per_s": N / t_np,
         "scalar_loop_math_points_per_s": N / t_scalar["math"],
         "scalar_loop_numpy_points_per_s": N / t_scalar["numpy"],
@@ -129,7 +136,9 @@ def main(argv=None):
         f"\nforce map {res['map_points_per_s']:.3g} pt/s | {res['speedup_vs_numpy']:.1f}x NumPy (target >= 10) | "
         f"{res['speedup_vs_scalar_loop_numpy']:.0f}x scalar loop with NumPy scalars, as shipmmg (target >= 1000) | "
         f"{res['speedup_vs_scalar_loop_math']:.0f}x scalar loop with math | "
-        f"one-program evaluate {res['evaluate_points_per_s']:.3g} pt/s ({res['evaluate_speedup_vs_numpy']:.1f}x NumPy) | "
+        f"per point: one-program evaluate {res['evaluate_points_per_s']:.3g} pt/s "
+        f"({res['evaluate_speedup_vs_numpy']:.1f}x NumPy), "
+        f"evaluate_staged {res['evaluate_staged_points_per_s']:.3g} pt/s | map first call {first_s:.2f} s | "
         f"gradient {res['gradient_over_forward']:.2f}x forward "
         f"(target <= 4) | compile {compile_s:.2f} s"
     )

@@ -217,8 +217,8 @@ def evaluate_staged(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *
     The numbers are those of :func:`evaluate` (tested: equal to round-off). Each stage is its own XLA
     program, so what one stage computes is stored once and read by the next. Given the whole model
     as one program, XLA's CPU backend copies shared intermediates into several loops, among them
-    the scalar (not vectorised) loops of the table gathers, and runs the map 1.5-2.5x slower
-    (``benchmarks/bench_forcemap.py`` measures both). Call it on concrete arrays; under ``jit``,
+    the scalar (not vectorised) loops of the table gathers, and runs 1.3-2x slower here
+    (``benchmarks/bench_forcemap.py`` times both). Call it on concrete arrays; under ``jit``,
     ``grad`` or ``vmap`` use :func:`evaluate`.
     """
     return _model(ship, coefficients, u, v, r, n, delta, torque_model, stage=_STAGES.__getitem__)
@@ -232,13 +232,18 @@ def evaluate_grid(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, 
         delta: rudder angles, 1-D, length D [rad].
 
     Returns:
-        :class:`RudderForces` whose arrays have shape (D, M) (the kinematic ones (1, M)).
+        :class:`RudderForces` whose arrays broadcast to (D, M): those that do not depend on delta
+        (eps*, eps, v_R) come back (1, M).
 
     The stages of :func:`evaluate_staged`, with the first one (beta, gamma, eps*, w_T, eps: nothing
     there depends on delta) run once per operating point instead of once per pair; the others
     broadcast (1, M) against (D, 1). Every number is that of :func:`evaluate` at the same pair (tested).
     """
-    pairs_delta = jnp.asarray(delta, dtype=jnp.result_type(float))[:, None]
+    pairs_delta = jnp.asarray(delta, dtype=jnp.result_type(float))
+    u = jnp.asarray(u, dtype=jnp.result_type(float))
+    if pairs_delta.ndim != 1 or u.ndim != 1:
+        raise ValueError(f"evaluate_grid needs 1-D u and delta, got shapes {u.shape} and {pairs_delta.shape}")
+    pairs_delta = pairs_delta[:, None]
 
     def kinematics_once(L_pp, D_P, w_T, u, v, r, n, _):
         p = _STAGES[_stage_kinematics](L_pp, D_P, w_T, u, v, r, n, jnp.zeros_like(u))
@@ -247,7 +252,6 @@ def evaluate_grid(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, 
     def stage(f):
         return kinematics_once if f is _stage_kinematics else _STAGES[f]
 
-    u = jnp.asarray(u, dtype=jnp.result_type(float))
     return _model(ship, coefficients, u, v, r, n, None, torque_model, stage=stage)
 
 

@@ -108,6 +108,14 @@ def _make_kernel(torque_model, outputs):
     return kernel
 
 
+def _cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def _slabs(shape, chunk_points):
     """Rectangular slabs of a C-ordered grid, each at most ``chunk_points`` points (at least one row)."""
     trailing = 1
@@ -184,8 +192,8 @@ def force_map(
         torque_model: "2.9", "5.3" or "5.12".
         V_ref: reference speed [m/s] (default :func:`reference_speed` of the ship).
         chunk_points: points per compiled chunk; the result does not depend on it.
-        workers: chunks evaluated at the same time, each in its own thread (default: the number
-            of CPU cores with one JAX device, 1 when the chunks are sharded over several devices);
+        workers: chunks evaluated at the same time, each in its own thread (default: the CPU cores
+            this process may use, with one JAX device; 1 when the chunks are sharded over several devices);
             results are written in grid order and do not depend on it.
         out: a netCDF path: chunks are streamed there and the returned Dataset reads from it.
         resume: continue an interrupted run into ``out`` (the grid and model must be the same).
@@ -199,8 +207,10 @@ def force_map(
     """
     outputs = tuple(outputs)
     unknown = set(outputs) - set(OUTPUTS)
-    if unknown or not outputs:
-        raise ValueError(f"unknown outputs {sorted(unknown)}; choose one or more of {list(OUTPUTS)}")
+    if unknown:
+        raise ValueError(f"unknown outputs {sorted(unknown)}; choose from {list(OUTPUTS)}")
+    if not outputs:
+        raise ValueError(f"outputs is empty; name at least one of {list(OUTPUTS)}")
     coeffs = ship.coefficients if coefficients is None else coefficients
     ukcs = np.atleast_1d(np.asarray(1.0 if ukc is None else ukc, float))
     axes = {
@@ -269,7 +279,7 @@ def force_map(
     bar = _Progress(total, show)
     rad = {k: np.deg2rad(axes[k]) for k in ("delta", "eps_star", "beta", "gamma")}
     if workers is None:
-        workers = 1 if sharding is not None else max(1, os.cpu_count() or 1)
+        workers = 1 if sharding is not None else _cores()
 
     uvrn = [np.asarray(kin[k][1]) for k in ("u", "v", "r", "n")]  # on the (eps*, beta, gamma) grid
 
@@ -299,20 +309,23 @@ def force_map(
     pending = deque()  # chunks in flight, finished in grid order: at most `workers` held in memory
     try:
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            for iu, c in enumerate(sets):
-                for js, slab in enumerate(slabs):
-                    index = iu * len(slabs) + js
-                    if writer and writer.done(index):
-                        bar.update(math.prod(len(range(*sl.indices(n))) for sl, n in zip(slab, grid_shape)))
-                        continue
-                    pending.append((iu, slab, index, pool.submit(run, c, slab)))
-                    if len(pending) >= workers:
-                        finish(*pending.popleft())
-            while pending:
-                finish(*pending.popleft())
+            try:
+                for iu, c in enumerate(sets):
+                    for js, slab in enumerate(slabs):
+                        index = iu * len(slabs) + js
+                        if writer and writer.done(index):
+                            bar.update(math.prod(len(range(*sl.indices(n))) for sl, n in zip(slab, grid_shape)))
+                            continue
+                        pending.append((iu, slab, index, pool.submit(run, c, slab)))
+                        if len(pending) >= workers:
+                            finish(*pending.popleft())
+                while pending:
+                    finish(*pending.popleft())
+            except BaseException:
+                for *_, future in pending:  # chunks not started are dropped; running ones finish unwritten
+                    future.cancel()
+                raise
     finally:
-        for *_, future in pending:
-            future.cancel()
         bar.close()
         if writer:
             writer.close()

@@ -26,6 +26,9 @@ AXES = dict(
 )
 
 
+OUTPUTS_ALL = ("F_X", "F_Y", "F_Q", "u_R", "v_R", "alpha", "beta_R")
+
+
 @pytest.fixture(scope="module")
 def grid(kcs):
     return force_map(kcs, **AXES, ukc=[1.0, 0.5], progress=False)
@@ -90,11 +93,44 @@ def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
         np.testing.assert_allclose(np.broadcast_to(np.asarray(b), np.shape(a)), np.asarray(a), rtol=1e-13, atol=1e-12)
 
 
-def test_map_does_not_depend_on_the_number_of_worker_threads(kcs, grid):
-    for workers in (1, 3):
-        m = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=200, workers=workers, progress=False)
-        for k in ("F_X", "F_Y", "F_Q", "beta_R"):
+def test_map_does_not_depend_on_the_number_of_worker_threads(kcs, grid, tmp_path):
+    # 675 points per delta (25 eps* x 9 beta x 3 gamma): 1400 points make slabs of 2 deltas and a
+    # last one of 1 (padded), 200 points slabs inside the eps* axis
+    for workers, chunk in ((1, 1400), (3, 1400), (3, 200)):
+        m = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=chunk, workers=workers, progress=False)
+        for k in OUTPUTS_ALL:
             np.testing.assert_array_equal(m[k].values, grid[k].values)
+    streamed = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=1400, workers=2, out=tmp_path / "w.nc", progress=False)
+    for k in OUTPUTS_ALL:
+        np.testing.assert_array_equal(streamed[k].values, grid[k].values)
+    streamed.close()
+
+
+def test_an_error_in_a_worker_stops_the_map(kcs, tmp_path):
+    import rudderjax.sweep as sw
+
+    real = sw._make_kernel
+
+    def failing(*a):
+        kernel = real(*a)
+        calls = {"n": 0}
+
+        def k(*b):
+            calls["n"] += 1
+            if calls["n"] == 3:
+                raise RuntimeError("chunk failed")
+            return kernel(*b)
+
+        return k
+
+    sw._make_kernel = failing
+    try:
+        with pytest.raises(RuntimeError, match="chunk failed"):
+            force_map(kcs, **AXES, chunk_points=1400, workers=2, out=tmp_path / "e.nc", progress=False)
+    finally:
+        sw._make_kernel = real
+    with xr.open_dataset(tmp_path / "e.nc") as partial:
+        assert 0 < partial.chunk_done.values.sum() < partial.chunk_done.size
 
 
 def test_resume_after_interruption(kcs, grid, tmp_path):
