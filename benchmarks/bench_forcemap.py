@@ -61,7 +61,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     ds = engine()
     first_s = time.perf_counter() - t0
-    t_map = best_of(engine, repeat=5)
+    t_map = best_of(engine, repeat=7)
 
     # the model as one jitted XLA program (what grad and the calibration use)
     fwd = jax.jit(lambda c, *a: rj.evaluate(ship, c, *a))
@@ -89,10 +89,11 @@ def main(argv=None):
     idx = rng.choice(N, size=min(args.scalar_points, N), replace=False)
     tl = as_lists(tabs)
     t_scalar, sc_agree = {}, {}
+    pts = [(float(u[i]), float(v[i]), float(r[i]), float(n[i]), float(d[i])) for i in idx]
     for name, lib, tb in (("math", MATH, tl), ("numpy", NUMPY, tabs)):
-        t = time.perf_counter()
-        sc = [scalar_forces(tb, scal, float(u[i]), float(v[i]), float(r[i]), float(n[i]), float(d[i]), lib) for i in idx]
-        t_scalar[name] = (time.perf_counter() - t) / idx.size * N
+        sc = [scalar_forces(tb, scal, *p, lib) for p in pts]
+        # best of 3, like every other figure here (a single pass is at the mercy of the machine's noise)
+        t_scalar[name] = best_of(lambda tb=tb, lib=lib: [scalar_forces(tb, scal, *p, lib) for p in pts], repeat=3) / idx.size * N
         sc_agree[name] = float(np.max(np.abs(np.array(sc)[:, 1] - Fy[idx])) / np.max(np.abs(Fy)))
 
     target = jnp.asarray(np.asarray(out.F_Y) * 1.01, dtype)
