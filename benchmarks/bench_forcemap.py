@@ -73,9 +73,8 @@ def main(argv=None):
     t_jax = best_of(lambda: jax.block_until_ready(fwd(c, *args_j)))
 
     # the same three stages on the flat points, each point on its own (no reuse along delta)
-    staged = [jnp.asarray(x) for x in args_j]
-    jax.block_until_ready(rj.evaluate_staged(ship, c, *staged)[:3])
-    t_staged = best_of(lambda: jax.block_until_ready(rj.evaluate_staged(ship, c, *staged)[:3]))
+    jax.block_until_ready(rj.evaluate_staged(ship, c, *args_j)[:3])
+    t_staged = best_of(lambda: jax.block_until_ready(rj.evaluate_staged(ship, c, *args_j)[:3]))
 
     tabs, scal = prepare(ship, c)
     Fx, Fy, Fq = numpy_force_map(tabs, scal, u, v, r, n, d)

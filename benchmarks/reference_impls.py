@@ -14,6 +14,8 @@ the same numbers before it times them.
 
 import bisect
 import math
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -149,12 +151,16 @@ def _np_interp(x, tab):
     return float(_interp(x, tab))
 
 
-class _Lib:
+class _Lib(NamedTuple):
     """The scalar functions a loop body calls."""
 
-    def __init__(self, atan2, sqrt, hypot, sin, cos, copysign, interp):
-        self.atan2, self.sqrt, self.hypot, self.sin = atan2, sqrt, hypot, sin
-        self.cos, self.copysign, self.interp = cos, copysign, interp
+    atan2: Callable
+    sqrt: Callable
+    hypot: Callable
+    sin: Callable
+    cos: Callable
+    copysign: Callable
+    interp: Callable
 
 
 MATH = _Lib(math.atan2, math.sqrt, math.hypot, math.sin, math.cos, math.copysign, _s_interp)
