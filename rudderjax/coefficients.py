@@ -34,6 +34,7 @@ import json
 from pathlib import Path
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -294,13 +295,17 @@ _SCALARS_DEG = {"delta0"}
 
 
 def _module_to_json(m):
+    return _host_module_to_json(jax.device_get(m))  # one transfer of every leaf, not one per value
+
+
+def _host_module_to_json(m):
     if isinstance(m, Table):
-        return {"knots_deg": [float(x) for x in m.knots_deg()], "values": [float(x) for x in np.asarray(m.values)]}
+        return {"knots_deg": m.knots_deg().tolist(), "values": np.asarray(m.values, float).ravel().tolist()}
     out = {}
     for f in dataclasses.fields(m):
         v = getattr(m, f.name)
         if isinstance(v, eqx.Module):
-            out[f.name] = _module_to_json(v)
+            out[f.name] = _host_module_to_json(v)
         elif f.name in _SCALARS_DEG:
             out[f.name + "_deg"] = float(np.rad2deg(np.asarray(v)))
         else:

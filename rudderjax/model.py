@@ -137,25 +137,30 @@ def _stage_open_water(ow, alpha_x, alpha_y):
     return (*evaluate_tables((ow.C_L, ow.C_D), alpha_x), *evaluate_tables((ow.C_L, ow.C_D, ow.c_P), alpha_y))
 
 
-def _stage_forces(ship: Ship, t, torque_model, p: _Point, flow_x, flow_y, ow_values):
-    """F_X from the longitudinal set, F_Y from the lateral set (2.7)-(2.8), and the torque F_Q."""
+def _stage_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y, ow_values):
+    """F_X from the longitudinal set, F_Y from the lateral set (2.7)-(2.8), and the torque F_Q.
+
+    ``hull`` is (rho, L_pp, D_P) of the ship: the stage gets only the leaves it reads, so that a
+    call of the compiled stage flattens a few arrays, not the whole ship with its coefficient sets.
+    """
     C_L_x, C_D_x, C_L_y, C_D_y, c_P_y = ow_values
-    rho, A_R = ship.rho, ship.rudder.A_R
+    rho, L_pp, D_P = hull
+    A_R = rudder.A_R
     F_X, _ = rudder_force(flow_x, C_L=C_L_x, C_D=C_D_x, rho=rho, A_R=A_R)
     _, F_Y = rudder_force(flow_y, C_L=C_L_y, C_D=C_D_y, rho=rho, A_R=A_R)
     F_Q = rudder_torque(
         torque_model,
         F_Y=F_Y,
         c_P_ow=c_P_y,
-        chord=ship.rudder.chord,
+        chord=rudder.chord,
         rho=rho,
         A_R=A_R,
         u=p.u,
         v=p.v,
         r=p.r,
         n=p.n,
-        L_pp=ship.L_pp,
-        D_P=ship.propeller.D_P,
+        L_pp=L_pp,
+        D_P=D_P,
         c_P_eps=t.c_P_eps(p.eps_star, principal=True),
         c_P_alpha=t.c_P_alpha(flow_y.alpha),
         F_Q_beta=t.F_Q_beta(p.beta, principal=True),
@@ -173,9 +178,9 @@ def _thrust_and_inflow(L_pp, D_P, C_T_table, cx, cy, p: _Point):
     return _stage_inflow(L_pp, D_P, cx, cy, p, _stage_thrust(C_T_table, p.eps))
 
 
-def _open_water_and_forces(ship: Ship, t, torque_model, p: _Point, flow_x, flow_y):
-    ow_values = _stage_open_water(ship.rudder.open_water, flow_x.alpha, flow_y.alpha)
-    return _stage_forces(ship, t, torque_model, p, flow_x, flow_y, ow_values)
+def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y):
+    ow_values = _stage_open_water(rudder.open_water, flow_x.alpha, flow_y.alpha)
+    return _stage_forces(hull, rudder, t, torque_model, p, flow_x, flow_y, ow_values)
 
 
 def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_identity) -> RudderForces:
@@ -189,7 +194,8 @@ def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_
     L_pp, D_P = ship.L_pp, ship.propeller.D_P
     p = stage(_stage_kinematics)(L_pp, D_P, c.w_T, u, v, r, n, delta)
     flow_x, flow_y = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
-    F_X, F_Y, F_Q = stage(_open_water_and_forces)(ship, c.torque, torque_model, p, flow_x, flow_y)
+    hull = (ship.rho, L_pp, D_P)
+    F_X, F_Y, F_Q = stage(_open_water_and_forces)(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y)
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 
@@ -207,7 +213,7 @@ def evaluate(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torqu
 _STAGES = {
     _stage_kinematics: jax.jit(_stage_kinematics),
     _thrust_and_inflow: jax.jit(_thrust_and_inflow),
-    _open_water_and_forces: jax.jit(_open_water_and_forces, static_argnums=(2,)),  # torque_model
+    _open_water_and_forces: jax.jit(_open_water_and_forces, static_argnums=(3,)),  # torque_model
 }
 
 
@@ -222,6 +228,14 @@ def evaluate_staged(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *
     ``grad`` or ``vmap`` use :func:`evaluate`.
     """
     return _model(ship, coefficients, u, v, r, n, delta, torque_model, stage=_STAGES.__getitem__)
+
+
+@jax.jit
+def _grid_kinematics(L_pp, D_P, w_T_table, u, v, r, n, delta) -> _Point:
+    """Stage 1 of :func:`evaluate_grid`: the kinematics of M operating points, once, as (1, M),
+    with the D rudder angles as (D, 1); the later stages broadcast the two."""
+    p = _stage_kinematics(L_pp, D_P, w_T_table, u, v, r, n, jnp.zeros_like(u))
+    return p._replace(**{k: getattr(p, k)[None, :] for k in p._fields if k != "delta"}, delta=delta[:, None])
 
 
 def evaluate_grid(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, torque_model: str = "5.3") -> RudderForces:
@@ -239,15 +253,11 @@ def evaluate_grid(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, 
     there depends on delta) run once per operating point instead of once per pair; the others
     broadcast (1, M) against (D, 1). Every number is that of :func:`evaluate` at the same pair (tested).
     """
-    pairs_delta = jnp.asarray(delta, dtype=jnp.result_type(float))
-    u = jnp.asarray(u, dtype=jnp.result_type(float))
-    if pairs_delta.ndim != 1 or u.ndim != 1:
-        raise ValueError(f"evaluate_grid needs 1-D u and delta, got shapes {u.shape} and {pairs_delta.shape}")
-    pairs_delta = pairs_delta[:, None]
+    if jnp.ndim(delta) != 1 or jnp.ndim(u) != 1:
+        raise ValueError(f"evaluate_grid needs 1-D u and delta, got shapes {jnp.shape(u)} and {jnp.shape(delta)}")
 
     def kinematics_once(L_pp, D_P, w_T, u, v, r, n, _):
-        p = _STAGES[_stage_kinematics](L_pp, D_P, w_T, u, v, r, n, jnp.zeros_like(u))
-        return p._replace(**{k: getattr(p, k)[None, :] for k in p._fields if k != "delta"}, delta=pairs_delta)
+        return _grid_kinematics(L_pp, D_P, w_T, u, v, r, n, delta)
 
     def stage(f):
         return kinematics_once if f is _stage_kinematics else _STAGES[f]

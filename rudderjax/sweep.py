@@ -293,18 +293,21 @@ def force_map(
         if sharding is not None:
             flat = [jax.device_put(f, sharding) for f in flat]
         res = kernel(ship, c, *flat, d_flat)
-        shape = (d.size, *pts[0].shape)
-        # (v_R does not depend on delta and comes back (1, M))
-        return {k: np.broadcast_to(np.asarray(res[k]), (d_pad, m_pad))[: d.size, :m].reshape(shape) for k in outputs}
+        # the slab's (D, M) block of each output (v_R does not depend on delta and comes back (1, M))
+        return (d.size, *pts[0].shape), {k: np.broadcast_to(np.asarray(res[k]), (d_pad, m_pad))[: d.size, :m] for k in outputs}
 
     def finish(iu, slab, index, future):
-        block = future.result()
+        shape, block = future.result()
         if writer:
-            writer.write(iu, slab, block, index)
+            writer.write(iu, slab, {k: b.reshape(shape) for k, b in block.items()}, index)
         else:
+            # a slab is one index on the leading axes, a range on one axis and whole trailing axes:
+            # a contiguous range of the C-ordered result, written with one copy through a view
+            start = np.ravel_multi_index([sl.indices(n)[0] for sl, n in zip(slab, grid_shape)], grid_shape)
             for k in outputs:
-                results[k][(iu, *slab)] = block[k]
-        bar.update(block[outputs[0]].size)
+                d, m = block[k].shape
+                results[k][iu].reshape(-1)[start : start + d * m].reshape(d, m)[...] = block[k]
+        bar.update(math.prod(shape))
 
     pending = deque()  # chunks in flight, finished in grid order: at most `workers` held in memory
     try:
@@ -364,8 +367,7 @@ def _kinematics(ship, axes, V):
 def _dataset(axes, results, attrs, kin):
     coords = {k: (k, axes[k], {"units": _AXIS_ATTRS[k][0], "long_name": _AXIS_ATTRS[k][1]}) for k in _AXES}
     data = {k: (_AXES, results[k], {"units": OUTPUTS[k][0], "long_name": OUTPUTS[k][1]}) for k in results}
-    ds = xr.Dataset(data, coords=coords, attrs=attrs)
-    return ds.assign_coords(kin)
+    return xr.Dataset(data, coords={**coords, **kin}, attrs=attrs)
 
 
 class _NetCDFWriter:
