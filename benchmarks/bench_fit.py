@@ -1,4 +1,4 @@
-"""Benchmark of the calibration: rudderjax's Levenberg-Marquardt (jax.jacfwd Jacobians) against
+"""Benchmark of the calibration: rudderjax's Levenberg-Marquardt (coloured forward-mode Jacobians) against
 scipy.optimize.least_squares with a finite-difference Jacobian, on the same problem, in one run.
 
 The problem: one ukc of a synthetic KCS campaign (2 % noise), every table value, eta and delta0 free
@@ -11,7 +11,6 @@ the ratio is a lower bound. Also printed: the cost of one reverse-mode gradient 
 one forward-mode Jacobian, relative to one loss evaluation.
 
 Run:  python benchmarks/bench_fit.py [--size small|paper] [--start ship|null] [--method trf|lm]
-Needs scipy (pip install -e ".[bench]").
 """
 
 import argparse

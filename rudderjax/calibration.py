@@ -54,6 +54,8 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy import linalg, sparse
+from threadpoolctl import threadpool_limits
 
 from .campaign import FORCES, Campaign
 from .coefficients import Coefficients, CoefficientsByUKC, null_coefficients
@@ -503,6 +505,10 @@ class _Problem:
         on = colour >= 0
         seeds[np.flatnonzero(on), colour[on]] = 1.0
         self.pattern = (S, colour, jnp.asarray(seeds), n_colours)
+        # the nonzeros of S column by column: the index arrays of a CSC matrix, built once per pattern
+        cols, rows = np.nonzero(S.T)
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=S.shape[1]))])
+        self._csc = (rows, colour[cols], indptr)
 
     def jacobian(self, z, *args):
         """The residual Jacobian (rows x parameters), from the coloured forward passes; columns outside
@@ -510,6 +516,13 @@ class _Problem:
         S, colour, seeds, _ = self.pattern
         Jc = np.asarray(self._compressed(jnp.asarray(z), seeds, *args))
         return np.where(S, Jc[:, np.maximum(colour, 0)], 0.0)
+
+    def jacobian_sparse(self, z, *args) -> sparse.csc_matrix:
+        """:meth:`jacobian` as a sparse (CSC) matrix: the same numbers, only the pattern's nonzeros stored."""
+        S, _, seeds, _ = self.pattern
+        rows, col_colour, indptr = self._csc
+        Jc = np.asarray(self._compressed(jnp.asarray(z), seeds, *args))
+        return sparse.csc_matrix((Jc[rows, col_colour], rows, indptr), shape=S.shape)
 
 
 _TABLE_ARGUMENT = {"K_m": 4, "zeta": "eps", "uplift": "eps", "w_T": "eps", "c_P_eps": "eps", "F_Q_eps": "eps"}
@@ -593,25 +606,73 @@ def _directions(names, free, tied):
     return np.asarray(cols).reshape(-1, len(names)).T
 
 
+def _gram(J: sparse.csc_matrix) -> np.ndarray:
+    """J^T J (dense) of a sparse Jacobian.
+
+    The pattern's entries that are exactly zero at this point (e.g. a table value of the uplift at
+    samples outside quadrant 4) are dropped first. The columns that reach more than a tenth of the
+    rows (scalars such as eta, tables whose argument moves with the parameters) form a dense block;
+    the rest, table values that reach only the samples near their knot, stay sparse. Measured on the
+    paper-size campaign (27,151 x 365, 4 % of the entries in the pattern, 2 % nonzero): 6 ms, against
+    46 ms for the dense product (and 139 ms to expand the dense Jacobian first).
+    """
+    J = J.copy()
+    J.eliminate_zeros()
+    n = J.shape[1]
+    dense = np.diff(J.indptr) > J.shape[0] // 10
+    d, s = np.flatnonzero(dense), np.flatnonzero(~dense)
+    Jd, Js = J[:, d].toarray(), J[:, s]
+    H = np.empty((n, n))
+    H[np.ix_(d, d)] = Jd.T @ Jd
+    H_sd = np.asarray(Js.T @ Jd)
+    H[np.ix_(s, d)] = H_sd
+    H[np.ix_(d, s)] = H_sd.T
+    H[np.ix_(s, s)] = (Js.T @ Js).toarray()
+    return H
+
+
+def _damped_step(H, g, lam, d):
+    """The Levenberg-Marquardt step -(H + lam diag(d))^-1 g (Cholesky; LU if the matrix is not
+    numerically positive definite)."""
+    A = H + lam * np.diag(d)
+    try:
+        return -linalg.cho_solve(linalg.cho_factor(A, check_finite=False), g, check_finite=False)
+    except linalg.LinAlgError:
+        return -np.linalg.solve(A, g)
+
+
 def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
-    """Minimise |r(z)|^2 over z = z0 + P y (Marquardt scaling, adaptive damping)."""
+    """Minimise |r(z)|^2 over z = z0 + P y (Marquardt scaling, adaptive damping).
+
+    Each iteration takes one sparse Jacobian from the coloured forward passes and forms the normal
+    equations from its nonzeros (:func:`_gram`); a rejected step costs one residual evaluation.
+    """
     z = np.asarray(z, float).copy()
     r = np.asarray(problem.residuals(jnp.asarray(z), *args))
     loss = float(r @ r)
-    lam, converged, it = 1e-3, False, 0
     if P.shape[1] == 0:
         return z, loss, 0, True
     select = np.all((P != 0).sum(axis=0) == 1) and np.all(P.max(axis=0) == 1)
     cols = np.argmax(P, axis=0)  # used when every direction is one parameter: a column selection
+    P_sparse = sparse.csr_matrix(P)
+    # One BLAS thread: the matrices are small (parameters x parameters), and BLAS threads that
+    # spin between calls take the cores from XLA's Jacobian (measured on 2 cores, paper-size
+    # campaign: 2.2 s to the final loss against 3.7 s with BLAS's default threads).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, max_iter=max_iter, tol=tol)
+
+
+def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, *, max_iter, tol):
+    lam, converged, it = 1e-3, False, 0
     t0 = time.perf_counter()
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
-        J = problem.jacobian(jnp.asarray(z), *args)
-        J = J[:, cols] if select else J @ P
+        J = problem.jacobian_sparse(jnp.asarray(z), *args)
+        J = J[:, cols] if select else (J @ P_sparse).tocsc()
         g = J.T @ r
-        H = J.T @ J
+        H = _gram(J)
         d = np.diag(H) + 1e-12 * max(float(np.max(np.diag(H))), 1e-300)
         while True:
-            z_new = z + P @ np.linalg.solve(H + lam * np.diag(d), -g)
+            z_new = z + P @ _damped_step(H, g, lam, d)
             r_new = np.asarray(problem.residuals(jnp.asarray(z_new), *args))
             loss_new = float(r_new @ r_new)
             if np.isfinite(loss_new) and loss_new < loss:

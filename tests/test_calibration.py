@@ -196,6 +196,14 @@ def test_coloured_jacobian_equals_the_dense_one(kcs, small_1, torque_model, hube
     dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args))
     assert np.all(np.isfinite(dense))
     np.testing.assert_allclose(prob.jacobian(z, *args), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
+    # the sparse form the optimiser uses holds the same numbers, and its normal equations (dense
+    # block for the columns that reach many rows, sparse products for the rest) are J^T J
+    J = prob.jacobian_sparse(z, *args)
+    np.testing.assert_allclose(J.toarray(), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
+    cols = np.flatnonzero(prob.pattern[0].any(axis=0))
+    assert 0 < (np.diff(J[:, cols].indptr) > J.shape[0] // 10).sum() < cols.size  # both blocks are used
+    H = dense[:, cols].T @ dense[:, cols]
+    np.testing.assert_allclose(cal._gram(J[:, cols]), H, rtol=0, atol=1e-12 * np.abs(H).max())
 
 
 def test_torque_tables_used_match_the_model(kcs):
