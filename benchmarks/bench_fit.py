@@ -1,4 +1,4 @@
-"""Benchmark of the calibration: rudderjax's Levenberg-Marquardt (coloured forward-mode Jacobians) against
+"""Benchmark of the calibration: rudderjax's Levenberg-Marquardt (sparse forward-mode Jacobians) against
 scipy.optimize.least_squares with a finite-difference Jacobian, on the same problem, in one run.
 
 The problem: one ukc of a synthetic KCS campaign (2 % noise), every table value, eta and delta0 free
@@ -63,7 +63,8 @@ def main(argv=None):
     t_rj = next(t for t, ls in lm_trace if ls <= target * (1 + 1e-6))  # the optimiser loop alone
     print(
         f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations; optimiser loop {t_rj:.2f} s, whole fit_ukc "
-        f"{t_fit:.2f} s compiled ({t_cold:.2f} s on the first call, compilation included); {problem.pattern[3]} Jacobian colours"
+        f"{t_fit:.2f} s compiled ({t_cold:.2f} s on the first call, compilation included); "
+        f"{problem.pattern.n_passes} forward passes per Jacobian"
     )
     sub = camp.select(np.isclose(camp.ukc, args.ukc))
     pts, meas, w, sub = cal._arrays(sub, np.ones(len(sub), bool), len(sub))
@@ -133,17 +134,17 @@ def main(argv=None):
     problem.set_pattern(pts, free)
     loss_j(z).block_until_ready()
     grad_j(z).block_until_ready()
-    problem.jacobian(z, *args_j)
+    problem.jacobian_sparse(z, *args_j)
     problem.jacobian_dense(z, *args_j).block_until_ready()
     t_l = best_of(lambda: loss_j(z).block_until_ready(), 20)
     t_g = best_of(lambda: grad_j(z).block_until_ready(), 20)
-    t_J = best_of(lambda: problem.jacobian(z, *args_j), 5)
+    t_P = best_of(lambda: problem.jacobian_sparse(z, *args_j), 5)
     t_D = best_of(lambda: problem.jacobian_dense(z, *args_j).block_until_ready(), 5)
     print(f"one loss {t_l * 1e3:.2f} ms; reverse-mode gradient {t_g * 1e3:.2f} ms = {t_g / t_l:.1f}x a loss")
     print(
-        f"Jacobian ({idx.size} free of {len(names)} parameters): coloured forward mode {t_J * 1e3:.1f} ms = "
-        f"{t_J / t_l:.0f}x a loss, "
-        f"dense jax.jacfwd {t_D * 1e3:.1f} ms = {t_D / t_l:.0f}x; a 2-point finite-difference one costs {idx.size + 1} losses"
+        f"Jacobian ({idx.size} free of {len(names)} parameters): from the probes ({problem.pattern.n_passes} forward passes, "
+        f"sparse, what the optimiser uses) {t_P * 1e3:.1f} ms = {t_P / t_l:.0f}x a loss; dense jax.jacfwd {t_D * 1e3:.1f} ms "
+        f"= {t_D / t_l:.0f}x; a 2-point finite-difference one costs {idx.size + 1} losses"
     )
     return 0
 

@@ -59,7 +59,7 @@ from threadpoolctl import threadpool_limits
 
 from .campaign import FORCES, Campaign
 from .coefficients import Coefficients, CoefficientsByUKC, null_coefficients
-from .kinematics import apparent_loading_angle, quadrant
+from .kinematics import apparent_loading_angle, drift_angle, quadrant, yaw_angle
 from .model import evaluate, select_coefficients
 from .propeller import thrust
 from .sensitivity import _paths, _table_of, parameters, refine_tables, with_parameters
@@ -462,17 +462,25 @@ class _Problem:
         self.smooth = _smoothness_rows(self.names)
         kind, smooth, rebuild = jnp.asarray(self.kind), self.smooth, self.rebuild
 
-        def model(z, pts):
-            out = evaluate(ship, rebuild(_forward(z, kind)), *pts, torque_model=torque_model)
-            return jnp.stack([out.F_X, out.F_Y, out.F_Q])
+        def model_theta(theta, pts):
+            out = evaluate(ship, rebuild(theta), *pts, torque_model=torque_model)
+            return jnp.stack([out.F_X, out.F_Y, out.F_Q]), out.flow_y.alpha
 
-        def residuals(z, pts, meas, w, scale, smooth_factor):
-            r = (model(z, pts) - meas) / scale[:, None] * w
+        def model(z, pts):
+            return model_theta(_forward(z, kind), pts)[0]
+
+        def data_rows(theta, pts, meas, w, scale):
+            F, alpha = model_theta(theta, pts)
+            r = (F - meas) / scale[:, None] * w
             if huber is not None:  # sqrt of the Huber loss, sign kept: least squares on it is Huber
                 a = jnp.abs(r)
                 tail = jnp.sign(r) * jnp.sqrt(jnp.maximum(2 * huber * a - huber * huber, huber * huber))
                 r = jnp.where(a <= huber, r, tail)  # no sqrt at r = 0, where its derivative is not finite
+            return r, alpha
+
+        def residuals(z, pts, meas, w, scale, smooth_factor):
             theta = _forward(z, kind)
+            r = data_rows(theta, pts, meas, w, scale)[0]
             reg = (
                 smoothness * smooth_factor * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]])
                 if smooth.size
@@ -480,49 +488,160 @@ class _Problem:
             )
             return jnp.concatenate([r.ravel(), reg])
 
-        def compressed(z, seeds, *args):
-            # one forward-mode pass per colour: the columns of a colour never share a row
-            return jax.vmap(lambda t: jax.jvp(lambda zz: residuals(zz, *args), (z,), (t,))[1], out_axes=1)(seeds.T)
+        def probed(z, seeds, pts, meas, w, scale, _smooth_factor):
+            # one forward-mode pass per group of probes (a table shifted by one everywhere, or a
+            # scalar), in the natural parameters; the probes of a group feed disjoint components
+            theta = _forward(z, kind)
+
+            def one(t):
+                return jax.jvp(lambda th: data_rows(th, pts, meas, w, scale), (theta,), (t,))
+
+            (_, alpha), (g, _) = jax.vmap(one, out_axes=((None, None), (0, 0)))(seeds.T)
+            dtheta_dz = jax.vmap(jax.grad(_forward))(z, kind)
+            return g, alpha, dtheta_dz
 
         self.ship = ship
+        self.smoothness = smoothness
         self.model = jax.jit(model)
         self.residuals = jax.jit(residuals)
         self.jacobian_dense = jax.jit(jax.jacfwd(residuals))
-        self._compressed = jax.jit(compressed)
+        self._probed = jax.jit(probed)
         self.forward = lambda z: np.asarray(_forward(jnp.asarray(z), kind))
         self.inverse = lambda theta: _inverse(theta, self.kind)
         self.pattern = None
         self.trace = None  # a list to record (seconds since the start of each LM run, loss) per accepted step
 
     def set_pattern(self, pts, columns):
-        """Colour the Jacobian for the operating points ``pts`` (5 x N): only ``columns`` (bool) are computed."""
+        """Prepare the Jacobian for the operating points ``pts`` (5 x N): only ``columns`` (bool) are computed."""
         S = _sparsity(self.names, self.layout, pts, self.ship, self.smooth)
         S[:, ~np.asarray(columns, bool)] = False
-        colour = _colour(S)
-        n_colours = int(colour.max()) + 1 if colour.size else 0
-        width = max(8, -(-n_colours // 8) * 8)  # padded: one compilation for nearby colour counts
-        seeds = np.zeros((len(self.names), width))
-        on = colour >= 0
-        seeds[np.flatnonzero(on), colour[on]] = 1.0
-        self.pattern = (S, colour, jnp.asarray(seeds), n_colours)
-        # the nonzeros of S column by column: the index arrays of a CSC matrix, built once per pattern
-        cols, rows = np.nonzero(S.T)
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=S.shape[1]))])
-        self._csc = (rows, colour[cols], indptr)
-
-    def jacobian(self, z, *args):
-        """The residual Jacobian (rows x parameters), from the coloured forward passes; columns outside
-        the pattern's ``columns`` are zero."""
-        S, colour, seeds, _ = self.pattern
-        Jc = np.asarray(self._compressed(jnp.asarray(z), seeds, *args))
-        return np.where(S, Jc[:, np.maximum(colour, 0)], 0.0)
+        self.pattern = _Probes(self.names, self.layout, pts, self.ship, self.smooth, S)
 
     def jacobian_sparse(self, z, *args) -> sparse.csc_matrix:
-        """:meth:`jacobian` as a sparse (CSC) matrix: the same numbers, only the pattern's nonzeros stored."""
-        S, _, seeds, _ = self.pattern
-        rows, col_colour, indptr = self._csc
-        Jc = np.asarray(self._compressed(jnp.asarray(z), seeds, *args))
-        return sparse.csc_matrix((Jc[rows, col_colour], rows, indptr), shape=S.shape)
+        """The residual Jacobian (rows x parameters) in z, sparse (CSC), from the probes of
+        :class:`_Probes`; columns outside the pattern's ``columns`` are zero."""
+        pr = self.pattern
+        g, alpha, dtheta_dz = (np.asarray(a) for a in self._probed(jnp.asarray(z), pr.seeds, *args))
+        return pr.assemble(g, alpha, dtheta_dz, float(args[-1]), self.smoothness)
+
+    def jacobian(self, z, *args) -> np.ndarray:
+        """:meth:`jacobian_sparse` as a dense array."""
+        return self.jacobian_sparse(z, *args).toarray()
+
+
+class _Probes:
+    """The Jacobian from the derivatives of the residuals with respect to the looked-up values.
+
+    A table enters the model through one lookup per sample, f(x) = sum_k v_k phi_k(x) with the hat
+    functions phi_k of its knots (sum_k phi_k = 1), so d r_i / d v_k = phi_k(x_i) g_i, where g_i is
+    the derivative of r_i with respect to the looked-up value: the forward-mode derivative along a
+    shift of the whole table by one. A scalar (eta, delta0) is its own probe. Probes that feed
+    disjoint force components (a longitudinal table with a torque table, ...) share one forward
+    pass: 13 passes for the full model (11 with torque model 5.3), where a colouring of single
+    knot values (columns that share no row, one pass per colour) needed 30. The arguments
+    (delta, eps*, beta, gamma) are data, so the hat weights and the matrix positions are computed
+    once per pattern; c_P(alpha) is looked up at the model's alpha, returned by each pass. The
+    smoothness rows are linear in the parameters and are written directly.
+    """
+
+    def __init__(self, names, layout, pts, ship, smooth, S):
+        pts = np.asarray(pts)
+        u, v, r, n, delta = (jnp.asarray(x) for x in pts)
+        N = pts.shape[1]
+        self.N, self.shape = N, S.shape
+        cols, rows = np.nonzero(S.T)  # column by column: the index arrays of a CSC matrix
+        self.rows = rows
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=S.shape[1]))])
+        self.keys = cols * S.shape[0] + rows  # sorted
+        self.fitted = S.any(axis=0)
+        args = {
+            4: np.asarray(delta),
+            "eps": np.asarray(apparent_loading_angle(u, n, D_P=ship.propeller.D_P)),
+            "beta": np.asarray(drift_angle(u, v)),
+            "gamma": np.asarray(yaw_angle(u, r, L_pp=ship.L_pp)),
+        }
+        free = self.fitted
+        groups = {}  # probe -> parameter indices (a table's knots in order, or one scalar)
+        for i, nm in enumerate(names):
+            groups.setdefault(nm.split("@")[0] if "@" in nm else nm, []).append(i)
+        probes = [(g, idx) for g, idx in groups.items() if free[idx].any()]
+        # greedy: a probe joins the first pass whose components it does not share
+        passes, used = [], []
+        for g, _ in probes:
+            comps = set(_COMPONENT_ROWS["w_T" if g == "w_T" else g.split(".")[0]])
+            for k, taken in enumerate(used):
+                if not taken & comps:
+                    taken |= comps
+                    passes.append(k)
+                    break
+            else:
+                used.append(set(comps))
+                passes.append(len(used) - 1)
+        width = max(4, -(-len(used) // 4) * 4)  # padded: one compilation for nearby pass counts
+        seeds = np.zeros((len(names), width))
+        fixed, self.moving = [], []
+        for (g, idx), k in zip(probes, passes):
+            seeds[idx, k] = 1.0
+            comps = _COMPONENT_ROWS["w_T" if g == "w_T" else g.split(".")[0]]
+            idx = np.asarray(idx)
+            if len(idx) == 1 and "@" not in names[idx[0]]:  # a scalar
+                j, wgt = np.zeros((1, N), int), np.ones((1, N))
+            elif _TABLE_ARGUMENT[_field(names[idx[0]])] is None:  # looked up at the model's alpha
+                self.moving.append((k, comps, idx, np.asarray(_table_of(layout, g).knots)))
+                continue
+            else:
+                j, wgt = _hat_weights(np.asarray(_table_of(layout, g).knots), args[_TABLE_ARGUMENT[_field(names[idx[0]])]])
+            for c in comps:
+                for jj, ww in zip(j, wgt):
+                    fixed.append((np.full(N, k), np.full(N, c), np.arange(N), idx[jj], ww))
+        k, c, i, col, wgt = (np.concatenate(a) for a in zip(*fixed)) if fixed else (np.zeros(0, int),) * 5
+        pos, keep = self._positions(col, c * N + i, wgt)
+        self.fixed = (pos, ((k * 3 + c) * N + i)[keep], wgt[keep], col[keep])
+        rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
+        pos, keep = self._positions(smooth.ravel(), rr, np.ones(rr.size))
+        self.smooth = (pos, np.tile([1.0, -2.0, 1.0], len(smooth))[keep], smooth.ravel()[keep])
+        self.seeds = jnp.asarray(seeds)
+        self.n_passes = len(used)
+
+    def _positions(self, col, row, wgt):
+        """Positions in the CSC data of entries (row, col); entries outside the pattern are dropped
+        (columns not fitted), which is an error for a nonzero weight in a fitted column."""
+        key = col * self.shape[0] + row
+        pos = np.minimum(np.searchsorted(self.keys, key), max(self.keys.size - 1, 0))
+        found = self.keys[pos] == key if self.keys.size else np.zeros(key.shape, bool)
+        if np.any(~found & self.fitted[col] & (wgt != 0)):
+            raise RuntimeError("Jacobian entry outside the sparsity pattern (a bug: the pattern is too narrow)")
+        return pos[found], found
+
+    def assemble(self, g, alpha, dtheta_dz, smooth_factor, smoothness):
+        """The sparse Jacobian (in z) from the probe derivatives g (passes x 3 x N) and alpha (N)."""
+        data = np.zeros(self.keys.size)
+        pos, gi, wgt, col = self.fixed
+        data[pos] = g.reshape(-1)[gi] * wgt * dtheta_dz[col]
+        N = self.N
+        for k, comps, idx, knots in self.moving:
+            j, wgt = _hat_weights(knots, alpha)
+            for c in comps:
+                for jj, ww in zip(j, wgt):
+                    pos, keep = self._positions(idx[jj], c * N + np.arange(N), ww)
+                    data[pos] = (g[k, c] * ww * dtheta_dz[idx[jj]])[keep]
+        pos, coef, col = self.smooth
+        data[pos] = smoothness * smooth_factor * coef * dtheta_dz[col]
+        return sparse.csc_matrix((data, self.rows, self.indptr), shape=self.shape)
+
+
+def _hat_weights(knots, x):
+    """Knot indices (2 x N) and weights (2 x N) of periodic linear interpolation at angles x [rad]:
+    f(x) = w_0 v[j_0] + w_1 v[j_1] (one knot: j = 0, w = 1)."""
+    x = np.asarray(x, float)
+    m = knots.size
+    if m == 1:
+        return np.zeros((1, x.size), int), np.ones((1, x.size))
+    closed = np.concatenate([knots, [knots[0] + 2 * np.pi]])
+    xw = knots[0] + np.mod(x - knots[0], 2 * np.pi)
+    j = np.clip(np.searchsorted(closed, xw, side="right") - 1, 0, m - 1)
+    t = np.clip((xw - closed[j]) / (closed[j + 1] - closed[j]), 0.0, 1.0)
+    return np.stack([j, (j + 1) % m]), np.stack([1.0 - t, t])
 
 
 _TABLE_ARGUMENT = {"K_m": 4, "zeta": "eps", "uplift": "eps", "w_T": "eps", "c_P_eps": "eps", "F_Q_eps": "eps"}
@@ -557,33 +676,13 @@ def _sparsity(names, layout, pts, ship, smooth):
             if m > 2:
                 lo, hi = knots[(j - 1) % m], knots[(j + 1) % m]
                 width = (hi - lo) % (2 * np.pi)
-                # a tolerance above float32 rounding: a wider support only costs colours, never accuracy
+                # a tolerance above float32 rounding: a wider support only costs storage, never accuracy
                 support = (args[_TABLE_ARGUMENT[_field(nm)]] - lo + 1e-5) % (2 * np.pi) <= width + 2e-5
         for c in comps:
             S[c * N : (c + 1) * N, i] = support
     for row, idx in enumerate(smooth):
         S[3 * N + row, idx] = True
     return S
-
-
-def _colour(S):
-    """Greedy colouring of the columns of the pattern S: columns of one colour share no row (-1: empty column)."""
-    colour = np.full(S.shape[1], -1)
-    used = []  # rows covered by each colour
-    order = np.argsort(-S.sum(axis=0), kind="stable")
-    for i in order:
-        col = S[:, i]
-        if not col.any():
-            continue
-        for c, rows in enumerate(used):
-            if not (rows & col).any():
-                colour[i] = c
-                rows |= col
-                break
-        else:
-            colour[i] = len(used)
-            used.append(col.copy())
-    return colour
 
 
 def _directions(names, free, tied):
@@ -644,7 +743,7 @@ def _damped_step(H, g, lam, d):
 def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
     """Minimise |r(z)|^2 over z = z0 + P y (Marquardt scaling, adaptive damping).
 
-    Each iteration takes one sparse Jacobian from the coloured forward passes and forms the normal
+    Each iteration takes one sparse Jacobian from the probes' forward passes and forms the normal
     equations from its nonzeros (:func:`_gram`); a rejected step costs one residual evaluation.
     """
     z = np.asarray(z, float).copy()

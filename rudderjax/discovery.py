@@ -3,7 +3,7 @@ it, refit, and show the gap shrink (the paper's own method, made systematic).
 
 1. **Fit the base model** (default: the plain model of :mod:`rudderjax.effects`, plus any ``base``
    effects) on the fitting split, by Levenberg-Marquardt along the model's parameter directions with
-   graduated smoothing (x100, x10, x1), the calibration's residuals and coloured Jacobians.
+   graduated smoothing (x100, x10, x1), the calibration's residuals and sparse Jacobians.
 2. **Localise** the disagreement: the normalised residuals (model - measured)/sd of F_X, F_Y, F_Q
    binned by quadrant, test type, eps*, delta, beta and gamma; each bin's share of the residual sum of
    squares.

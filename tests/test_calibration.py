@@ -181,8 +181,9 @@ def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
 
 
 @pytest.mark.parametrize("torque_model, huber", [("5.3", None), ("5.12", 0.05)])
-def test_coloured_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
-    """The compressed (coloured) forward-mode Jacobian the fit uses equals jax.jacfwd, padded rows included."""
+def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
+    """The sparse Jacobian the fit uses (looked-up-value probes, hat weights) equals jax.jacfwd,
+    padded rows, columns left out and c_P(alpha) (looked up at a parameter-dependent angle) included."""
     import jax.numpy as jnp
 
     c = cal.start_coefficients(kcs, None)
@@ -191,19 +192,34 @@ def test_coloured_jacobian_equals_the_dense_one(kcs, small_1, torque_model, hube
     scale = np.asarray([np.nanstd(getattr(sub, k)) for k in cal.FORCES])
     args = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 3.0))
     z = prob.inverse(np.asarray(parameters(c)[0])) + 0.1 * np.random.default_rng(0).standard_normal(len(prob.names))
-    prob.set_pattern(pts, np.ones(len(prob.names), bool))
-    assert prob.pattern[3] < len(prob.names) / 5  # far fewer forward passes than parameters
-    dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args))
-    assert np.all(np.isfinite(dense))
-    np.testing.assert_allclose(prob.jacobian(z, *args), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
-    # the sparse form the optimiser uses holds the same numbers, and its normal equations (dense
-    # block for the columns that reach many rows, sparse products for the rest) are J^T J
+    columns = np.ones(len(prob.names), bool)
+    columns[::7] = False  # some knots of a table held, as the thrust identity does for w_T
+    prob.set_pattern(pts, columns)
+    assert prob.pattern.n_passes <= 13  # far fewer forward passes than parameters
+    dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args)) * columns[None, :]
+    assert np.all(np.isfinite(dense)) and np.abs(dense[:, cal._matches(prob.names, ["torque.c_P_alpha"])]).max() > 0
     J = prob.jacobian_sparse(z, *args)
     np.testing.assert_allclose(J.toarray(), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
-    cols = np.flatnonzero(prob.pattern[0].any(axis=0))
+    # its normal equations (dense block for the columns that reach many rows, sparse products for
+    # the rest) are J^T J
+    cols = np.flatnonzero(columns)
     assert 0 < (np.diff(J[:, cols].indptr) > J.shape[0] // 10).sum() < cols.size  # both blocks are used
     H = dense[:, cols].T @ dense[:, cols]
     np.testing.assert_allclose(cal._gram(J[:, cols]), H, rtol=0, atol=1e-12 * np.abs(H).max())
+
+
+def test_hat_weights_interpolate_a_periodic_table():
+    """The weights of the probes reproduce the table's own lookup, across the wrap and at the knots."""
+    from rudderjax.tables import Table
+
+    rng = np.random.default_rng(3)
+    for m in (1, 2, 5, 24):
+        knots = np.sort(rng.uniform(-np.pi, np.pi, m))
+        values = rng.standard_normal(m)
+        x = np.concatenate([rng.uniform(-4 * np.pi, 4 * np.pi, 200), knots, knots + 2 * np.pi])
+        j, w = cal._hat_weights(knots, x)
+        np.testing.assert_allclose((w * values[j]).sum(axis=0), np.asarray(Table(knots, values)(x)), atol=1e-12)
+        np.testing.assert_allclose(w.sum(axis=0), 1.0)
 
 
 def test_torque_tables_used_match_the_model(kcs):
