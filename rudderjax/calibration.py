@@ -282,6 +282,26 @@ def _dthrust_dwake(curve, w_T, u, n, rho, D_P):
     return jax.vmap(jax.grad(lambda w, uu, nn: thrust(curve, uu, nn, rho=rho, D_P=D_P, w_T=w)))(w_T, u, n)
 
 
+_ROOT_GRID = np.linspace(1e-4, 1 - 1e-4, 2001)  # fractions of the quadrant searched for a root of (4.1)
+
+
+@jax.jit
+def _thrust_identity_roots(curve, lo, eps_star, target, s):
+    """The root of C_T,total(eps) / cos^2(eps) = target nearest eps* within (lo, lo + 90 deg), per
+    sample: the sign changes on the grid lo + s 90 deg, then linear interpolation in the cell.
+    Compiled: (samples x 2001) evaluations in one fused program (1.1-1.7 s eagerly on the
+    paper-size campaign)."""
+    grid = lo[:, None] + s[None, :] * (jnp.pi / 2)
+    h = curve.total(grid) / jnp.cos(grid) ** 2 - target[:, None]
+    cross = jnp.signbit(h[:, :-1]) != jnp.signbit(h[:, 1:])
+    dist = jnp.where(cross, jnp.abs(grid[:, :-1] - eps_star[:, None]), jnp.inf)
+    j = jnp.argmin(dist, axis=1)[:, None]
+    solved = jnp.isfinite(jnp.take_along_axis(dist, j, axis=1)[:, 0])
+    h0, h1 = (jnp.take_along_axis(h, j + k, axis=1)[:, 0] for k in (0, 1))
+    e0, e1 = (jnp.take_along_axis(grid, j + k, axis=1)[:, 0] for k in (0, 1))
+    return e0 + (e1 - e0) * h0 / jnp.where(h0 - h1 == 0, 1.0, h0 - h1), solved
+
+
 def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothness: float = 0.01, min_speed: float | None = None):
     """w_T(eps*) from the measured thrust: solve (4.1) for eps per sample, then fit the table.
 
@@ -319,17 +339,7 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
     # grid inside the quadrant of eps*: eps in (lo, lo + 90 deg)
     lo = np.floor(eps_star / (np.pi / 2)) * (np.pi / 2)
-    s = np.linspace(1e-4, 1 - 1e-4, 2001)
-    grid = lo[:, None] + s[None, :] * (np.pi / 2)
-    h = np.asarray(prop.C_T.total(jnp.asarray(grid))) / np.cos(grid) ** 2 - target[:, None]
-    cross = np.signbit(h[:, :-1]) != np.signbit(h[:, 1:])
-    dist = np.where(cross, np.abs(grid[:, :-1] - eps_star[:, None]), np.inf)
-    j = np.argmin(dist, axis=1)
-    rows = np.arange(j.size)
-    solved = np.isfinite(dist[rows, j])
-    h0, h1 = h[rows, j], h[rows, j + 1]
-    e0, e1 = grid[rows, j], grid[rows, j + 1]
-    eps = e0 + (e1 - e0) * h0 / np.where(h0 - h1 == 0, 1.0, h0 - h1)
+    eps, solved = (np.asarray(a) for a in _thrust_identity_roots(prop.C_T, lo, eps_star, target, _ROOT_GRID))
     w_T = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
     excluded["no root of (4.1) in the quadrant of eps*"] = int((~solved).sum())
     excluded["solution of (4.1) outside -1 < w_T < 1"] = int((solved & ~(np.abs(w_T) < 1)).sum())
