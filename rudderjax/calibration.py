@@ -39,9 +39,11 @@ variance). A value is *identifiable* when its standard error is below 5 % of max
 values with no data gradient at all (e.g. a torque table the chosen torque model does not use, or a
 knot no sample reaches) are reported with their reason.
 
-Every Jacobian comes from ``jax.jacfwd`` of one compiled residual function per campaign size (the
-samples are padded to a common length across ukc and stages, with zero weight), so a fit compiles
-twice (residual and Jacobian) whatever the number of stages, starts and ukc.
+Every Jacobian comes from forward-mode derivatives of one compiled residual function per campaign
+size with respect to the looked-up table values (:class:`_Probes`: about a dozen passes, whatever the
+number of knots), assembled into a sparse matrix; the samples are padded to a common length across
+ukc and stages, with zero weight, so a fit compiles twice (residual and Jacobian) whatever the
+number of stages, starts and ukc.
 """
 
 from __future__ import annotations
