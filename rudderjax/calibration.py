@@ -500,7 +500,7 @@ class _Problem:
             )
             return jnp.concatenate([r.ravel(), reg])
 
-        def probed(z, seeds, pts, meas, w, scale, _smooth_factor):
+        def probed(z, seeds, fixed, pts, meas, w, scale, _smooth_factor):
             # one forward-mode pass per group of probes (a table shifted by one everywhere, or a
             # scalar), in the natural parameters; the probes of a group feed disjoint components
             theta = _forward(z, kind)
@@ -510,7 +510,10 @@ class _Problem:
 
             (_, alpha), (g, _) = jax.vmap(one, out_axes=((None, None), (0, 0)))(seeds.T)
             dtheta_dz = jax.vmap(jax.grad(_forward))(z, kind)
-            return g, alpha, dtheta_dz
+            # the CSC data of the entries whose weights are fixed (data arguments), in one gather
+            gi, wgt, col = fixed
+            data = jnp.concatenate([g.ravel(), jnp.zeros(1, g.dtype)])[gi] * wgt * dtheta_dz[col]
+            return data, g, alpha, dtheta_dz
 
         self.ship = ship
         self.smoothness = smoothness
@@ -533,8 +536,8 @@ class _Problem:
         """The residual Jacobian (rows x parameters) in z, sparse (CSC), from the probes of
         :class:`_Probes`; columns outside the pattern's ``columns`` are zero."""
         pr = self.pattern
-        g, alpha, dtheta_dz = (np.asarray(a) for a in self._probed(jnp.asarray(z), pr.seeds, *args))
-        return pr.assemble(g, alpha, dtheta_dz, float(args[-1]), self.smoothness)
+        data, g, alpha, dtheta_dz = (np.asarray(a) for a in self._probed(jnp.asarray(z), pr.seeds, pr.fixed, *args))
+        return pr.assemble(data.copy(), g, alpha, dtheta_dz, float(args[-1]), self.smoothness)
 
     def jacobian(self, z, *args) -> np.ndarray:
         """:meth:`jacobian_sparse` as a dense array."""
@@ -608,7 +611,12 @@ class _Probes:
                     fixed.append((np.full(N, k), np.full(N, c), np.arange(N), idx[jj], ww))
         k, c, i, col, wgt = (np.concatenate(a) for a in zip(*fixed)) if fixed else (np.zeros(0, int),) * 5
         pos, keep = self._positions(col, c * N + i, wgt)
-        self.fixed = (pos, ((k * 3 + c) * N + i)[keep], wgt[keep], col[keep])
+        # per stored entry: its index into the probe derivatives (width x 3 x N, then a zero), its
+        # weight and its column; entries of the moving and smoothness probes point at the zero
+        gi = np.full(self.keys.size, len(seeds[0]) * 3 * N)
+        wf, cf = np.zeros(self.keys.size), np.zeros(self.keys.size, int)
+        gi[pos], wf[pos], cf[pos] = ((k * 3 + c) * N + i)[keep], wgt[keep], col[keep]
+        self.fixed = (jnp.asarray(gi), jnp.asarray(wf), jnp.asarray(cf))
         rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
         pos, keep = self._positions(smooth.ravel(), rr, np.ones(rr.size))
         self.smooth = (pos, np.tile([1.0, -2.0, 1.0], len(smooth))[keep], smooth.ravel()[keep])
@@ -625,11 +633,10 @@ class _Probes:
             raise RuntimeError("Jacobian entry outside the sparsity pattern (a bug: the pattern is too narrow)")
         return pos[found], found
 
-    def assemble(self, g, alpha, dtheta_dz, smooth_factor, smoothness):
-        """The sparse Jacobian (in z) from the probe derivatives g (passes x 3 x N) and alpha (N)."""
-        data = np.zeros(self.keys.size)
-        pos, gi, wgt, col = self.fixed
-        data[pos] = g.reshape(-1)[gi] * wgt * dtheta_dz[col]
+    def assemble(self, data, g, alpha, dtheta_dz, smooth_factor, smoothness):
+        """The sparse Jacobian (in z): ``data`` holds the entries of the data-argument probes (zero
+        elsewhere); the c_P(alpha) entries come from the probe derivatives g (passes x 3 x N) at alpha
+        (N), the smoothness rows from the transform's derivative."""
         N = self.N
         for k, comps, idx, knots in self.moving:
             j, wgt = _hat_weights(knots, alpha)
@@ -727,8 +734,7 @@ def _gram(J: sparse.csc_matrix) -> np.ndarray:
     paper-size campaign (27,151 x 365, 4 % of the entries in the pattern, 2 % nonzero): 6 ms, against
     46 ms for the dense product (and 139 ms to expand the dense Jacobian first).
     """
-    J = J.copy()
-    J.eliminate_zeros()
+    J.eliminate_zeros()  # in place: callers pass a matrix of their own
     n = J.shape[1]
     dense = np.diff(J.indptr) > J.shape[0] // 10
     d, s = np.flatnonzero(dense), np.flatnonzero(~dense)
@@ -740,6 +746,16 @@ def _gram(J: sparse.csc_matrix) -> np.ndarray:
     H[np.ix_(d, s)] = H_sd.T
     H[np.ix_(s, s)] = (Js.T @ Js).toarray()
     return H
+
+
+def _columns(J: sparse.csc_matrix, cols) -> sparse.csc_matrix:
+    """``J[:, cols]``; without copying the data when ``cols`` is increasing and every column left out
+    is empty (a stage that moves every fitted parameter)."""
+    if np.all(np.diff(cols) > 0):
+        counts = np.diff(J.indptr)
+        if counts[cols].sum() == J.nnz:
+            return sparse.csc_matrix((J.data, J.indices, np.append(J.indptr[cols], J.nnz)), shape=(J.shape[0], len(cols)))
+    return J[:, cols]
 
 
 def _damped_step(H, g, lam, d):
@@ -778,7 +794,7 @@ def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, *, max_iter, 
     t0 = time.perf_counter()
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
         J = problem.jacobian_sparse(jnp.asarray(z), *args)
-        J = J[:, cols] if select else (J @ P_sparse).tocsc()
+        J = _columns(J, cols) if select else (J @ P_sparse).tocsc()
         g = J.T @ r
         H = _gram(J)
         d = np.diag(H) + 1e-12 * max(float(np.max(np.diag(H))), 1e-300)

@@ -203,6 +203,7 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     # its normal equations (dense block for the columns that reach many rows, sparse products for
     # the rest) are J^T J
     cols = np.flatnonzero(columns)
+    assert (cal._columns(J, cols) != J[:, cols]).nnz == 0  # the copy-free column selection
     assert 0 < (np.diff(J[:, cols].indptr) > J.shape[0] // 10).sum() < cols.size  # both blocks are used
     H = dense[:, cols].T @ dense[:, cols]
     np.testing.assert_allclose(cal._gram(J[:, cols]), H, rtol=0, atol=1e-12 * np.abs(H).max())
