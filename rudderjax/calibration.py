@@ -41,9 +41,10 @@ knot no sample reaches) are reported with their reason.
 
 Every Jacobian comes from forward-mode derivatives of one compiled residual function per campaign
 size with respect to the looked-up table values (:class:`_Probes`: about a dozen passes, whatever the
-number of knots), assembled into a sparse matrix; the samples are padded to a common length across
-ukc and stages, with zero weight, so a fit compiles twice (residual and Jacobian) whatever the
-number of stages, starts and ukc.
+number of knots), assembled into a sparse matrix. The samples are padded to a common length across
+ukc and stages, with zero weight, and the Jacobian's and the thrust identity's arrays to lengths
+bucketed by powers of two, so a fit compiles its residual, its Jacobian and its thrust identity
+once whatever the number of stages, starts and ukc (a pattern in another bucket compiles again).
 """
 
 from __future__ import annotations
@@ -341,7 +342,11 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
     # grid inside the quadrant of eps*: eps in (lo, lo + 90 deg)
     lo = np.floor(eps_star / (np.pi / 2)) * (np.pi / 2)
-    eps, solved = (np.asarray(a) for a in _thrust_identity_roots(prop.C_T, lo, eps_star, target, _ROOT_GRID))
+    # padded to a bucketed length (padding: a sample at eps* = 45 deg with target 1): one compilation
+    # for campaigns and ukc of nearby sizes
+    pad = _bucket(u.size) - u.size
+    padded = [np.concatenate([a, np.full(pad, f)]) for a, f in ((lo, 0.0), (eps_star, np.pi / 4), (target, 1.0))]
+    eps, solved = (np.asarray(a)[: u.size] for a in _thrust_identity_roots(prop.C_T, *padded, _ROOT_GRID))
     w_T = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
     excluded["no root of (4.1) in the quadrant of eps*"] = int((~solved).sum())
     excluded["solution of (4.1) outside -1 < w_T < 1"] = int((solved & ~(np.abs(w_T) < 1)).sum())
@@ -536,8 +541,8 @@ class _Problem:
         """The residual Jacobian (rows x parameters) in z, sparse (CSC), from the probes of
         :class:`_Probes`; columns outside the pattern's ``columns`` are zero."""
         pr = self.pattern
-        data, g, alpha, dtheta_dz = (np.asarray(a) for a in self._probed(jnp.asarray(z), pr.seeds, pr.fixed, *args))
-        return pr.assemble(data.copy(), g, alpha, dtheta_dz, float(args[-1]), self.smoothness)
+        data, g, alpha, dtheta_dz = self._probed(jnp.asarray(z), pr.seeds, pr.fixed, *args)
+        return pr.assemble(np.array(data), g, alpha, np.asarray(dtheta_dz), float(args[-1]), self.smoothness)
 
     def jacobian(self, z, *args) -> np.ndarray:
         """:meth:`jacobian_sparse` as a dense array."""
@@ -613,8 +618,11 @@ class _Probes:
         pos, keep = self._positions(col, c * N + i, wgt)
         # per stored entry: its index into the probe derivatives (width x 3 x N, then a zero), its
         # weight and its column; entries of the moving and smoothness probes point at the zero
-        gi = np.full(self.keys.size, len(seeds[0]) * 3 * N)
-        wf, cf = np.zeros(self.keys.size), np.zeros(self.keys.size, int)
+        # padded to a power of two: the compiled pass is shared by patterns of nearby sizes (the ukc
+        # of a campaign, the held-out splits)
+        size = _bucket(self.keys.size)
+        gi = np.full(size, len(seeds[0]) * 3 * N)
+        wf, cf = np.zeros(size), np.zeros(size, int)
         gi[pos], wf[pos], cf[pos] = ((k * 3 + c) * N + i)[keep], wgt[keep], col[keep]
         self.fixed = (jnp.asarray(gi), jnp.asarray(wf), jnp.asarray(cf))
         rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
@@ -634,9 +642,13 @@ class _Probes:
         return pos[found], found
 
     def assemble(self, data, g, alpha, dtheta_dz, smooth_factor, smoothness):
-        """The sparse Jacobian (in z): ``data`` holds the entries of the data-argument probes (zero
-        elsewhere); the c_P(alpha) entries come from the probe derivatives g (passes x 3 x N) at alpha
-        (N), the smoothness rows from the transform's derivative."""
+        """The sparse Jacobian (in z): ``data`` (at least the stored entries long, writable) holds
+        the entries of the data-argument probes (zero elsewhere); the c_P(alpha) entries come from
+        the probe derivatives g (passes x 3 x N) at alpha (N), the smoothness rows from the
+        transform's derivative."""
+        data = data[: self.keys.size]
+        if self.moving:
+            g, alpha = np.asarray(g), np.asarray(alpha)
         N = self.N
         for k, comps, idx, knots in self.moving:
             j, wgt = _hat_weights(knots, alpha)
@@ -646,7 +658,13 @@ class _Probes:
                     data[pos] = (g[k, c] * ww * dtheta_dz[idx[jj]])[keep]
         pos, coef, col = self.smooth
         data[pos] = smoothness * smooth_factor * coef * dtheta_dz[col]
-        return sparse.csc_matrix((data, self.rows, self.indptr), shape=self.shape)
+        # the index arrays are copied: the matrix is the caller's to change (``_gram`` drops zeros in place)
+        return sparse.csc_matrix((data, self.rows.copy(), self.indptr.copy()), shape=self.shape)
+
+
+def _bucket(n: int) -> int:
+    """The power of two at or above n (at least 1024): array lengths that share a compilation."""
+    return max(1024, 1 << (max(n, 1) - 1).bit_length())
 
 
 def _hat_weights(knots, x):
@@ -734,7 +752,7 @@ def _gram(J: sparse.csc_matrix) -> np.ndarray:
     paper-size campaign (27,151 x 365, 4 % of the entries in the pattern, 2 % nonzero): 6 ms, against
     46 ms for the dense product (and 139 ms to expand the dense Jacobian first).
     """
-    J.eliminate_zeros()  # in place: callers pass a matrix of their own
+    J.eliminate_zeros()  # in place: the LM loop passes a matrix of its own (see _Probes.assemble)
     n = J.shape[1]
     dense = np.diff(J.indptr) > J.shape[0] // 10
     d, s = np.flatnonzero(dense), np.flatnonzero(~dense)
@@ -784,7 +802,8 @@ def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
     P_sparse = sparse.csr_matrix(P)
     # One BLAS thread: the matrices are small (parameters x parameters), and BLAS threads that
     # spin between calls take the cores from XLA's Jacobian (measured on 2 cores, paper-size
-    # campaign: 2.2 s to the final loss against 3.7 s with BLAS's default threads).
+    # campaign: 2.2 s to the final loss against 3.7 s with BLAS's default threads). The limit is
+    # process-wide while the loop runs: BLAS work in other threads of the process runs on one thread too.
     with threadpool_limits(limits=1, user_api="blas"):
         return _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, max_iter=max_iter, tol=tol)
 

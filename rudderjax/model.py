@@ -231,7 +231,7 @@ def evaluate_staged(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *
 
 
 @jax.jit
-def _grid_kinematics(L_pp, D_P, w_T_table, u, v, r, n, delta) -> _Point:
+def _kinematics_once(L_pp, D_P, w_T_table, u, v, r, n, delta) -> _Point:
     """Stage 1 of :func:`evaluate_grid`: the kinematics of M operating points, once, as (1, M),
     with the D rudder angles as (D, 1); the later stages broadcast the two."""
     p = _stage_kinematics(L_pp, D_P, w_T_table, u, v, r, n, jnp.zeros_like(u))
@@ -253,11 +253,12 @@ def evaluate_grid(ship: Ship, coefficients: Coefficients, u, v, r, n, delta, *, 
     there depends on delta) run once per operating point instead of once per pair; the others
     broadcast (1, M) against (D, 1). Every number is that of :func:`evaluate` at the same pair (tested).
     """
-    if jnp.ndim(delta) != 1 or jnp.ndim(u) != 1:
-        raise ValueError(f"evaluate_grid needs 1-D u and delta, got shapes {jnp.shape(u)} and {jnp.shape(delta)}")
+    u, v, r, n, delta = (jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta))
+    if delta.ndim != 1 or u.ndim != 1:
+        raise ValueError(f"evaluate_grid needs 1-D u and delta, got shapes {u.shape} and {delta.shape}")
 
     def kinematics_once(L_pp, D_P, w_T, u, v, r, n, _):
-        return _grid_kinematics(L_pp, D_P, w_T, u, v, r, n, delta)
+        return _kinematics_once(L_pp, D_P, w_T, u, v, r, n, delta)
 
     def stage(f):
         return kinematics_once if f is _stage_kinematics else _STAGES[f]

@@ -274,7 +274,7 @@ def force_map(
 
     kin = _kinematics(ship, axes, V)
     writer = _NetCDFWriter(out, axes, outputs, attrs, len(slabs), resume, kin) if out is not None else None
-    results = None if writer else {k: np.empty(shape) for k in outputs}
+    results = None if writer else {k: np.empty(total) for k in outputs}  # flat, C order; reshaped at the end
     show = (len(slabs) * len(ukcs) > 1) if progress is None else progress
     bar = _Progress(total, show)
     rad = {k: np.deg2rad(axes[k]) for k in ("delta", "eps_star", "beta", "gamma")}
@@ -302,11 +302,13 @@ def force_map(
             writer.write(iu, slab, {k: b.reshape(shape) for k, b in block.items()}, index)
         else:
             # a slab is one index on the leading axes, a range on one axis and whole trailing axes:
-            # a contiguous range of the C-ordered result, written with one copy through a view
-            start = np.ravel_multi_index([sl.indices(n)[0] for sl, n in zip(slab, grid_shape)], grid_shape)
+            # a contiguous range of the C-ordered grid, written with one copy through a view (the
+            # result is flat, so the range is a 1-D slice and its reshape is always a view)
+            start = iu * math.prod(grid_shape)
+            start += np.ravel_multi_index([sl.indices(n)[0] for sl, n in zip(slab, grid_shape)], grid_shape)
             for k in outputs:
                 d, m = block[k].shape
-                results[k][iu].reshape(-1)[start : start + d * m].reshape(d, m)[...] = block[k]
+                results[k][start : start + d * m].reshape(d, m)[...] = block[k]
         bar.update(math.prod(shape))
 
     pending = deque()  # chunks in flight, finished in grid order: at most `workers` held in memory
@@ -337,7 +339,7 @@ def force_map(
         ds = on_disk.set_coords(list(kin))
         ds.set_close(on_disk.close)  # closing the returned dataset releases the file
         return ds
-    return _dataset(axes, results, attrs, kin)
+    return _dataset(axes, {k: v.reshape(shape) for k, v in results.items()}, attrs, kin)
 
 
 @jax.jit

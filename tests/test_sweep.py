@@ -91,6 +91,9 @@ def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
     pairs = rj.evaluate(kcs, c, u[None], v[None], r[None], n[None], dd[:, None], torque_model=torque_model)
     for a, b in zip(jax.tree_util.tree_leaves(pairs), jax.tree_util.tree_leaves(grid)):
         np.testing.assert_allclose(np.broadcast_to(np.asarray(b), np.shape(a)), np.asarray(a), rtol=1e-13, atol=1e-12)
+    # plain lists are accepted like arrays
+    listed = rj.evaluate_grid(kcs, c, *(x[:5].tolist() for x in (u, v, r, n)), dd.tolist(), torque_model=torque_model)
+    np.testing.assert_allclose(np.asarray(listed.F_Y), np.asarray(grid.F_Y)[:, :5], rtol=1e-13, atol=1e-9)
 
 
 def test_map_does_not_depend_on_the_number_of_worker_threads(kcs, grid, tmp_path):
