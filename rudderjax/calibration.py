@@ -565,30 +565,22 @@ class _Probes:
     """
 
     def __init__(self, names, layout, pts, ship, smooth, S):
-        pts = np.asarray(pts)
-        u, v, r, n, delta = (jnp.asarray(x) for x in pts)
-        N = pts.shape[1]
+        N = np.shape(pts)[1]
         self.N, self.shape = N, S.shape
         cols, rows = np.nonzero(S.T)  # column by column: the index arrays of a CSC matrix
         self.rows = rows
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=S.shape[1]))])
         self.keys = cols * S.shape[0] + rows  # sorted
         self.fitted = S.any(axis=0)
-        args = {
-            4: np.asarray(delta),
-            "eps": np.asarray(apparent_loading_angle(u, n, D_P=ship.propeller.D_P)),
-            "beta": np.asarray(drift_angle(u, v)),
-            "gamma": np.asarray(yaw_angle(u, r, L_pp=ship.L_pp)),
-        }
-        free = self.fitted
+        args = _table_arguments(pts, ship)
         groups = {}  # probe -> parameter indices (a table's knots in order, or one scalar)
         for i, nm in enumerate(names):
             groups.setdefault(nm.split("@")[0] if "@" in nm else nm, []).append(i)
-        probes = [(g, idx) for g, idx in groups.items() if free[idx].any()]
+        probes = [(g, idx) for g, idx in groups.items() if self.fitted[idx].any()]
         # greedy: a probe joins the first pass whose components it does not share
         passes, used = [], []
         for g, _ in probes:
-            comps = set(_COMPONENT_ROWS["w_T" if g == "w_T" else g.split(".")[0]])
+            comps = set(_components(g))
             for k, taken in enumerate(used):
                 if not taken & comps:
                     taken |= comps
@@ -602,15 +594,15 @@ class _Probes:
         fixed, self.moving = [], []
         for (g, idx), k in zip(probes, passes):
             seeds[idx, k] = 1.0
-            comps = _COMPONENT_ROWS["w_T" if g == "w_T" else g.split(".")[0]]
+            comps = _components(g)
             idx = np.asarray(idx)
             if len(idx) == 1 and "@" not in names[idx[0]]:  # a scalar
                 j, wgt = np.zeros((1, N), int), np.ones((1, N))
-            elif _TABLE_ARGUMENT[_field(names[idx[0]])] is None:  # looked up at the model's alpha
+            elif (argument := _TABLE_ARGUMENT[_field(names[idx[0]])]) is None:  # looked up at the model's alpha
                 self.moving.append((k, comps, idx, np.asarray(_table_of(layout, g).knots)))
                 continue
             else:
-                j, wgt = _hat_weights(np.asarray(_table_of(layout, g).knots), args[_TABLE_ARGUMENT[_field(names[idx[0]])]])
+                j, wgt = _hat_weights(np.asarray(_table_of(layout, g).knots), args[argument])
             for c in comps:
                 for jj, ww in zip(j, wgt):
                     fixed.append((np.full(N, k), np.full(N, c), np.arange(N), idx[jj], ww))
@@ -686,25 +678,35 @@ _TABLE_ARGUMENT.update({"k_Hv": "beta", "F_Q_beta": "beta", "k_Hr": "gamma", "F_
 _COMPONENT_ROWS = {"w_T": (0, 1, 2), "longitudinal": (0,), "lateral": (1, 2), "torque": (2,)}
 
 
+def _components(group):
+    """The force components (0 F_X, 1 F_Y, 2 F_Q) a parameter group ("lateral.K_m", "w_T", ...) reaches."""
+    return _COMPONENT_ROWS["w_T" if group == "w_T" else group.split(".")[0]]
+
+
+def _table_arguments(pts, ship):
+    """The angles the tables are looked up at, per sample of ``pts`` (5 x N), keyed as in
+    :data:`_TABLE_ARGUMENT`: delta (row 4 of pts), eps*, beta, gamma (the model's own kinematics)."""
+    u, v, r, n, delta = (jnp.asarray(x) for x in np.asarray(pts))
+    return {
+        4: np.asarray(delta),
+        "eps": np.asarray(apparent_loading_angle(u, n, D_P=ship.propeller.D_P)),
+        "beta": np.asarray(drift_angle(u, v)),
+        "gamma": np.asarray(yaw_angle(u, r, L_pp=ship.L_pp)),
+    }
+
+
 def _sparsity(names, layout, pts, ship, smooth):
     """Which residual rows each parameter can change: a table value only the samples whose argument
     (delta, eps*, beta or gamma: data, not parameters) lies between its neighbouring knots, in the
     components its set feeds (longitudinal: F_X; lateral: F_Y, F_Q; torque: F_Q; w_T: all); c_P(alpha),
     whose argument moves with the parameters, and the scalars every sample of their components."""
-    pts = np.asarray(pts)
-    u, v, r, n, delta = pts
-    args = {
-        4: delta,
-        "eps": np.asarray(apparent_loading_angle(jnp.asarray(u), jnp.asarray(n), D_P=float(ship.propeller.D_P))),
-        "beta": np.arctan2(-v, u),
-        "gamma": np.arctan2(0.5 * r * float(ship.L_pp), u),
-    }
-    N = u.size
+    args = _table_arguments(pts, ship)
+    N = np.shape(pts)[1]
     S = np.zeros((3 * N + len(smooth), len(names)), bool)
     position = {}
     for i, nm in enumerate(names):
         group = nm.split("@")[0]
-        comps = _COMPONENT_ROWS["w_T" if group == "w_T" else group.split(".")[0]]
+        comps = _components(group)
         support = np.ones(N, bool)
         if "@" in nm and _TABLE_ARGUMENT[_field(nm)] is not None:
             knots = np.asarray(_table_of(layout, group).knots)

@@ -97,6 +97,9 @@ _OUTPUT_OF = {
 }
 
 
+CHUNK_POINTS = 1 << 17  # default points per chunk of a force map (the best of 2^14 to 2^19 measured)
+
+
 def _make_kernel(torque_model, outputs):
     """kernel(ship, c, u, v, r, n, delta) -> {output: (D, M) array}: the model on every pair of the
     slab's D rudder angles and M operating points, as :func:`rudderjax.model.evaluate_grid`."""
@@ -130,6 +133,11 @@ def _slabs(shape, chunk_points):
             stop = min(start + group, shape[split])
             slabs.append(tuple(slice(i, i + 1) for i in lead) + (slice(start, stop),) + (slice(None),) * (len(shape) - split - 1))
     return slabs, group * trailing
+
+
+def _slab_shape(slab, shape) -> tuple:
+    """The shape of the block ``slab`` (a tuple of slices, as from :func:`_slabs`) of a grid of ``shape``."""
+    return tuple(len(range(*sl.indices(n))) for sl, n in zip(slab, shape))
 
 
 def _grid_hash(meta: dict) -> str:
@@ -174,7 +182,7 @@ def force_map(
     ukc=None,
     torque_model: str = "5.3",
     V_ref: float | None = None,
-    chunk_points: int = 1 << 17,
+    chunk_points: int = CHUNK_POINTS,
     workers: int | None = None,
     out=None,
     resume: bool = False,
@@ -237,8 +245,8 @@ def force_map(
     # goes through the vectorised loop body (never a scalar remainder loop) and chunked and unchunked
     # maps agree bit for bit.
     quantum = 16 * len(devices)
-    d_pad = max(len(range(*sl[0].indices(grid_shape[0]))) for sl in slabs)
-    m_pad = max(math.prod(len(range(*x.indices(n))) for x, n in zip(sl[1:], grid_shape[1:])) for sl in slabs)
+    d_pad = max(_slab_shape(sl, grid_shape)[0] for sl in slabs)
+    m_pad = max(math.prod(_slab_shape(sl, grid_shape)[1:]) for sl in slabs)
     m_pad = -(-m_pad // quantum) * quantum
     sharding = None
     if len(devices) > 1:
@@ -319,7 +327,7 @@ def force_map(
                     for js, slab in enumerate(slabs):
                         index = iu * len(slabs) + js
                         if writer and writer.done(index):
-                            bar.update(math.prod(len(range(*sl.indices(n))) for sl, n in zip(slab, grid_shape)))
+                            bar.update(math.prod(_slab_shape(slab, grid_shape)))
                             continue
                         pending.append((iu, slab, index, pool.submit(run, c, slab)))
                         if len(pending) >= workers:

@@ -186,9 +186,9 @@ def _run_kind(doc, path, out, kind, ukc, common):
 
 def _forcemap(out, grid, ukc, run, path, *, ship, coefficients, torque_model, V_ref):
     from .plots import plot_sweep
-    from .sweep import force_map
+    from .sweep import CHUNK_POINTS, force_map
 
-    chunk = run.get("chunk_points", 1 << 17)
+    chunk = run.get("chunk_points", CHUNK_POINTS)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise InputError(f"{path}: key 'run.chunk_points' must be a positive integer")
     resume = run.get("resume", False)
