@@ -34,12 +34,17 @@ class Table(eqx.Module):
         values: function values at the knots (array leaf: what ``jax.grad`` reaches).
         knots: strictly increasing angles [rad] spanning less than one period (static; the first
             knot plus 2 pi is implied as the closing knot).
+        shift: None, or a scalar added to every looked-up value: the table of ``values + shift``.
+            The calibration's probe Jacobian differentiates with respect to it (the derivative
+            along a shift of the whole table, without carrying a tangent through the
+            interpolation); every other table has none.
     """
 
     values: jnp.ndarray
     knots: tuple = eqx.field(static=True)
+    shift: object = None
 
-    def __init__(self, knots, values):
+    def __init__(self, knots, values, shift=None):
         k = np.asarray(knots, dtype=float).ravel()
         if k.size < 1:
             raise ValueError("Table knots must be a non-empty 1-D array")
@@ -60,6 +65,7 @@ class Table(eqx.Module):
             raise ValueError("Table knots coincide (modulo 360 deg)")
         self.knots = tuple(float(x) for x in knots_sorted)
         self.values = values
+        self.shift = shift
 
     def __check_init__(self):
         shape = getattr(self.values, "shape", None)
@@ -117,7 +123,8 @@ class Table(eqx.Module):
         order are increasing and span less than a period (a table need not start at -pi).
         """
         values = jnp.asarray(self.values)[::-1]
-        return Table(knots=-np.asarray(self.knots)[::-1], values=-values if odd else values)
+        shift = None if self.shift is None else (-self.shift if odd else self.shift)
+        return Table(knots=-np.asarray(self.knots)[::-1], values=-values if odd else values, shift=shift)
 
 
 HINGE_MAX = 12  # tables with at most this many knots are evaluated as a sum of hinges
@@ -142,11 +149,18 @@ def evaluate_tables(tables, x, *, principal: bool = False):
         principal: ``x`` is known to lie in [-pi, pi] (static hint that saves the wrap).
 
     Returns:
-        A tuple with one array per table.
+        A tuple with one array per table (each table's ``shift`` added, where it has one).
     """
     knots = tables[0].knots
     if any(t.knots != knots for t in tables[1:]):
         raise ValueError("evaluate_tables needs tables with the same knots")
+    out = _interpolate(tables, x, principal)
+    return tuple(o if t.shift is None else o + t.shift for o, t in zip(out, tables))
+
+
+def _interpolate(tables, x, principal):
+    """The piecewise-linear periodic interpolation of :func:`evaluate_tables` (shifts not added)."""
+    knots = tables[0].knots
     x = jnp.asarray(x)
     values = jnp.stack([jnp.asarray(t.values) for t in tables])  # (m, n)
     dtype = jnp.result_type(values, x)

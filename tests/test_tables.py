@@ -71,3 +71,26 @@ def test_many_knot_and_irregular_tables_match_numpy():
         wrapped = np.mod(np.rad2deg(x) + 180.0, 360.0) - 180.0
         want = np.interp(wrapped, np.r_[k - 360, k, k + 360], np.r_[v, v, v])
         np.testing.assert_allclose(np.asarray(t(x)), want, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "knots_deg",
+    [[0.0], [-90.0, 0.0, 45.0], list(range(-180, 180, 15)), [-170.0, -20.0, 0.0, 5.0, 60.0] + list(range(70, 180, 8))],
+)
+def test_shift_is_the_table_of_shifted_values(knots_deg):
+    """A table's ``shift`` is the table of values + shift on every code path (constant, hinges,
+    uniform and irregular lookups), its derivative is one everywhere, and mirroring keeps it."""
+    rng = np.random.default_rng(3)
+    v = rng.standard_normal(len(knots_deg))
+    x = rng.uniform(-7.0, 7.0, 50)
+    t = Table.from_degrees(knots_deg, v)
+    shifted = Table(knots=t.knots, values=t.values, shift=0.37)
+    np.testing.assert_allclose(np.asarray(shifted(x)), np.asarray(Table(knots=t.knots, values=t.values + 0.37)(x)), atol=1e-14)
+    d = jax.jacfwd(lambda s: Table(knots=t.knots, values=t.values, shift=s)(x))(0.0)
+    np.testing.assert_allclose(np.asarray(d), 1.0, atol=1e-14)
+    for odd in (False, True):
+        np.testing.assert_allclose(
+            np.asarray(shifted.mirrored(odd=odd)(x)),
+            np.asarray(Table(knots=t.knots, values=t.values + 0.37).mirrored(odd=odd)(x)),
+            atol=1e-14,
+        )
