@@ -775,27 +775,17 @@ def _directions(names, free, tied):
 
 
 def _gram(J: sparse.csc_matrix) -> np.ndarray:
-    """J^T J (dense) of a sparse Jacobian.
+    """J^T J (dense) of a sparse Jacobian, from the sparse product.
 
     The pattern's entries that are exactly zero at this point (e.g. a table value of the uplift at
-    samples outside quadrant 4) are dropped first. The columns that reach more than a tenth of the
-    rows (scalars such as eta, tables whose argument moves with the parameters) form a dense block;
-    the rest, table values that reach only the samples near their knot, stay sparse. Measured on the
-    paper-size campaign (27,151 x 365, 4 % of the entries in the pattern, 2 % nonzero): 6 ms, against
-    46 ms for the dense product (and 139 ms to expand the dense Jacobian first).
+    samples outside quadrant 4) are dropped first. Measured on the paper-size campaign (27,151 x 365,
+    4 % of the entries in the pattern, 2 % nonzero): 7.6 ms, against 46 ms for the dense product (and
+    139 ms to expand the dense Jacobian first), and 8.1 ms with the columns that reach more than a
+    tenth of the rows (eta, delta0, ...) multiplied as a dense block; on the small campaign (1561 x
+    375) 0.43 ms, against 1.9 ms with that dense block.
     """
     J.eliminate_zeros()  # in place: the LM loop passes a matrix of its own (see _Probes.assemble)
-    n = J.shape[1]
-    dense = np.diff(J.indptr) > J.shape[0] // 10
-    d, s = np.flatnonzero(dense), np.flatnonzero(~dense)
-    Jd, Js = J[:, d].toarray(), J[:, s]
-    H = np.empty((n, n))
-    H[np.ix_(d, d)] = Jd.T @ Jd
-    H_sd = np.asarray(Js.T @ Jd)
-    H[np.ix_(s, d)] = H_sd
-    H[np.ix_(d, s)] = H_sd.T
-    H[np.ix_(s, s)] = (Js.T @ Js).toarray()
-    return H
+    return (J.T @ J).toarray()
 
 
 def _columns(J: sparse.csc_matrix, cols) -> sparse.csc_matrix:
@@ -810,12 +800,22 @@ def _columns(J: sparse.csc_matrix, cols) -> sparse.csc_matrix:
 
 def _damped_step(H, g, lam, d):
     """The Levenberg-Marquardt step -(H + lam diag(d))^-1 g (Cholesky; LU if the matrix is not
-    numerically positive definite)."""
-    A = H + lam * np.diag(d)
-    try:
-        return -linalg.cho_solve(linalg.cho_factor(A, check_finite=False), g, check_finite=False)
-    except linalg.LinAlgError:
-        return -np.linalg.solve(A, g)
+    numerically positive definite).
+
+    LAPACK gets the transpose of the C-ordered sum, a Fortran-ordered view of the same (symmetric)
+    matrix, and factors its lower triangle in place: no copy, and on 375 parameters 0.87 ms
+    against 1.14 ms for scipy's ``cho_factor`` (upper triangle of a Fortran copy).
+    """
+    A = H.copy()
+    A.flat[:: A.shape[0] + 1] += lam * d
+    c, info = linalg.lapack.dpotrf(A.T, lower=1, overwrite_a=1, clean=0)
+    if info == 0:
+        x, info = linalg.lapack.dpotrs(c, g, lower=1)
+        if info == 0:
+            return -x
+    A = H.copy()
+    A.flat[:: A.shape[0] + 1] += lam * d
+    return -np.linalg.solve(A, g)
 
 
 def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):

@@ -200,11 +200,9 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     assert np.all(np.isfinite(dense)) and np.abs(dense[:, cal._matches(prob.names, ["torque.c_P_alpha"])]).max() > 0
     J = prob.jacobian_sparse(z, *args)
     np.testing.assert_allclose(J.toarray(), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
-    # its normal equations (dense block for the columns that reach many rows, sparse products for
-    # the rest) are J^T J
+    # its normal equations (the sparse product, exact zeros dropped) are J^T J
     cols = np.flatnonzero(columns)
     assert (cal._columns(J, cols) != J[:, cols]).nnz == 0  # the copy-free column selection
-    assert 0 < (np.diff(J[:, cols].indptr) > J.shape[0] // 10).sum() < cols.size  # both blocks are used
     H = dense[:, cols].T @ dense[:, cols]
     np.testing.assert_allclose(cal._gram(J[:, cols]), H, rtol=0, atol=1e-12 * np.abs(H).max())
 
@@ -248,3 +246,18 @@ def test_stratified_split_keeps_every_test_type_in_both_splits(kcs):
         assert len(set(m[c.test_id == tid])) == 1
     one = c.select(c.test_id == c.test_id[0])  # a single test is never held out
     assert not heldout_mask(one, 0.5, by_type=True).any()
+
+
+def test_damped_step_solves_the_damped_normal_equations():
+    """The LM step -(H + lam diag(d))^-1 g: Cholesky on a positive definite matrix (H left
+    unchanged), LU where it is not."""
+    rng = np.random.default_rng(5)
+    J = rng.standard_normal((60, 20))
+    H, g, d = J.T @ J, rng.standard_normal(20), rng.uniform(0.5, 2.0, 20)
+    H0 = H.copy()
+    for lam in (1e-6, 1e-2, 10.0):
+        np.testing.assert_allclose(cal._damped_step(H, g, lam, d), -np.linalg.solve(H + lam * np.diag(d), g), rtol=1e-9)
+    np.testing.assert_array_equal(H, H0)
+    indefinite = H - 1.5 * np.abs(np.linalg.eigvalsh(H)).max() * np.eye(20) * (np.arange(20) == 3)
+    step = cal._damped_step(indefinite, g, 1e-3, d)
+    np.testing.assert_allclose(step, -np.linalg.solve(indefinite + 1e-3 * np.diag(d), g), rtol=1e-9)
