@@ -65,7 +65,7 @@ from threadpoolctl import threadpool_limits
 from .campaign import FORCES, Campaign
 from .coefficients import Coefficients, CoefficientsByUKC, null_coefficients
 from .kinematics import apparent_loading_angle, drift_angle, quadrant, yaw_angle
-from .model import evaluate, select_coefficients
+from .model import _model_forces, _model_inflow, evaluate, select_coefficients
 from .propeller import thrust
 from .sensitivity import _paths, _table_of, parameters, refine_tables, with_parameters
 from .ship import Ship
@@ -493,12 +493,15 @@ class _Problem:
 
         def data_rows(c, pts, meas, w, scale):
             F, alpha = model_c(c, pts)
+            return rows_of(F, meas, w, scale), alpha
+
+        def rows_of(F, meas, w, scale):
             r = (F - meas) / scale[:, None] * w
             if huber is not None:  # sqrt of the Huber loss, sign kept: least squares on it is Huber
                 a = jnp.abs(r)
                 tail = jnp.sign(r) * jnp.sqrt(jnp.maximum(2 * huber * a - huber * huber, huber * huber))
                 r = jnp.where(a <= huber, r, tail)  # no sqrt at r = 0, where its derivative is not finite
-            return r, alpha
+            return r
 
         def residuals(z, pts, meas, w, scale, smooth_factor):
             theta = _forward(z, kind)
@@ -511,16 +514,41 @@ class _Problem:
             return jnp.concatenate([r.ravel(), reg])
 
         def probed(z, seeds, fixed, pts, meas, w, scale, _smooth_factor):
-            # one forward-mode pass per group of probes (a table shifted by one everywhere, or a
+            # One forward-mode pass per group of probes (a table shifted by one everywhere, or a
             # scalar), in the natural parameters; the probes of a group feed disjoint components.
             # The tangents enter as the probes' shifts (Table.shift), after the interpolation: the
-            # table values carry none, so no pass carries a tangent through the lookups.
+            # table values carry none, so no pass carries a tangent through the lookups. The model
+            # is differentiated in two parts, cut at the inflow velocities (u_R, v_R of each set):
+            # the passes of the probes before the cut (w_T, K_m, zeta, uplift, eta, k_Hv, k_Hr) give
+            # the velocities' tangents, and go on through the rest of the model (flow angles, open
+            # water, forces, torque) as two passes only, the rows' derivatives along u_R and v_R
+            # (chain rule, per sample); the probes after the cut (delta0, the torque tables) have
+            # passes of the second part alone.
+            seeds_in, seeds_out = seeds
             c = rebuild(_forward(z, kind))
+            s0 = jnp.zeros(len(groups))
+            p, vel = _model_inflow(ship, c, *pts)
 
-            def one(t):
-                return jax.jvp(lambda s: data_rows(_shifted(c, groups, s), pts, meas, w, scale), (jnp.zeros(len(groups)),), (t,))
+            def inflow(s):
+                return _model_inflow(ship, _shifted(c, groups, s), *pts)[1]
 
-            (_, alpha), (g, _) = jax.vmap(one, out_axes=((None, None), (0, 0)))(seeds.T)
+            def rows(vel, s):
+                out = _model_forces(ship, _shifted(c, groups, s), p, vel, torque_model)
+                return rows_of(jnp.stack([out.F_X, out.F_Y, out.F_Q]), meas, w, scale), out.flow_y.alpha
+
+            (ux, vx), (uy, vy) = jax.vmap(lambda t: jax.jvp(inflow, (s0,), (t,))[1])(seeds_in.T)
+            zero, one = jnp.zeros_like(p.u), jnp.ones_like(p.u)
+            t_vel = jax.tree.map(
+                lambda a, b: jnp.concatenate([jnp.stack([a, b]), jnp.zeros((seeds_out.shape[1], a.size), a.dtype)]),
+                ((one, zero), (one, zero)),
+                ((zero, one), (zero, one)),
+            )
+            t_s = jnp.concatenate([jnp.zeros((2, len(groups))), seeds_out.T])
+            outward = jax.vmap(lambda tv, ts: jax.jvp(rows, (vel, s0), (tv, ts)), out_axes=((None, None), (0, 0)))
+            (_, alpha), (d, _) = outward(t_vel, t_s)
+            # rows 0 (F_X) come from the longitudinal set's velocities, rows 1-2 (F_Y, F_Q) from the lateral set's
+            du, dv = jnp.stack([ux, uy, uy], axis=1), jnp.stack([vx, vy, vy], axis=1)
+            g = jnp.concatenate([d[0] * du + d[1] * dv, d[2:]])
             dtheta_dz = jax.vmap(jax.grad(_forward))(z, kind)
             # the CSC data of the entries whose weights are fixed (data arguments), in one gather
             gi, wgt, col = fixed
@@ -585,22 +613,32 @@ class _Probes:
         groups = _probe_groups(names)
         row = {g: i for i, g in enumerate(groups)}
         probes = [(g, idx) for g, idx in groups.items() if self.fitted[idx].any()]
-        # greedy: a probe joins the first pass whose components it does not share
-        passes, used = [], []
-        for g, _ in probes:
-            comps = set(_components(g))
-            for k, taken in enumerate(used):
-                if not taken & comps:
-                    taken |= comps
-                    passes.append(k)
-                    break
-            else:
-                used.append(set(comps))
-                passes.append(len(used) - 1)
-        width = max(4, -(-len(used) // 4) * 4)  # padded: one compilation for nearby pass counts
+        # greedy: a probe joins the first pass whose components it does not share; the probes
+        # before the cut at the inflow velocities (see _Problem) and those after it have passes apart,
+        # each set padded to a multiple of 4 (one compilation for nearby pass counts)
+        passes, counts, offset = {}, [], 0
+        for before in (True, False):
+            used = []
+            for g, _ in probes:
+                if _before_inflow_cut(g) != before:
+                    continue
+                comps = set(_components(g))
+                for k, taken in enumerate(used):
+                    if not taken & comps:
+                        taken |= comps
+                        passes[g] = offset + k
+                        break
+                else:
+                    used.append(set(comps))
+                    passes[g] = offset + len(used) - 1
+            counts.append(len(used))
+            offset += max(4, -(-len(used) // 4) * 4)
+        width = offset
+        split = max(4, -(-counts[0] // 4) * 4)
         seeds = np.zeros((len(groups), width))  # probe (its shift) x pass
         fixed, self.moving = [], []
-        for (g, idx), k in zip(probes, passes):
+        for g, idx in probes:
+            k = passes[g]
             seeds[row[g], k] = 1.0
             comps = _components(g)
             idx = np.asarray(idx)
@@ -628,8 +666,8 @@ class _Probes:
         rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
         pos, keep = self._positions(smooth.ravel(), rr, np.ones(rr.size))
         self.smooth = (pos, np.tile([1.0, -2.0, 1.0], len(smooth))[keep], smooth.ravel()[keep])
-        self.seeds = jnp.asarray(seeds)
-        self.n_passes = len(used)
+        self.seeds = (jnp.asarray(seeds[:, :split]), jnp.asarray(seeds[:, split:]))
+        self.n_passes = sum(counts)
 
     def _positions(self, col, row, wgt):
         """Positions in the CSC data of entries (row, col); entries outside the pattern are dropped
@@ -682,6 +720,12 @@ def _shifted(c: Coefficients, groups, s) -> Coefficients:
 
     new = [s[k] if isinstance(get(c, g), Table) else get(c, g) + s[k] for k, g in enumerate(groups)]
     return eqx.tree_at(nodes, c, new, is_leaf=lambda x: x is None)
+
+
+def _before_inflow_cut(group) -> bool:
+    """Whether a probe enters the model before its inflow velocities (w_T and the inflow tables,
+    eta) or after them (delta0, the torque tables): see _Problem's Jacobian."""
+    return not (group.startswith("torque.") or group.endswith(".delta0"))
 
 
 def _bucket(n: int) -> int:

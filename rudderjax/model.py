@@ -117,19 +117,29 @@ def _stage_thrust(C_T_table, eps):
     return C_T_table(eps, principal=True)
 
 
-def _stage_inflow(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, C_T):
-    """The inflow (u_R (4.4)-(4.13), v_R (4.22), beta_R, V_R, alpha) of both coefficient sets."""
+def _inflow_velocities(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, C_T):
+    """The inflow velocities ((u_R, v_R) of the longitudinal set, (u_R, v_R) of the lateral set):
+    u_R (4.4)-(4.13), v_R (4.22)."""
     zeta = _pair(cx.zeta, cy.zeta, p.eps_star, principal=True)
     uplift = _pair(cx.uplift, cy.uplift, p.eps_star, principal=True)
     K_m = _pair(cx.K_m, cy.K_m, p.delta)
     k_Hv = _pair(cx.k_Hv, cy.k_Hv, p.beta, principal=True)
     k_Hr = _pair(cx.k_Hr, cy.k_Hr, p.gamma, principal=True)
-    flows = []
+    out = []
     for j, c in enumerate((cx, cy)):
         u_R = longitudinal_inflow(p.u, p.n, D_P=D_P, w_T=p.w_T, zeta=zeta[j], K_m=K_m[j], eta=c.eta, C_T=C_T, uplift=uplift[j])
-        v_R = lateral_inflow(p.v, p.r, L_pp=L_pp, k_Hv=k_Hv[j], k_Hr=k_Hr[j])
-        flows.append(flow_at_rudder(u_R, v_R, delta=p.delta, delta0=c.delta0))
-    return tuple(flows)
+        out.append((u_R, lateral_inflow(p.v, p.r, L_pp=L_pp, k_Hv=k_Hv[j], k_Hr=k_Hr[j])))
+    return tuple(out)
+
+
+def _flows(cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, velocities):
+    """beta_R, V_R and alpha (2.3)-(2.6) of both sets from their inflow velocities."""
+    return tuple(flow_at_rudder(u_R, v_R, delta=p.delta, delta0=c.delta0) for (u_R, v_R), c in zip(velocities, (cx, cy)))
+
+
+def _stage_inflow(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, C_T):
+    """The inflow (u_R (4.4)-(4.13), v_R (4.22), beta_R, V_R, alpha) of both coefficient sets."""
+    return _flows(cx, cy, p, _inflow_velocities(L_pp, D_P, cx, cy, p, C_T))
 
 
 def _stage_open_water(ow, alpha_x, alpha_y):
@@ -196,6 +206,24 @@ def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_
     flow_x, flow_y = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
     hull = (ship.rho, L_pp, D_P)
     F_X, F_Y, F_Q = stage(_open_water_and_forces)(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y)
+    return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
+
+
+def _model_inflow(ship: Ship, c: Coefficients, u, v, r, n, delta):
+    """The model up to the inflow velocities: the operating points with their kinematics, and
+    ((u_R, v_R) longitudinal, (u_R, v_R) lateral). With :func:`_model_forces`, :func:`evaluate`
+    cut in two (tested: the same numbers); the calibration differentiates the parts apart."""
+    L_pp, D_P = ship.L_pp, ship.propeller.D_P
+    p = _stage_kinematics(L_pp, D_P, c.w_T, u, v, r, n, delta)
+    return p, _inflow_velocities(L_pp, D_P, c.longitudinal, c.lateral, p, _stage_thrust(ship.propeller.C_T.jet, p.eps))
+
+
+def _model_forces(ship: Ship, c: Coefficients, p: _Point, velocities, torque_model) -> RudderForces:
+    """The model from the inflow velocities on (see :func:`_model_inflow`): it reads the
+    coefficients only through delta0 and the torque tables."""
+    flow_x, flow_y = _flows(c.longitudinal, c.lateral, p, velocities)
+    hull = (ship.rho, ship.L_pp, ship.propeller.D_P)
+    F_X, F_Y, F_Q = _open_water_and_forces(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y)
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 

@@ -85,6 +85,13 @@ def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
     staged = rj.evaluate_staged(kcs, c, u, v, r, n, d, torque_model=torque_model)
     for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(staged)):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-12)
+    # the model cut at the inflow velocities (the calibration differentiates the two parts apart)
+    from rudderjax.model import _model_forces, _model_inflow
+
+    p, vel = _model_inflow(kcs, c, *(jnp.asarray(x) for x in (u, v, r, n, d)))
+    cut = _model_forces(kcs, c, p, vel, torque_model)
+    for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(cut)):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-12)
     # the grid engine: every (rudder angle, operating point) pair, kinematics once per point
     dd = np.deg2rad(np.array([-35.0, -3.0, 0.0, 20.0, 170.0]))
     grid = rj.evaluate_grid(kcs, c, u, v, r, n, dd, torque_model=torque_model)
