@@ -4,11 +4,13 @@ scipy.optimize.least_squares with a finite-difference Jacobian, on the same prob
 The problem: one ukc of a synthetic KCS campaign (2 % noise), every table value, eta and delta0 free
 (the "joint" schedule: one Levenberg-Marquardt run), the same reparameterised residual vector, the
 same start. scipy gets the *jitted* JAX residual function, so the comparison measures the Jacobian
-strategy and the optimiser, not Python against XLA. Time to same loss: the wall time until the
-optimiser first evaluates a loss within 1e-6 (relative) of rudderjax's final loss, compilation
-included for rudderjax; where scipy never gets there its final loss and total time are printed and
-the ratio is a lower bound. Also printed: the cost of one reverse-mode gradient of the loss, and of
-one forward-mode Jacobian, relative to one loss evaluation.
+strategy and the optimiser, not Python against XLA. Time to same loss: the wall time until each
+optimiser's loop first evaluates a loss within 1e-6 (relative) of rudderjax's final loss, both
+compiled (scipy's residual is compiled before its clock starts); printed beside it, the ratio
+against rudderjax's whole fit_ukc and against its first call (compilation included). Where scipy
+never gets there its final loss and total time are printed and the ratio is a lower bound. Also
+printed: the cost of one reverse-mode gradient of the loss, and of one forward-mode Jacobian,
+relative to one loss evaluation.
 
 Run:  python benchmarks/bench_fit.py [--size small|paper] [--start ship|null] [--method trf|lm]
 """
@@ -62,9 +64,10 @@ def main(argv=None):
     lm_trace, problem.trace = problem.trace, None
     t_rj = next(t for t, ls in lm_trace if ls <= target * (1 + 1e-6))  # the optimiser loop alone
     print(
-        f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations; optimiser loop {t_rj:.2f} s, whole fit_ukc "
+        f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations, within 1e-6 of it after {t_rj:.3f} s "
+        f"of the optimiser loop; whole fit_ukc "
         f"{t_fit:.2f} s compiled ({t_cold:.2f} s on the first call, compilation included); "
-        f"{problem.pattern.n_passes} forward passes per Jacobian"
+        f"{problem.pattern.n_passes} probe passes per Jacobian"
     )
     sub = camp.select(np.isclose(camp.ukc, args.ukc))
     pts, meas, w, sub = cal._arrays(sub, np.ones(len(sub), bool), len(sub))
@@ -112,7 +115,7 @@ def main(argv=None):
     )
     if reached:
         print(
-            f"time to rudderjax's loss, optimiser loops: scipy {reached[0]:.2f} s, rudderjax {t_rj:.2f} s -> ratio "
+            f"time to rudderjax's loss, optimiser loops: scipy {reached[0]:.2f} s, rudderjax {t_rj:.3f} s -> ratio "
             f"{reached[0] / t_rj:.1f}x; against the whole fit_ukc {reached[0] / t_fit:.1f}x compiled, "
             f"{reached[0] / t_cold:.2f}x on its first call (compilation included)"
         )

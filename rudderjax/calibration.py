@@ -592,10 +592,12 @@ class _Probes:
     the derivative of r_i with respect to the looked-up value: the forward-mode derivative along a
     shift of the whole table by one, seeded as the table's ``shift`` (added after the interpolation,
     so that no tangent goes through the lookups: 1.3-1.5x faster than seeding the table's values).
-    A scalar (eta, delta0) is its own probe. Probes that feed
-    disjoint force components (a longitudinal table with a torque table, ...) share one forward
-    pass: 13 passes for the full model (11 with torque model 5.3), where a colouring of single
-    knot values (columns that share no row, one pass per colour) needed 30. The arguments
+    A scalar (eta, delta0) is its own probe. Probes that feed disjoint force components (a
+    longitudinal table, which reaches F_X only, with its lateral counterpart, which reaches F_Y and
+    F_Q) share one forward pass, among the probes before the model's cut at the inflow velocities
+    and among those after it (the two kinds of pass differ, see :class:`_Problem`): 13 passes for
+    the full model (11 with torque model 5.3), where a colouring of single knot values (columns
+    that share no row, one pass per colour) needed 30. The arguments
     (delta, eps*, beta, gamma) are data, so the hat weights and the matrix positions are computed
     once per pattern; c_P(alpha) is looked up at the model's alpha, returned by each pass. The
     smoothness rows are linear in the parameters and are written directly.
@@ -718,7 +720,12 @@ def _shifted(c: Coefficients, groups, s) -> Coefficients:
     def nodes(x):
         return [get(x, g).shift if isinstance(get(x, g), Table) else get(x, g) for g in groups]
 
-    new = [s[k] if isinstance(get(c, g), Table) else get(c, g) + s[k] for k, g in enumerate(groups)]
+    def moved(x, k):
+        if not isinstance(x, Table):
+            return x + s[k]
+        return s[k] if x.shift is None else x.shift + s[k]
+
+    new = [moved(get(c, g), k) for k, g in enumerate(groups)]
     return eqx.tree_at(nodes, c, new, is_leaf=lambda x: x is None)
 
 

@@ -282,7 +282,11 @@ def mirror_coefficients(c):
         c_P_alpha=t.c_P_alpha.mirrored(),
         F_Q_beta=t.F_Q_beta.mirrored(odd=True),
         F_Q_gamma=t.F_Q_gamma.mirrored(odd=True),
-        F_Q_eps=Table(knots=t.F_Q_eps.knots, values=-jnp.asarray(t.F_Q_eps.values)),
+        F_Q_eps=Table(
+            knots=t.F_Q_eps.knots,
+            values=-jnp.asarray(t.F_Q_eps.values),
+            shift=None if t.F_Q_eps.shift is None else -t.F_Q_eps.shift,
+        ),
     )
     return Coefficients(w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque)
 
@@ -299,8 +303,9 @@ def _module_to_json(m):
 
 
 def _host_module_to_json(m):
-    if isinstance(m, Table):
-        return {"knots_deg": m.knots_deg().tolist(), "values": np.asarray(m.values, float).ravel().tolist()}
+    if isinstance(m, Table):  # a shift (the probe Jacobian's) is folded into the values
+        values = np.asarray(m.values, float).ravel() + (0.0 if m.shift is None else float(m.shift))
+        return {"knots_deg": m.knots_deg().tolist(), "values": values.tolist()}
     out = {}
     for f in dataclasses.fields(m):
         v = getattr(m, f.name)

@@ -35,9 +35,10 @@ class Table(eqx.Module):
         knots: strictly increasing angles [rad] spanning less than one period (static; the first
             knot plus 2 pi is implied as the closing knot).
         shift: None, or a scalar added to every looked-up value: the table of ``values + shift``.
-            The calibration's probe Jacobian differentiates with respect to it (the derivative
-            along a shift of the whole table, without carrying a tangent through the
-            interpolation); every other table has none.
+            Internal to the calibration's probe Jacobian, which differentiates with respect to it
+            (the derivative along a shift of the whole table, without carrying a tangent through
+            the interpolation) inside its compiled pass; every table made elsewhere has none. A
+            coefficient file folds a shift into the values; mirroring keeps it (negated for an odd table).
     """
 
     values: jnp.ndarray
@@ -65,6 +66,8 @@ class Table(eqx.Module):
             raise ValueError("Table knots coincide (modulo 360 deg)")
         self.knots = tuple(float(x) for x in knots_sorted)
         self.values = values
+        if shift is not None and jnp.ndim(shift) != 0:
+            raise ValueError(f"Table shift must be a scalar, got shape {jnp.shape(shift)}")
         self.shift = shift
 
     def __check_init__(self):

@@ -180,7 +180,7 @@ def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
     assert all(f.is_file() for f in files)
 
 
-@pytest.mark.parametrize("torque_model, huber", [("5.3", None), ("5.12", 0.05), ("combined", None)])
+@pytest.mark.parametrize("torque_model, huber", [("5.3", None), ("5.12", 0.05), ("combined", None), ("2.9", 0.05)])
 def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     """The sparse Jacobian the fit uses (looked-up-value probes, hat weights) equals jax.jacfwd,
     padded rows, columns left out and c_P(alpha) (looked up at a parameter-dependent angle) included."""
