@@ -145,7 +145,7 @@ def main(argv=None):
     t_D = best_of(lambda: problem.jacobian_dense(z, *args_j).block_until_ready(), 5)
     print(f"one loss {t_l * 1e3:.2f} ms; reverse-mode gradient {t_g * 1e3:.2f} ms = {t_g / t_l:.1f}x a loss")
     print(
-        f"Jacobian ({idx.size} free of {len(names)} parameters): from the probes ({problem.pattern.n_passes} forward passes, "
+        f"Jacobian ({idx.size} free of {len(names)} parameters): from the probes ({problem.pattern.n_passes} probe passes, "
         f"sparse, what the optimiser uses) {t_P * 1e3:.1f} ms = {t_P / t_l:.0f}x a loss; dense jax.jacfwd {t_D * 1e3:.1f} ms "
         f"= {t_D / t_l:.0f}x; a 2-point finite-difference one costs {idx.size + 1} losses"
     )

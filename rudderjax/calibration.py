@@ -471,6 +471,23 @@ def _stage_mask(groups, u, n, D_P):
     return out
 
 
+_COMPILED: dict = {}  # problem key -> (model, residuals, dense Jacobian, probe pass), jitted
+_COMPILED_MAX = 16
+
+
+def _problem_key(ship, layout, torque_model, smoothness, huber):
+    """What the compiled functions of a :class:`_Problem` depend on: the ship's structure and values
+    (they are constants of the programs), the layout's structure (its values are parameters), the
+    torque model, the smoothness weight and the Huber threshold."""
+    leaves, treedef = jax.tree_util.tree_flatten(ship)
+    digest = hashlib.sha256()
+    for leaf in leaves:
+        a = np.asarray(leaf)
+        digest.update(f"{a.dtype}{a.shape}".encode())
+        digest.update(a.tobytes())
+    return (treedef, digest.hexdigest(), jax.tree_util.tree_structure(layout), torque_model, float(smoothness), huber)
+
+
 class _Problem:
     """The compiled residual and Jacobian of one ship, layout and torque model (shared by ukc and stages)."""
 
@@ -557,10 +574,19 @@ class _Problem:
 
         self.ship = ship
         self.smoothness = smoothness
-        self.model = jax.jit(model)
-        self.residuals = jax.jit(residuals)
-        self.jacobian_dense = jax.jit(jax.jacfwd(residuals))
-        self._probed = jax.jit(probed)
+        # the compiled functions are shared by every problem of the same ship (its values), layout
+        # structure, torque model and loss: a second fit in the same process does not compile again
+        key = _problem_key(ship, layout, torque_model, smoothness, huber)
+        functions = _COMPILED.pop(key, None) or (
+            jax.jit(model),
+            jax.jit(residuals),
+            jax.jit(jax.jacfwd(residuals)),
+            jax.jit(probed),
+        )
+        _COMPILED[key] = functions  # most recently used last
+        while len(_COMPILED) > _COMPILED_MAX:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        self.model, self.residuals, self.jacobian_dense, self._probed = functions
         self.forward = lambda z: np.asarray(_forward(jnp.asarray(z), kind))
         self.inverse = lambda theta: _inverse(theta, self.kind)
         self.pattern = None

@@ -261,3 +261,22 @@ def test_damped_step_solves_the_damped_normal_equations():
     indefinite = H - 1.5 * np.abs(np.linalg.eigvalsh(H)).max() * np.eye(20) * (np.arange(20) == 3)
     step = cal._damped_step(indefinite, g, 1e-3, d)
     np.testing.assert_allclose(step, -np.linalg.solve(indefinite + 1e-3 * np.diag(d), g), rtol=1e-9)
+
+
+def test_problems_of_the_same_ship_and_layout_share_their_compilation(kcs):
+    """A second fit in the same process reuses the compiled functions; a ship with another value
+    (a constant of the programs), another loss or torque model gets its own."""
+    import equinox as eqx
+
+    c = cal.start_coefficients(kcs, None)
+    a = cal._Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=None)
+    b = cal._Problem(kcs, cal.start_coefficients(kcs, "null"), torque_model="5.3", smoothness=0.01, huber=None)
+    assert b.residuals is a.residuals and b._probed is a._probed  # same layout structure, other values
+    other_ship = eqx.tree_at(lambda s: s.rho, kcs, kcs.rho * 1.01)
+    for p in (
+        cal._Problem(other_ship, c, torque_model="5.3", smoothness=0.01, huber=None),
+        cal._Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=0.05),
+        cal._Problem(kcs, c, torque_model="5.12", smoothness=0.01, huber=None),
+        cal._Problem(kcs, c, torque_model="5.3", smoothness=0.02, huber=None),
+    ):
+        assert p.residuals is not a.residuals
