@@ -901,6 +901,7 @@ def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
     Each iteration takes one sparse Jacobian from the probes' forward passes and forms the normal
     equations from its nonzeros (:func:`_gram`); a rejected step costs one residual evaluation.
     """
+    t0 = time.perf_counter()  # the trace's clock: from the first residual on
     z = np.asarray(z, float).copy()
     r = np.asarray(problem.residuals(jnp.asarray(z), *args))
     loss = float(r @ r)
@@ -914,12 +915,11 @@ def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):
     # campaign: 2.2 s to the final loss against 3.7 s with BLAS's default threads). The limit is
     # process-wide while the loop runs: BLAS work in other threads of the process runs on one thread too.
     with threadpool_limits(limits=1, user_api="blas"):
-        return _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, max_iter=max_iter, tol=tol)
+        return _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, t0, max_iter=max_iter, tol=tol)
 
 
-def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, *, max_iter, tol):
+def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, t0, *, max_iter, tol):
     lam, converged, it = 1e-3, False, 0
-    t0 = time.perf_counter()
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
         J = problem.jacobian_sparse(jnp.asarray(z), *args)
         J = _columns(J, cols) if select else (J @ P_sparse).tocsc()
