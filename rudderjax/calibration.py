@@ -67,7 +67,7 @@ from .coefficients import Coefficients, CoefficientsByUKC, null_coefficients
 from .kinematics import apparent_loading_angle, drift_angle, quadrant, yaw_angle
 from .model import _model_forces, _model_inflow, evaluate, select_coefficients
 from .propeller import thrust
-from .sensitivity import _paths, _table_of, parameters, refine_tables, with_parameters
+from .sensitivity import _parameter_groups, _paths, _table_of, parameters, refine_tables, with_parameters
 from .ship import Ship
 from .tables import Table
 
@@ -498,19 +498,11 @@ class _Problem:
         self.smooth = _smoothness_rows(self.names)
         kind, smooth, rebuild = jnp.asarray(self.kind), self.smooth, self.rebuild
 
-        groups = list(_probe_groups(self.names))
-        self.groups = groups
-
-        def model_c(c, pts):
-            out = evaluate(ship, c, *pts, torque_model=torque_model)
-            return jnp.stack([out.F_X, out.F_Y, out.F_Q]), out.flow_y.alpha
+        groups = list(_parameter_groups(self.names))  # the probes: one per table or scalar
 
         def model(z, pts):
-            return model_c(rebuild(_forward(z, kind)), pts)[0]
-
-        def data_rows(c, pts, meas, w, scale):
-            F, alpha = model_c(c, pts)
-            return rows_of(F, meas, w, scale), alpha
+            out = evaluate(ship, rebuild(_forward(z, kind)), *pts, torque_model=torque_model)
+            return jnp.stack([out.F_X, out.F_Y, out.F_Q])
 
         def rows_of(F, meas, w, scale):
             r = (F - meas) / scale[:, None] * w
@@ -522,7 +514,7 @@ class _Problem:
 
         def residuals(z, pts, meas, w, scale, smooth_factor):
             theta = _forward(z, kind)
-            r = data_rows(rebuild(theta), pts, meas, w, scale)[0]
+            r = rows_of(model(z, pts), meas, w, scale)
             reg = (
                 smoothness * smooth_factor * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]])
                 if smooth.size
@@ -554,12 +546,12 @@ class _Problem:
                 return rows_of(jnp.stack([out.F_X, out.F_Y, out.F_Q]), meas, w, scale), out.flow_y.alpha
 
             (ux, vx), (uy, vy) = jax.vmap(lambda t: jax.jvp(inflow, (s0,), (t,))[1])(seeds_in.T)
-            zero, one = jnp.zeros_like(p.u), jnp.ones_like(p.u)
-            t_vel = jax.tree.map(
-                lambda a, b: jnp.concatenate([jnp.stack([a, b]), jnp.zeros((seeds_out.shape[1], a.size), a.dtype)]),
-                ((one, zero), (one, zero)),
-                ((zero, one), (zero, one)),
-            )
+            # the passes of the second part: along u_R (both sets), along v_R (both sets), then one
+            # per column of seeds_out (velocities held)
+            n_out = seeds_out.shape[1]
+            unit = jnp.zeros((2 + n_out, 2)).at[0, 0].set(1.0).at[1, 1].set(1.0)
+            t_u, t_v = (jnp.broadcast_to(unit[:, j : j + 1], (2 + n_out, p.u.size)) for j in (0, 1))
+            t_vel = ((t_u, t_v), (t_u, t_v))
             t_s = jnp.concatenate([jnp.zeros((2, len(groups))), seeds_out.T])
             outward = jax.vmap(lambda tv, ts: jax.jvp(rows, (vel, s0), (tv, ts)), out_axes=((None, None), (0, 0)))
             (_, alpha), (d, _) = outward(t_vel, t_s)
@@ -638,14 +630,15 @@ class _Probes:
         self.keys = cols * S.shape[0] + rows  # sorted
         self.fitted = S.any(axis=0)
         args = _table_arguments(pts, ship)
-        groups = _probe_groups(names)
+        groups = _parameter_groups(names)
         row = {g: i for i, g in enumerate(groups)}
         probes = [(g, idx) for g, idx in groups.items() if self.fitted[idx].any()]
         # greedy: a probe joins the first pass whose components it does not share; the probes
         # before the cut at the inflow velocities (see _Problem) and those after it have passes apart,
         # each set padded to a multiple of 4 (one compilation for nearby pass counts)
-        passes, counts, offset = {}, [], 0
+        passes, counts, widths = {}, [], []
         for before in (True, False):
+            offset = sum(widths)
             used = []
             for g, _ in probes:
                 if _before_inflow_cut(g) != before:
@@ -660,10 +653,8 @@ class _Probes:
                     used.append(set(comps))
                     passes[g] = offset + len(used) - 1
             counts.append(len(used))
-            offset += max(4, -(-len(used) // 4) * 4)
-        width = offset
-        split = max(4, -(-counts[0] // 4) * 4)
-        seeds = np.zeros((len(groups), width))  # probe (its shift) x pass
+            widths.append(max(4, -(-len(used) // 4) * 4))
+        seeds = np.zeros((len(groups), sum(widths)))  # probe (its shift) x pass
         fixed, self.moving = [], []
         for g, idx in probes:
             k = passes[g]
@@ -694,7 +685,7 @@ class _Probes:
         rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
         pos, keep = self._positions(smooth.ravel(), rr, np.ones(rr.size))
         self.smooth = (pos, np.tile([1.0, -2.0, 1.0], len(smooth))[keep], smooth.ravel()[keep])
-        self.seeds = (jnp.asarray(seeds[:, :split]), jnp.asarray(seeds[:, split:]))
+        self.seeds = (jnp.asarray(seeds[:, : widths[0]]), jnp.asarray(seeds[:, widths[0] :]))
         self.n_passes = sum(counts)
 
     def _positions(self, col, row, wgt):
@@ -726,14 +717,6 @@ class _Probes:
         data[pos] = smoothness * smooth_factor * coef * dtheta_dz[col]
         # the index arrays are copied: the matrix is the caller's to change (``_gram`` drops zeros in place)
         return sparse.csc_matrix((data, self.rows.copy(), self.indptr.copy()), shape=self.shape)
-
-
-def _probe_groups(names) -> dict:
-    """Probe -> parameter indices, in the order of ``names``: a table's knots in order, or one scalar."""
-    groups = {}
-    for i, nm in enumerate(names):
-        groups.setdefault(nm.split("@")[0], []).append(i)
-    return groups
 
 
 def _shifted(c: Coefficients, groups, s) -> Coefficients:
@@ -890,9 +873,7 @@ def _damped_step(H, g, lam, d):
         x, info = linalg.lapack.dpotrs(c, g, lower=1)
         if info == 0:
             return -x
-    A = H.copy()
-    A.flat[:: A.shape[0] + 1] += lam * d
-    return -np.linalg.solve(A, g)
+    return -np.linalg.solve(H + lam * np.diag(d), g)
 
 
 def _levenberg_marquardt(problem, z, P, args, *, max_iter, tol):

@@ -46,7 +46,7 @@ from .calibration import _arrays, _levenberg_marquardt, _Problem, heldout_mask, 
 from .campaign import FORCES, Campaign
 from .effects import EFFECTS, base_directions, effect_directions
 from .kinematics import quadrant
-from .sensitivity import parameters
+from .sensitivity import _parameter_groups, parameters
 from .ship import Ship
 
 __all__ = ["ParameterIndex", "discover", "write_discovery_report", "score_tests", "gap", "plain_coefficients"]
@@ -58,14 +58,11 @@ class ParameterIndex:
     """Parameter indices of each coefficient (``index("lateral.K_m")``), in knot order, and their knots."""
 
     def __init__(self, names):
-        self.groups = {}
+        self.groups = {k: np.asarray(v) for k, v in _parameter_groups(names).items()}
         self._knots = {}
-        for i, nm in enumerate(names):
-            g = nm.split("@")[0]
-            self.groups.setdefault(g, []).append(i)
+        for nm in names:
             if "@" in nm:
-                self._knots.setdefault(g, []).append(float(nm.split("@")[1][:-3]))
-        self.groups = {k: np.asarray(v) for k, v in self.groups.items()}
+                self._knots.setdefault(nm.split("@")[0], []).append(float(nm.split("@")[1][:-3]))
         self.n = len(names)
 
     def __call__(self, group):

@@ -83,6 +83,15 @@ def parameters(c: Coefficients):
     return flat, names, lambda theta: with_parameters(c, unravel(theta))
 
 
+def _parameter_groups(names) -> dict:
+    """Coefficient ("lateral.K_m", "w_T", "lateral.eta", ...) -> indices of its entries in ``names``
+    (as :func:`parameters` names them: a table's knots in order, or one scalar)."""
+    groups = {}
+    for i, nm in enumerate(names):
+        groups.setdefault(nm.split("@")[0], []).append(i)
+    return groups
+
+
 def _table_of(c, name):
     obj = c
     for part in name.split("."):
