@@ -398,7 +398,7 @@ def discover(
 
 
 def _residual_maps(report, ship, path):
-    from .plots import _plt
+    from .app.plots import _plt
 
     plt = _plt()
     maps, sub = report["_maps"], report["_sub"]

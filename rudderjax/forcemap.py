@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .plots import plot_force_map
+from .app.plots import plot_force_map
 from .ship import Ship
 from .sweep import force_map as sweep_force_map
 from .sweep import grid_points, reference_speed

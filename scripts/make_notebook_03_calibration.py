@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import rudderjax as rj
 from rudderjax.synthetic import generate_campaign
 from rudderjax.calibration import fit_campaign, relayout
-from rudderjax.fitreport import write_fit_report
+from rudderjax.app.fit_report import write_fit_report
 from rudderjax.sensitivity import parameters
 
 SMALL = os.environ.get("RUDDERJAX_NOTEBOOK_SMALL") == "1"

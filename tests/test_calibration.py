@@ -10,10 +10,10 @@ import pytest
 
 import rudderjax as rj
 from rudderjax import calibration as cal
+from rudderjax.app.cli import main
+from rudderjax.app.fit_report import write_fit_report
 from rudderjax.calibration import fit_campaign, fit_ukc, heldout_mask, regression_stats, relayout, wake_from_thrust
-from rudderjax.cli import main
 from rudderjax.coefficients import load_coefficients
-from rudderjax.fitreport import write_fit_report
 from rudderjax.sensitivity import parameters
 from rudderjax.synthetic import generate_campaign
 
@@ -111,7 +111,7 @@ def test_local_minimum_is_reported_not_hidden(kcs, small_1):
         seconds=res.seconds,
         schedule="joint",
     )
-    from rudderjax.fitreport import _markdown, report_dict
+    from rudderjax.app.fit_report import _markdown, report_dict
 
     doc = report_dict(fit)
     assert doc["fit"]["ukc"]["1.0"]["same_loss"] is False

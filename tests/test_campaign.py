@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rudderjax as rj
+from rudderjax.app.cli import main
 from rudderjax.campaign import CampaignWarning, load_campaign, write_campaign
-from rudderjax.cli import main
 from rudderjax.io import InputError
 from rudderjax.synthetic import captive_programme, generate_campaign, with_null
 

@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 import rudderjax as rj
-from rudderjax.cli import main
+from rudderjax.app.cli import main
 
 
 def test_forcemap_cli_end_to_end(tmp_path, kcs):
@@ -43,5 +43,5 @@ def test_cli_reports_bad_ship_file(tmp_path, capsys):
 
 
 def test_console_script_is_installed():
-    out = subprocess.run([sys.executable, "-m", "rudderjax.cli", "--help"], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-m", "rudderjax", "--help"], capture_output=True, text=True, check=True)
     assert "forcemap" in out.stdout

@@ -97,8 +97,8 @@ def test_report_files(kcs, tmp_path):
 
 
 def test_discover_command(kcs, tmp_path):
+    from rudderjax.app.cli import main
     from rudderjax.campaign import write_campaign
-    from rudderjax.cli import main
 
     camp = _campaign(kcs, with_effect(plain_coefficients(kcs), "eta_free"))
     path = write_campaign(tmp_path / "c.csv", camp)

@@ -12,7 +12,7 @@ import pytest
 import xarray as xr
 
 import rudderjax as rj
-from rudderjax.cli import main
+from rudderjax.app.cli import main
 from rudderjax.io import InputError
 from rudderjax.sensitivity import jacobian_map, parameters, refine_tables
 from rudderjax.studies import fig7, inflow_factor_4_20, km_bollard_study
@@ -322,7 +322,7 @@ def test_malformed_sweep_file_names_file_and_key(tmp_path, text, needle):
     p = tmp_path / "bad.toml"
     p.write_text(text)
     with pytest.raises(InputError) as e:
-        from rudderjax.sweepfile import run_sweep_file
+        from rudderjax.app.sweepfile import run_sweep_file
 
         run_sweep_file(p, tmp_path / "o")
     assert str(p) in str(e.value) and needle in str(e.value)

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import InputError
+from ..io import InputError
 
 __all__ = ["run_sweep_file"]
 
@@ -141,8 +141,8 @@ def run_sweep_file(path, out_dir) -> list[Path]:
     if "coefficients" in doc and not isinstance(doc["coefficients"], str):
         raise InputError(f"{path}: key 'coefficients' must be a path (string)")
 
-    from .coefficients import load_coefficients
-    from .ship import load_ship
+    from ..coefficients import load_coefficients
+    from ..ship import load_ship
 
     try:
         ship = load_ship(_resolve(path, doc["ship"]))
@@ -185,8 +185,8 @@ def _run_kind(doc, path, out, kind, ukc, common):
 
 
 def _forcemap(out, grid, ukc, run, path, *, ship, coefficients, torque_model, V_ref):
+    from ..sweep import CHUNK_POINTS, force_map
     from .plots import plot_sweep
-    from .sweep import CHUNK_POINTS, force_map
 
     chunk = run.get("chunk_points", CHUNK_POINTS)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
@@ -212,8 +212,8 @@ def _forcemap(out, grid, ukc, run, path, *, ship, coefficients, torque_model, V_
 
 
 def _jacobian(out, grid, ukc, *, ship, coefficients, torque_model, V_ref):
+    from ..sensitivity import jacobian_map
     from .plots import plot_sensitivity
-    from .sensitivity import jacobian_map
 
     ds = jacobian_map(ship, coefficients, **grid, ukc=float(ukc[0]), torque_model=torque_model, V_ref=V_ref)
     nc = out / "jacobian.nc"
@@ -234,8 +234,8 @@ def _jacobian(out, grid, ukc, *, ship, coefficients, torque_model, V_ref):
 
 
 def _fig7(out, eps, zeta, ukc, *, ship, coefficients, torque_model, V_ref):
+    from ..studies import fig7
     from .plots import plot_fig7
-    from .studies import fig7
 
     ds = fig7(ship, coefficients, eps_star_deg=eps, zeta=zeta, ukc=ukc)
     nc = out / "fig7.nc"
@@ -244,8 +244,8 @@ def _fig7(out, eps, zeta, ukc, *, ship, coefficients, torque_model, V_ref):
 
 
 def _km(out, delta, n, ukc, *, ship, coefficients, torque_model, V_ref):
+    from ..studies import km_bollard_study
     from .plots import plot_km_bollard
-    from .studies import km_bollard_study
 
     ds = km_bollard_study(ship, coefficients, delta_deg=delta, n=n, ukc=ukc)
     nc = out / "km_bollard.nc"

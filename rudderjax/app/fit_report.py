@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .calibration import relayout
-from .campaign import FORCES, Campaign
-from .coefficients import save_coefficients
-from .kinematics import apparent_loading_angle, drift_angle
-from .model import select_coefficients
+from ..calibration import relayout
+from ..campaign import FORCES, Campaign
+from ..coefficients import save_coefficients
+from ..kinematics import apparent_loading_angle, drift_angle
+from ..model import select_coefficients
+from ..sensitivity import parameters
 from .plots import _plt
-from .sensitivity import parameters
 
 __all__ = ["write_fit_report", "ukc_key"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .io import InputError
+from ..io import InputError
 
 __all__ = ["main"]
 
@@ -13,9 +13,9 @@ __all__ = ["main"]
 def _forcemap(args) -> int:
     import numpy as np
 
-    from .coefficients import load_coefficients
-    from .forcemap import force_map, write_force_map
-    from .ship import load_ship
+    from ..coefficients import load_coefficients
+    from ..forcemap import force_map, write_force_map
+    from ..ship import load_ship
 
     ship = load_ship(args.ship)
     coefficients = load_coefficients(args.coefficients) if args.coefficients else None
@@ -43,7 +43,7 @@ def _sweep(args) -> int:
 def _steer(args) -> int:
     import json
 
-    from .steering import steer_case
+    from ..steering import steer_case
 
     result = steer_case(args.case, args.ship, args.out)
     print(json.dumps(result, indent=1)[:4000])
@@ -55,10 +55,10 @@ def _steer(args) -> int:
 
 
 def _campaign(args) -> int:
-    from .campaign import write_campaign
-    from .coefficients import load_coefficients
-    from .ship import load_ship
-    from .synthetic import generate_campaign
+    from ..campaign import write_campaign
+    from ..coefficients import load_coefficients
+    from ..ship import load_ship
+    from ..synthetic import generate_campaign
 
     ship = load_ship(args.ship)
     truth = load_coefficients(args.truth) if args.truth else None
@@ -73,11 +73,11 @@ def _campaign(args) -> int:
 
 
 def _fit(args) -> int:
-    from .calibration import SCHEDULES, fit_campaign
-    from .campaign import load_campaign
-    from .coefficients import load_coefficients
-    from .fitreport import write_fit_report
-    from .ship import load_ship
+    from ..calibration import SCHEDULES, fit_campaign
+    from ..campaign import load_campaign
+    from ..coefficients import load_coefficients
+    from ..ship import load_ship
+    from .fit_report import write_fit_report
 
     ship = load_ship(args.ship)
     campaign = load_campaign(args.campaign)
@@ -103,9 +103,9 @@ def _fit(args) -> int:
 
 
 def _discover(args) -> int:
-    from .campaign import load_campaign
-    from .discovery import discover, write_discovery_report
-    from .ship import load_ship
+    from ..campaign import load_campaign
+    from ..discovery import discover, write_discovery_report
+    from ..ship import load_ship
 
     ship = load_ship(args.ship)
     campaign = load_campaign(args.campaign)
