@@ -50,37 +50,36 @@ def main(argv=None):
     print(f"campaign: {len(camp)} samples at ukc {args.ukc} ({args.size}); start: {args.start}; scipy {scipy.__version__}")
 
     # rudderjax: the joint schedule, one start; first call compiles, the second reuses the compilation
-    c0 = cal.start_coefficients(ship, start, ukc=args.ukc)
-    problem = cal._Problem(ship, c0, torque_model="5.3", smoothness=0.01, huber=None)
-    opts = dict(ukc=args.ukc, start=start, second_start=False, schedule="joint", max_iter=200, _problem=problem)
+    opts = dict(ukc=args.ukc, start=start, second_start=False, schedule="joint", max_iter=200)
     t0 = time.perf_counter()
     res = cal.fit_ukc(ship, camp, **opts)
     t_cold = time.perf_counter() - t0
-    problem.trace = []
     t0 = time.perf_counter()
     res = cal.fit_ukc(ship, camp, **opts)
     t_fit = time.perf_counter() - t0
     target = res.loss
-    lm_trace, problem.trace = problem.trace, None
+    lm_trace = res.traces[0][0]  # the one start's one stage: (seconds since its first residual, loss)
     t_rj = next(t for t, ls in lm_trace if ls <= target * (1 + 1e-6))  # the optimiser loop alone
+    c0 = cal.start_coefficients(ship, start, ukc=args.ukc)
+    problem = cal.Problem(ship, c0, torque_model="5.3", smoothness=0.01, huber=None)
+    sub = camp.select(np.isclose(camp.ukc, args.ukc))
+    pts, meas, w, sub = cal.campaign_arrays(sub, np.ones(len(sub), bool), len(sub))
     print(
         f"rudderjax LM: loss {target:.8g} after {res.iterations} iterations, within 1e-6 of it after {t_rj:.3f} s "
         f"of the optimiser loop; whole fit_ukc "
-        f"{t_fit:.2f} s compiled ({t_cold:.2f} s on the first call, compilation included); "
-        f"{problem.pattern.n_passes} probe passes per Jacobian"
+        f"{t_fit:.2f} s compiled ({t_cold:.2f} s on the first call, compilation included)"
     )
-    sub = camp.select(np.isclose(camp.ukc, args.ukc))
-    pts, meas, w, sub = cal._arrays(sub, np.ones(len(sub), bool), len(sub))
-    scale = np.asarray([np.nanstd(getattr(sub, k)) for k in cal.FORCES])
+    scale = cal.component_scales(sub)
     if res.wake["source"].startswith("thrust"):
-        c0 = cal._set_w_T(c0, cal.wake_from_thrust(ship, sub, c0.w_T, smoothness=0.01)[0])
+        table = cal.wake_from_thrust(ship, sub, c0.w_T, smoothness=0.01)[0]
+        c0 = rj.Coefficients(w_T=table, longitudinal=c0.longitudinal, lateral=c0.lateral, torque=c0.torque)
     names = problem.names
-    free = ~cal._matches(names, [t for t in ("torque.c_P_alpha", "torque.F_Q_eps")])
+    free = ~problem.index.matches(["torque.c_P_alpha", "torque.F_Q_eps"])
     if res.wake["source"].startswith("thrust"):
-        wi = np.flatnonzero(cal._matches(names, ("w_T",)))
+        wi = problem.index("w_T")
         free[wi[res.wake["identified"]]] = False
     args_j = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 1.0))
-    z_all = problem.inverse(np.asarray(rj.sensitivity.parameters(c0)[0]))
+    z_all = problem.inverse(np.asarray(rj.parameters.parameters(c0)[0]))
     idx = np.flatnonzero(free)
     loss0 = float(np.sum(np.asarray(problem.residuals(jnp.asarray(z_all), *args_j)) ** 2))
     trace = []

@@ -1,23 +1,39 @@
 """rudderjax: the four-quadrant rudder force and torque model of Delefortrie et al. as pure JAX functions.
 
 Data flows one way: ship + coefficients + operating points -> kinematics -> inflow -> forces and
-torque -> consumers (sweeps and studies, sensitivity, steering; calibration and discovery to come).
+torque (:func:`evaluate`) -> consumers: force maps (:func:`force_map`), sensitivity
+(:func:`jacobian_map`), calibration (:func:`fit_campaign`), discovery (:func:`discover`) and the
+steering engine (:mod:`rudderjax.steering`). The command line and the file writers live in
+:mod:`rudderjax.app`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
+from . import calibration as calibration
 from . import coefficients as coefficients
+from . import discovery as discovery
+from . import forcemap as forcemap
 from . import forces as forces
 from . import inflow as inflow
 from . import kinematics as kinematics
 from . import openwater as openwater
+from . import parameters as parameters
 from . import propeller as propeller
 from . import sensitivity as sensitivity
 from . import steering as steering
 from . import studies as studies
-from . import sweep as sweep
 from . import tables as tables
 from . import torque as torque
+from .calibration import CampaignFit as CampaignFit
+from .calibration import FitResult as FitResult
+from .calibration import fit_campaign as fit_campaign
+from .calibration import fit_ukc as fit_ukc
+from .calibration import heldout_mask as heldout_mask
+from .calibration import regression_stats as regression_stats
+from .calibration import wake_from_thrust as wake_from_thrust
+from .campaign import Campaign as Campaign
+from .campaign import load_campaign as load_campaign
+from .campaign import write_campaign as write_campaign
 from .coefficients import Coefficients as Coefficients
 from .coefficients import CoefficientsByUKC as CoefficientsByUKC
 from .coefficients import InflowCoefficients as InflowCoefficients
@@ -27,6 +43,12 @@ from .coefficients import load_coefficients as load_coefficients
 from .coefficients import mirror_coefficients as mirror_coefficients
 from .coefficients import null_coefficients as null_coefficients
 from .coefficients import save_coefficients as save_coefficients
+from .discovery import EFFECTS as EFFECTS
+from .discovery import DiscoveryReport as DiscoveryReport
+from .discovery import discover as discover
+from .discovery import plain_coefficients as plain_coefficients
+from .discovery import with_effect as with_effect
+from .forcemap import force_map as force_map
 from .io import InputError as InputError
 from .model import RudderForces as RudderForces
 from .model import TwinForces as TwinForces
@@ -34,10 +56,18 @@ from .model import evaluate as evaluate
 from .model import evaluate_grid as evaluate_grid
 from .model import evaluate_staged as evaluate_staged
 from .model import rudder_forces as rudder_forces
+from .model import select_coefficients as select_coefficients
 from .model import twin_rudder_forces as twin_rudder_forces
+from .sensitivity import jacobian_map as jacobian_map
 from .ship import Ship as Ship
 from .ship import load_ship as load_ship
 from .ship import mirror_ship as mirror_ship
+from .steering import SteeringGear as SteeringGear
+from .steering import default_gear as default_gear
+from .steering import imo_check as imo_check
+from .steering import min_passing_torque as min_passing_torque
+from .steering import simulate as simulate
+from .synthetic import generate_campaign as generate_campaign
 from .tables import Table as Table
 
 try:

@@ -1,7 +1,7 @@
 """Captive-test campaigns: the data format, a validating loader, and a synthetic campaign generator.
 
 Campaign file (CSV; Parquet also accepted when pandas can read it), one row per measured sample, SI
-units, axes and signs as in the README (x forward, y starboard, delta > 0 trailing edge to port,
+units, axes and signs as in docs/model.md (x forward, y starboard, delta > 0 trailing edge to port,
 F_Q > 0 acting to reduce delta):
 
 =============  ======  ===========================================================================

@@ -54,6 +54,7 @@ __all__ = [
     "mirror_coefficients",
     "save_coefficients",
     "load_coefficients",
+    "to_json",
 ]
 
 UKC_LEVELS = (1.0, 0.5, 0.2, 0.1)
@@ -193,7 +194,7 @@ def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: f
 def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_MMG) -> CoefficientsByUKC:
     """Illustrative four-quadrant defaults derived from first-quadrant MMG values.
 
-    Derivation (README, "Default coefficients"):
+    Derivation (docs/data.md, "Default coefficients and where they come from"):
       * w_T = 1 - (1 - w_P) ahead (eps* in [3, 177] deg), 0 astern (eps* in [-177, -3] deg; the
         paper: "the wake factor for the thrust in the fourth quadrant ... is mostly zero"), linear
         in between across the bollard-pull points where the wake has no effect on u_R.
@@ -298,7 +299,9 @@ _FORMAT = "rudderjax-coefficients"
 _SCALARS_DEG = {"delta0"}
 
 
-def _module_to_json(m):
+def to_json(m) -> dict:
+    """A coefficient set (or one of its parts, or a table) as the JSON-ready dict of a coefficient file:
+    tables as ``{"knots_deg", "values"}`` (a table's shift folded into its values), delta0 in degrees."""
     return _host_module_to_json(jax.device_get(m))  # one transfer of every leaf, not one per value
 
 
@@ -324,7 +327,7 @@ def save_coefficients(path, coefficients: CoefficientsByUKC) -> Path:
     doc = {
         "format": _FORMAT,
         "version": 1,
-        "ukc": {f"{u:g}": _module_to_json(s) for u, s in zip(coefficients.ukc, coefficients.sets)},
+        "ukc": {f"{u:g}": to_json(s) for u, s in zip(coefficients.ukc, coefficients.sets)},
     }
     path.write_text(json.dumps(doc, indent=1))
     return path

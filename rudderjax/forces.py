@@ -1,6 +1,6 @@
 """Flow angles at the rudder and the rudder forces F_X, F_Y, eqs. (2.3)-(2.8).
 
-Sign derivation (README, "Conventions"). The rudder moves through the water with (u_R, v_R) in ship
+Sign derivation (docs/model.md, "Conventions"). The rudder moves through the water with (u_R, v_R) in ship
 axes (x forward, y starboard); the water meets it with -(u_R, v_R). With beta_R = arctan(-v_R/u_R)
 (2.5), (u_R, v_R) = V_R (cos beta_R, -sin beta_R). Drag acts along the relative water velocity,
 (-cos beta_R, sin beta_R); lift is perpendicular to it, (sin beta_R, cos beta_R), so that a

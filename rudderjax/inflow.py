@@ -60,8 +60,8 @@ def inflow_components(u, n, *, D_P, w_T, zeta, K_m, C_T, uplift=1.0):
     C = jnp.where(q1, C_T, jnp.abs(C_T))
     jet_factor = jnp.where(q1, K_m, jnp.where(q4, K_m * uplift, -(1.0 - K_m)))
     # sqrt(u_P^2 + C V_P^2) is the far-jet speed of momentum theory. It can only be imaginary in Q1
-    # when a windmilling propeller has C_T < -sin^2(eps); the built-in curves never do (README,
-    # "Propeller"), and the clamp at 0 is where momentum theory gives no jet at all.
+    # when a windmilling propeller has C_T < -sin^2(eps); the built-in curves never do (docs/data.md,
+    # "Propeller curves"), and the clamp at 0 is where momentum theory gives no jet at all.
     jet_speed = safe_sqrt(u_P * u_P + C * (u_P * u_P + n_D * n_D))
     u_R0 = zeta * u_P
     u_RP = u_R0 + jet_factor * (jet_speed - jnp.abs(u_P))

@@ -209,17 +209,17 @@ def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 
-def _model_inflow(ship: Ship, c: Coefficients, u, v, r, n, delta):
+def model_inflow(ship: Ship, c: Coefficients, u, v, r, n, delta):
     """The model up to the inflow velocities: the operating points with their kinematics, and
-    ((u_R, v_R) longitudinal, (u_R, v_R) lateral). With :func:`_model_forces`, :func:`evaluate`
+    ((u_R, v_R) longitudinal, (u_R, v_R) lateral). With :func:`model_forces`, :func:`evaluate`
     cut in two (tested: the same numbers); the calibration differentiates the parts apart."""
     L_pp, D_P = ship.L_pp, ship.propeller.D_P
     p = _stage_kinematics(L_pp, D_P, c.w_T, u, v, r, n, delta)
     return p, _inflow_velocities(L_pp, D_P, c.longitudinal, c.lateral, p, _stage_thrust(ship.propeller.C_T.jet, p.eps))
 
 
-def _model_forces(ship: Ship, c: Coefficients, p: _Point, velocities, torque_model) -> RudderForces:
-    """The model from the inflow velocities on (see :func:`_model_inflow`): it reads the
+def model_forces(ship: Ship, c: Coefficients, p: _Point, velocities, torque_model) -> RudderForces:
+    """The model from the inflow velocities on (see :func:`model_inflow`): it reads the
     coefficients only through delta0 and the torque tables."""
     flow_x, flow_y = _flows(c.longitudinal, c.lateral, p, velocities)
     hull = (ship.rho, ship.L_pp, ship.propeller.D_P)

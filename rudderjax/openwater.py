@@ -7,7 +7,7 @@ of the centre of pressure *aft of the rudder stock* in chord lengths, so that (2
 F_Q = c_P c F_Y is restoring (acts to reduce delta) when c_P > 0.
 
 The built-in KCS table (``kcs_rudder_naca0018_ar18.csv``) is derived from section data by
-``scripts/derive_open_water.py``: see the README, "Open-water characteristics". It puts the stock at
+``scripts/derive_open_water.py``: see docs/data.md, "Open-water characteristics". It puts the stock at
 25 % of the chord from the leading edge, and its c_P comes from NACA 0015 moment data, a substitute.
 """
 

@@ -19,98 +19,22 @@ delta0, and 0.05 for every other (dimensionless) coefficient.
 
 from __future__ import annotations
 
-import dataclasses
-
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import xarray as xr
-from jax.flatten_util import ravel_pytree
 
-from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients, TorqueCoefficients
+from .coefficients import CoefficientsByUKC
+from .kinematics import grid_points, reference_speed
 from .model import evaluate, select_coefficients
+from .parameters import parameters, refine_tables
 from .ship import Ship
-from .sweep import grid_points, reference_speed
-from .tables import Table
 
-__all__ = ["refine_tables", "parameters", "with_parameters", "jacobian_map"]
+__all__ = ["jacobian_map"]
 
-_SCALARS = ("eta", "delta0")
-
-
-def refine_tables(c: Coefficients, knot_step_deg: float = 15.0) -> Coefficients:
-    """The same model with every table's knots refined to include a uniform grid every ``knot_step_deg``."""
-    grid = np.deg2rad(np.arange(-180.0, 180.0, knot_step_deg))
-
-    def refine(t):
-        if not isinstance(t, Table):
-            return t
-        k = np.union1d(np.asarray(t.knots), grid)
-        k = k[np.concatenate([[True], np.diff(k) > 1e-9])]  # merge knots that coincide up to rounding
-        return Table(knots=k, values=np.asarray(t(k)))
-
-    return jax.tree_util.tree_map(refine, c, is_leaf=lambda x: isinstance(x, Table))
-
-
-def _paths(c: Coefficients):
-    """(name, getter) of every parameter: table values and the scalars eta, delta0."""
-    out = [("w_T", lambda x: x.w_T.values)]
-    for direction in ("longitudinal", "lateral"):
-        for f in dataclasses.fields(InflowCoefficients):
-            if f.name in _SCALARS:
-                out.append((f"{direction}.{f.name}", lambda x, d=direction, n=f.name: getattr(getattr(x, d), n)))
-            else:
-                out.append((f"{direction}.{f.name}", lambda x, d=direction, n=f.name: getattr(getattr(x, d), n).values))
-    for f in dataclasses.fields(TorqueCoefficients):
-        out.append((f"torque.{f.name}", lambda x, n=f.name: getattr(x.torque, n).values))
-    return out
-
-
-def parameters(c: Coefficients):
-    """Flat parameter vector, per-entry names (with the knot in degrees) and a rebuild function."""
-    paths = _paths(c)
-    values = [jnp.asarray(get(c)) for _, get in paths]
-    flat, unravel = ravel_pytree(values)
-    names = []
-    for (name, _get), v in zip(paths, values):
-        table = _table_of(c, name)
-        if table is None:
-            names.append(name)
-        else:
-            names.extend(f"{name}@{k:+.0f}deg" for k in table.knots_deg())
-        assert v.size == (1 if table is None else len(table.knots))
-    return flat, names, lambda theta: with_parameters(c, unravel(theta))
-
-
-def _parameter_groups(names) -> dict:
-    """Coefficient ("lateral.K_m", "w_T", "lateral.eta", ...) -> indices of its entries in ``names``
-    (as :func:`parameters` names them: a table's knots in order, or one scalar)."""
-    groups = {}
-    for i, nm in enumerate(names):
-        groups.setdefault(nm.split("@")[0], []).append(i)
-    return groups
-
-
-def _table_of(c, name):
-    obj = c
-    for part in name.split("."):
-        obj = getattr(obj, part)
-    return obj if isinstance(obj, Table) else None
-
-
-def with_parameters(c: Coefficients, values) -> Coefficients:
-    """``c`` with the parameter arrays (in the order of :func:`parameters`) replaced."""
-    getters = [get for _, get in _paths(c)]
-    return eqx.tree_at(lambda x: [g(x) for g in getters], c, list(values))
-
-
-def _floor(name):
-    if name.startswith("torque."):
-        return 0.05
-    if name.endswith("delta0"):
-        return float(np.deg2rad(1.0))
-    return 0.05
+def _floor(coefficient: str) -> float:
+    """The smallest scale s_p of a parameter (module docstring): 1 deg for delta0, 0.05 otherwise."""
+    return float(np.deg2rad(1.0)) if coefficient.endswith("delta0") else 0.05
 
 
 def jacobian_map(
@@ -137,7 +61,8 @@ def jacobian_map(
     """
     coeffs = ship.coefficients if coefficients is None else coefficients
     c = refine_tables(select_coefficients(coeffs, ukc if isinstance(coeffs, CoefficientsByUKC) else None), knot_step_deg)
-    theta, names, rebuild = parameters(c)
+    theta, index, rebuild = parameters(c)
+    names = index.names
     axes = {
         k: np.atleast_1d(np.asarray(v, float)) for k, v in dict(delta=delta, eps_star=eps_star, beta=beta, gamma=gamma).items()
     }
@@ -155,7 +80,7 @@ def jacobian_map(
     F = np.asarray(forces(theta))
     J = np.asarray(jax.jit(jax.jacfwd(forces))(theta))  # (2, points, params)
     th = np.asarray(theta)
-    scale = np.array([max(abs(t), _floor(nm.split("@")[0])) for t, nm in zip(th, names)])
+    scale = np.array([max(abs(t), _floor(p.coefficient)) for t, p in zip(th, index.parameters)])
     dims = ("param", "delta", "eps_star", "beta", "gamma")
     ds = xr.Dataset(coords={"param": ("param", names), **{k: (k, a, {"units": "deg"}) for k, a in axes.items()}})
     for i, comp, unit in ((0, "F_Y", "N"), (1, "F_Q", "N m")):
@@ -169,7 +94,7 @@ def jacobian_map(
         S = np.sqrt(np.mean((J[i] * scale[None, :]) ** 2, axis=0)) / rms_F
         ds[f"S_{comp}"] = ("param", S, {"long_name": f"sensitivity index of {comp}: rms(dF/dtheta * scale) / rms(F)"})
         ds[f"rank_{comp}"] = ("param", np.argsort(np.argsort(-S)) + 1)
-    groups = [nm.split("@")[0] for nm in names]
+    groups = [p.coefficient for p in index.parameters]
     order = list(dict.fromkeys(groups))
     ds = ds.assign_coords(coefficient=("coefficient", order), param_coefficient=("param", groups))
     for comp in ("F_Y", "F_Q"):

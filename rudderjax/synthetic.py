@@ -39,7 +39,7 @@ __all__ = ["NULLABLE", "with_null", "captive_programme", "generate_campaign"]
 
 
 def _null_of(ship, name, current):
-    """The null value of a coefficient (README: every table has one)."""
+    """The null value of a coefficient (docs/model.md: every table has one)."""
     field = name.split(".")[-1]
     if isinstance(current, Table):
         values = np.asarray(current.values)

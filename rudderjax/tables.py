@@ -18,6 +18,8 @@ No lookup searches: small tables are sums of hinges, large ones are indexed arit
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -204,14 +206,10 @@ def _interpolate(tables, x, principal):
     return tuple(p.astype(dtype) for p in picked)
 
 
-_LOOKUPS: dict = {}
-
-
+@functools.lru_cache(maxsize=256)
 def _lookup(knots: tuple):
-    """(closed knot array, bucket width, segment index of each bucket start), cached per knot set."""
-    hit = _LOOKUPS.get(knots)
-    if hit is not None:
-        return hit
+    """(closed knot array, bucket width, segment index of each bucket start), cached per knot set (bounded:
+    the knot sets of a session are few, and one that falls out is recomputed in microseconds)."""
     k = np.asarray(knots)
     xp = np.concatenate([k, [k[0] + TWO_PI]])
     width = float(np.min(np.diff(xp)))
@@ -219,6 +217,4 @@ def _lookup(knots: tuple):
     width = TWO_PI / count
     starts = k[0] + width * np.arange(count)
     segment = np.clip(np.searchsorted(xp, starts, side="right") - 1, 0, k.size - 1).astype(np.int32)
-    hit = (xp, width, segment)
-    _LOOKUPS[knots] = hit
-    return hit
+    return xp, width, segment

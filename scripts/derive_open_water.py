@@ -4,7 +4,7 @@ Run from the repository root:  python scripts/derive_open_water.py
 Reads  rudderjax/data/sheldahl-klimas/{naca0018_sk_m180to180.csv, sandia_cm_naca0012_0015_via_shipsim.csv}
 Writes rudderjax/data/kcs_rudder_naca0018_ar18.csv  (alpha_deg, C_L, C_D, c_P)
 
-The method (documented in the README, section "Open-water characteristics"):
+The method (documented in docs/data.md, section "Open-water characteristics"):
 
 1. Section data: Sheldahl & Klimas (1981) NACA 0018 at Re = 3.6e5 (the Reynolds number of the
    1/52.667 model rudder, chord 0.104 m at 1-3 m/s), alpha = 0..180 deg.
@@ -112,7 +112,7 @@ def main():
         fh.write("# Derived by scripts/derive_open_water.py from Sheldahl & Klimas (1981) NACA 0018, Re 3.6e5,\n")
         fh.write("# lifting-line (Prandtl) + Viterna-Corrigan (1982) aspect-ratio corrections; c_P from NACA 0015\n")
         fh.write("# moment data (substitute). c_P: centre of pressure aft of the rudder stock in chords; stock at\n")
-        fh.write(f"# {STOCK_FROM_LE:.2f} chord from the leading edge. See README, 'Open-water characteristics'.\n")
+        fh.write(f"# {STOCK_FROM_LE:.2f} chord from the leading edge. See docs/data.md, 'Open-water characteristics'.\n")
         fh.write("alpha_deg,C_L,C_D,c_P\n")
         for row in zip(full_a, full_cl, full_cd, full_cp):
             fh.write("{:.0f},{:.5f},{:.5f},{:.5f}\n".format(*row))

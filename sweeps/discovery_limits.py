@@ -2,7 +2,7 @@
 
 For every effect of the library, synthetic campaigns (small programme, 2 % noise, KCS, ukc 1.0) are
 generated from the plain model with that effect present at amplitudes AMPLITUDES (1 = the effect's
-nominal example, rudderjax.effects), for SEEDS; the workflow runs on each. An effect counts as
+nominal example, rudderjax.discovery.effects), for SEEDS; the workflow runs on each. An effect counts as
 detected at an amplitude when it is the first effect named for every seed. Controls (noise only) over
 CONTROL_SEEDS give the false-alarm rate (the share of controls in which anything is named).
 
@@ -18,8 +18,7 @@ from pathlib import Path
 import jax
 
 import rudderjax as rj
-from rudderjax.discovery import discover, plain_coefficients
-from rudderjax.effects import EFFECTS, with_effect
+from rudderjax.discovery import EFFECTS, discover, plain_coefficients, with_effect
 from rudderjax.synthetic import generate_campaign
 
 SHIP = "kcs"
@@ -43,17 +42,17 @@ def run_one(ship, effect, amplitude, seed):
         torque_model="combined",
     )
     rep = discover(ship, camp)
-    first = rep["steps"][0] if rep["steps"] else None
+    first = rep.steps[0] if rep.steps else None
     return {
         "effect": effect,
         "amplitude": amplitude,
         "seed": seed,
-        "named": rep["final"],
+        "named": rep.final,
         "first": first["effect"] if first else None,
-        "gap_base": rep["gap_base"],
-        "gap_after_first": first["gap_after"] if first else rep["gap_base"],
-        "gap_final": rep["gap_final"],
-        "unexplained": len(rep["unexplained"]),
+        "gap_base": rep.gap_base,
+        "gap_after_first": first["gap_after"] if first else rep.gap_base,
+        "gap_final": rep.gap_final,
+        "unexplained": len(rep.unexplained),
     }
 
 

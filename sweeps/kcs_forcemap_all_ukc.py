@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 import rudderjax as rj
-from rudderjax.forcemap import force_map, write_force_map
+from rudderjax.app.forcemap_job import force_map_2d, write_force_map
 
 SHIP = "kcs"
 DELTA_DEG = np.arange(-35.0, 35.0 + 1e-9, 1.0)
@@ -24,7 +24,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     ship = rj.load_ship(SHIP)
     for ukc in ship.coefficients.ukc:
-        ds = force_map(ship, delta_deg=DELTA_DEG, eps_star_deg=EPS_STAR_DEG, ukc=ukc, torque_model=TORQUE_MODEL)
+        ds = force_map_2d(ship, delta=DELTA_DEG, eps_star=EPS_STAR_DEG, ukc=ukc, torque_model=TORQUE_MODEL)
         nc, png = write_force_map(ds, Path(args.out) / f"ukc_{100 * ukc:.0f}")
         print(f"ukc {ukc:g}: {nc}, {png}")
 

@@ -12,9 +12,11 @@ import rudderjax as rj
 from rudderjax import calibration as cal
 from rudderjax.app.cli import main
 from rudderjax.app.fit_report import write_fit_report
-from rudderjax.calibration import fit_campaign, fit_ukc, heldout_mask, regression_stats, relayout, wake_from_thrust
+from rudderjax.calibration import fit_campaign, fit_ukc, heldout_mask, regression_stats, wake_from_thrust
+from rudderjax.calibration.probes import hat_weights
+from rudderjax.calibration.solver import damped_step, gram, select_columns
 from rudderjax.coefficients import load_coefficients
-from rudderjax.sensitivity import parameters
+from rudderjax.parameters import parameters, relayout
 from rudderjax.synthetic import generate_campaign
 
 
@@ -92,15 +94,15 @@ def test_poor_start_reaches_the_loss_of_the_truth(recovery):
     assert recovery.loss == min(losses.values())
 
 
-def test_local_minimum_is_reported_not_hidden(kcs, small_1):
-    """A fit that stops in a local minimum (the 'joint' schedule from the plain model, no graduated
-    smoothing) is caught by the second start: same_loss is False, the lower loss is kept, the report says so."""
+def test_a_second_start_that_stops_short_is_flagged(kcs, small_1, tmp_path):
+    """Two starts that end at different losses (here the null start given two iterations per stage
+    against the ship's set): same_loss is False, the lower loss is kept, and the report says so."""
     held = heldout_mask(small_1, 0.2)
-    res = fit_ukc(kcs, small_1, start="null", heldout=held, schedule="joint")
+    res = fit_ukc(kcs, small_1, start=None, second_start="null", heldout=held, schedule="joint", max_iter=2)
     losses = [s["loss"] for s in res.starts]
-    assert res.loss == min(losses)
-    assert res.same_loss == (max(losses) - min(losses) <= 1e-3 * min(losses))
-    assert not res.same_loss  # measured: 2.33 from the plain model against 0.41 from the truth
+    assert [s["start"] for s in res.starts] == ["ship coefficients", "second start"]
+    assert res.loss == min(losses) == losses[0]
+    assert not res.same_loss and losses[1] > 1.5 * losses[0], losses
     fit = cal.CampaignFit(
         coefficients=rj.CoefficientsByUKC(ukc=(1.0,), sets=(res.coefficients,)),
         per_ukc={1.0: res},
@@ -111,11 +113,10 @@ def test_local_minimum_is_reported_not_hidden(kcs, small_1):
         seconds=res.seconds,
         schedule="joint",
     )
-    from rudderjax.app.fit_report import _markdown, report_dict
-
-    doc = report_dict(fit)
+    write_fit_report(fit, small_1, kcs, tmp_path)
+    doc = json.loads((tmp_path / "report.json").read_text())
     assert doc["fit"]["ukc"]["1.0"]["same_loss"] is False
-    assert "did NOT reach the same loss" in _markdown(doc, fit, campaign_name="c", ship_name="kcs")
+    assert "did NOT reach the same loss" in (tmp_path / "report.md").read_text()
 
 
 def test_huber_resists_outliers(kcs):
@@ -187,9 +188,9 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     import jax.numpy as jnp
 
     c = cal.start_coefficients(kcs, None)
-    prob = cal._Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber)
-    pts, meas, w, sub = cal._arrays(small_1, np.ones(len(small_1), bool), len(small_1) + 7)
-    scale = np.asarray([np.nanstd(getattr(sub, k)) for k in cal.FORCES])
+    prob = cal.Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber)
+    pts, meas, w, sub = cal.campaign_arrays(small_1, np.ones(len(small_1), bool), len(small_1) + 7)
+    scale = cal.component_scales(sub)
     args = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 3.0))
     z = prob.inverse(np.asarray(parameters(c)[0])) + 0.1 * np.random.default_rng(0).standard_normal(len(prob.names))
     columns = np.ones(len(prob.names), bool)
@@ -197,14 +198,14 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     prob.set_pattern(pts, columns)
     assert prob.pattern.n_passes <= 13  # far fewer forward passes than parameters
     dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args)) * columns[None, :]
-    assert np.all(np.isfinite(dense)) and np.abs(dense[:, cal._matches(prob.names, ["torque.c_P_alpha"])]).max() > 0
+    assert np.all(np.isfinite(dense)) and np.abs(dense[:, prob.index.matches(["torque.c_P_alpha"])]).max() > 0
     J = prob.jacobian_sparse(z, *args)
     np.testing.assert_allclose(J.toarray(), dense, rtol=0, atol=1e-12 * np.abs(dense).max())
     # its normal equations (the sparse product, exact zeros dropped) are J^T J
     cols = np.flatnonzero(columns)
-    assert (cal._columns(J, cols) != J[:, cols]).nnz == 0  # the copy-free column selection
+    assert (select_columns(J, cols) != J[:, cols]).nnz == 0  # the copy-free column selection
     H = dense[:, cols].T @ dense[:, cols]
-    np.testing.assert_allclose(cal._gram(J[:, cols]), H, rtol=0, atol=1e-12 * np.abs(H).max())
+    np.testing.assert_allclose(gram(J[:, cols]), H, rtol=0, atol=1e-12 * np.abs(H).max())
 
 
 def test_hat_weights_interpolate_a_periodic_table():
@@ -216,7 +217,7 @@ def test_hat_weights_interpolate_a_periodic_table():
         knots = np.sort(rng.uniform(-np.pi, np.pi, m))
         values = rng.standard_normal(m)
         x = np.concatenate([rng.uniform(-4 * np.pi, 4 * np.pi, 200), knots, knots + 2 * np.pi])
-        j, w = cal._hat_weights(knots, x)
+        j, w = hat_weights(knots, x)
         np.testing.assert_allclose((w * values[j]).sum(axis=0), np.asarray(Table(knots, values)(x)), atol=1e-12)
         np.testing.assert_allclose(w.sum(axis=0), 1.0)
 
@@ -256,27 +257,35 @@ def test_damped_step_solves_the_damped_normal_equations():
     H, g, d = J.T @ J, rng.standard_normal(20), rng.uniform(0.5, 2.0, 20)
     H0 = H.copy()
     for lam in (1e-6, 1e-2, 10.0):
-        np.testing.assert_allclose(cal._damped_step(H, g, lam, d), -np.linalg.solve(H + lam * np.diag(d), g), rtol=1e-9)
+        np.testing.assert_allclose(damped_step(H, g, lam, d), -np.linalg.solve(H + lam * np.diag(d), g), rtol=1e-9)
     np.testing.assert_array_equal(H, H0)
     indefinite = H - 1.5 * np.abs(np.linalg.eigvalsh(H)).max() * np.eye(20) * (np.arange(20) == 3)
-    step = cal._damped_step(indefinite, g, 1e-3, d)
+    step = damped_step(indefinite, g, 1e-3, d)
     np.testing.assert_allclose(step, -np.linalg.solve(indefinite + 1e-3 * np.diag(d), g), rtol=1e-9)
 
 
-def test_problems_of_the_same_ship_and_layout_share_their_compilation(kcs):
-    """A second fit in the same process reuses the compiled functions; a ship with another value
-    (a constant of the programs), another loss or torque model gets its own."""
+def test_problems_of_the_same_structure_share_one_compilation_and_see_their_own_values(kcs, small_1):
+    """The residuals are compiled once per structure (JAX's own cache): a second problem with other
+    start values, or a ship with another value, compiles nothing new, and each sees its own values."""
     import equinox as eqx
+    import jax.numpy as jnp
+
+    from rudderjax.calibration import residuals as compiled
 
     c = cal.start_coefficients(kcs, None)
-    a = cal._Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=None)
-    b = cal._Problem(kcs, cal.start_coefficients(kcs, "null"), torque_model="5.3", smoothness=0.01, huber=None)
-    assert b.residuals is a.residuals and b._probed is a._probed  # same layout structure, other values
+    pts, meas, w, sub = cal.campaign_arrays(small_1, np.ones(len(small_1), bool), cal.bucket(len(small_1)))
+    args = tuple(jnp.asarray(a) for a in (pts, meas, w, cal.component_scales(sub), 1.0))
+    a = cal.Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=None)
+    z = a.inverse(np.asarray(parameters(c)[0]))
+    r_a = np.asarray(a.residuals(z, *args))
+    size = compiled.residuals._cache_size()
     other_ship = eqx.tree_at(lambda s: s.rho, kcs, kcs.rho * 1.01)
-    for p in (
-        cal._Problem(other_ship, c, torque_model="5.3", smoothness=0.01, huber=None),
-        cal._Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=0.05),
-        cal._Problem(kcs, c, torque_model="5.12", smoothness=0.01, huber=None),
-        cal._Problem(kcs, c, torque_model="5.3", smoothness=0.02, huber=None),
-    ):
-        assert p.residuals is not a.residuals
+    b = cal.Problem(other_ship, cal.start_coefficients(kcs, "null"), torque_model="5.3", smoothness=0.01, huber=None)
+    r_b = np.asarray(b.residuals(z, *args))
+    assert compiled.residuals._cache_size() == size
+    rows = 3 * pts.shape[1]
+    np.testing.assert_allclose(r_b[:rows] + meas.ravel() / np.repeat(args[3], pts.shape[1]) * w.ravel(),
+                               1.01 * (r_a[:rows] + meas.ravel() / np.repeat(args[3], pts.shape[1]) * w.ravel()),
+                               rtol=1e-12, atol=1e-12)  # fmt: skip  (forces scale with rho)
+    huber = cal.Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=0.05)
+    assert not np.allclose(np.asarray(huber.residuals(z, *args)), r_a)

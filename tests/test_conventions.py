@@ -1,4 +1,4 @@
-"""The sign conventions written in the README, tested once each."""
+"""The sign conventions written in docs/model.md, tested once each."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Discrepancy workflow (issue 5, first part): the effect library and the score-test loop on hidden effects."""
+"""Discrepancy workflow: the effect library and the score-test loop on hidden effects."""
 
 import dataclasses
 import json
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import rudderjax as rj
+from rudderjax.app.discovery_report import write_discovery_report
 from rudderjax.calibration import start_coefficients
-from rudderjax.discovery import ParameterIndex, discover, plain_coefficients, write_discovery_report
-from rudderjax.effects import EFFECTS, base_directions, effect_directions, with_effect
-from rudderjax.sensitivity import parameters
+from rudderjax.discovery import EFFECTS, base_directions, discover, effect_directions, plain_coefficients, with_effect
+from rudderjax.parameters import parameters
 from rudderjax.synthetic import generate_campaign
 
 NAMES = ["km_rudder_angle", "separate_xy", "wake_loading", "eta_free", "neutral_angle", "straightening_drift",
@@ -25,8 +25,8 @@ def _campaign(kcs, truth, seed=1):
 def test_library_has_the_named_effects_and_their_nulls_are_the_plain_model(kcs):
     assert list(EFFECTS) == NAMES
     layout = start_coefficients(kcs, "null")
-    theta, names, rebuild = parameters(layout)
-    index = ParameterIndex(names)
+    theta, index, rebuild = parameters(layout)
+    names = index.names
     base = base_directions(index)
     for name in NAMES:
         dirs = effect_directions(name, index)
@@ -48,8 +48,8 @@ def control(kcs):
 
 
 def test_noise_only_control_names_nothing(control):
-    assert control["final"] == [] and control["steps"] == []
-    assert control["unexplained"] == []
+    assert control.final == [] and control.steps == []
+    assert control.unexplained == []
 
 
 # nominal amplitudes at which each hidden effect stands well above the 2 % noise of the small
@@ -60,17 +60,17 @@ AMPLITUDE = {name: 1.0 for name in NAMES} | {"wake_loading": 2.5, "vortex_ring_u
 @pytest.mark.parametrize("name", NAMES)
 def test_hidden_effect_is_named_first_and_the_gap_halves(kcs, name):
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, AMPLITUDE[name])))
-    assert rep["steps"], f"{name}: nothing named (base gap {rep['gap_base']:.4f})"
-    first = rep["steps"][0]
-    assert first["effect"] == name, [s["effect"] for s in rep["steps"]]
+    assert rep.steps, f"{name}: nothing named (base gap {rep.gap_base:.4f})"
+    first = rep.steps[0]
+    assert first["effect"] == name, [s["effect"] for s in rep.steps]
     assert first["gap_after"] <= 0.5 * first["gap_before"], first
 
 
 def test_two_hidden_effects_are_both_found(kcs):
     truth = with_effect(with_effect(plain_coefficients(kcs), "km_rudder_angle"), "cp_loading")
     rep = discover(kcs, _campaign(kcs, truth, seed=2))
-    assert set(rep["final"]) == {"km_rudder_angle", "cp_loading"}, rep["final"]
-    assert rep["gap_final"] < 0.25 * rep["gap_base"]
+    assert set(rep.final) == {"km_rudder_angle", "cp_loading"}, rep.final
+    assert rep.gap_final < 0.25 * rep.gap_base
 
 
 def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs):
@@ -78,10 +78,10 @@ def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs):
     camp = _campaign(kcs, plain_coefficients(kcs))
     camp = dataclasses.replace(camp, F_Y=camp.F_Y * (1 + 0.15 * (camp.delta > 0)))
     rep = discover(kcs, camp)
-    assert rep["final"] == [], rep["final"]
-    assert rep["unexplained"], "the disagreement is reported"
-    assert any(u["where"].startswith("F_Y") for u in rep["unexplained"])
-    assert all(0 < u["share"] <= 1 for u in rep["unexplained"])
+    assert rep.final == [], rep.final
+    assert rep.unexplained, "the disagreement is reported"
+    assert any(u["where"].startswith("F_Y") for u in rep.unexplained)
+    assert all(0 < u["share"] <= 1 for u in rep.unexplained)
 
 
 def test_report_files(kcs, tmp_path):
@@ -110,17 +110,17 @@ def test_discover_command(kcs, tmp_path):
 
 @pytest.mark.parametrize("name, shape_seed", [("km_rudder_angle", 103), ("straightening_drift", 103), ("torque_drift_yaw", 103)])
 def test_random_shapes_are_named_first(kcs, name, shape_seed):
-    """Random shapes of the same size as the nominal ones (rudderjax.effects.Shapes), another noise seed."""
+    """Random shapes of the same size as the nominal ones (rudderjax.discovery.Shapes), another noise seed."""
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, 1.0, seed=shape_seed), seed=3))
-    assert rep["steps"] and rep["steps"][0]["effect"] == name, rep["final"]
-    assert rep["steps"][0]["gap_after"] <= 0.5 * rep["steps"][0]["gap_before"]
+    assert rep.steps and rep.steps[0]["effect"] == name, rep.final
+    assert rep.steps[0]["gap_after"] <= 0.5 * rep.steps[0]["gap_before"]
 
 
 @pytest.mark.parametrize(
     "name, amplitude", [("eta_free", 0.25), ("neutral_angle", 0.25), ("torque_drift_yaw", 0.25), ("separate_xy", 0.5)]
 )
 def test_named_first_down_to_the_measured_detection_limit(kcs, name, amplitude):
-    """At the detection limit measured by sweeps/discovery_limits.py (docs/discovery.md), noise seed 11."""
+    """At the detection limit measured by sweeps/discovery_limits.py (docs/guides/discovery.md), noise seed 11."""
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, amplitude), seed=11))
-    assert rep["steps"] and rep["steps"][0]["effect"] == name, rep["final"]
-    assert rep["steps"][0]["gap_after"] < rep["steps"][0]["gap_before"]
+    assert rep.steps and rep.steps[0]["effect"] == name, rep.final
+    assert rep.steps[0]["gap_after"] < rep.steps[0]["gap_before"]

@@ -1,5 +1,7 @@
 """The steering engine (sec. 5.3): the rudder equation (5.7), gear types, failures, the IMO check.
 
+The physics through ``rudderjax.steering``; the cases, files and scenario format through the app's ``steer_case``.
+
 Full-scale KCS (``kcs-full``), ukc 100 %. Most runs share one compiled simulation (dt = 0.02 s,
 2000 steps); the expected values come from the model's own F_Q, not from numbers written down.
 """
@@ -15,6 +17,8 @@ import pytest
 
 import rudderjax as rj
 from rudderjax import steering as st
+from rudderjax.app.steering_cases import steer_case
+from rudderjax.io import InputError
 
 DT = 0.02
 N = 2000  # 40 s
@@ -182,7 +186,7 @@ def test_batched_failure_times_equal_single_runs(full, approach):
 
 def test_min_torque_passes_with_28_s_in_a_forward_run(full, tmp_path):
     ship, c = full
-    result = st.steer_case("imo", "kcs-full", tmp_path, gears=("rotary-vane",), rounds=2, points=8, dt=DT)
+    result = steer_case("imo", "kcs-full", tmp_path, gears=("rotary-vane",), rounds=2, points=8, dt=DT)
     assert result["time_ample_torque_default_rate_s"] > 28.0  # 65 deg at 65/28 deg/s plus the lag
     assert (tmp_path / "result.json").is_file() and (tmp_path / "imo.png").is_file()
     assert json.loads((tmp_path / "result.json").read_text()) == result
@@ -207,7 +211,7 @@ def test_min_torque_passes_with_28_s_in_a_forward_run(full, tmp_path):
 
 
 def test_steer_case_oil_loss_writes_its_files(full, tmp_path):
-    result = st.steer_case("oil-loss", "kcs-full", tmp_path, duration=40.0, dt=DT, save_every=1)
+    result = steer_case("oil-loss", "kcs-full", tmp_path, duration=40.0, dt=DT, save_every=1)
     for name in ("result.json", "timeseries.csv", "oil_loss.png"):
         assert (tmp_path / name).is_file(), name
     assert {"final_delta_deg", "torque_free_delta_deg"} <= set(result)
@@ -222,18 +226,13 @@ def test_scenario_file(tmp_path):
         '[gear]\ntype = "ram"\nQ_max_kNm = 800.0\n[order]\nt = [0.0, 2.0]\ndelta_deg = [0.0, 5.0]\n'
         '[failure]\nkind = "frozen"\nt_fail = 3.0\n[run]\nduration = 40.0\ndt = 0.02\n'
     )
-    result = st.steer_case(str(scenario), "kcs-full", tmp_path / "out")
+    result = steer_case(str(scenario), "kcs-full", tmp_path / "out")
     assert (tmp_path / "out" / "scenario.png").is_file()
     # ordered to 5 deg at 2 s, frozen at 3 s after about a second at 2.32 deg/s
     assert 1.5 < result["final_delta_deg"] < 3.0
 
 
 def test_scenario_file_errors_name_file_and_key(tmp_path):
-    import pytest as _pytest
-
-    from rudderjax.io import InputError
-    from rudderjax.steering import steer_case as _steer_case
-
     for text, needle in [
         ("[run]\ndurration = 10\n", "run.durration"),
         ("[failure]\nkind = 'oil-loss'\ntfail = 3.0\n", "failure.tfail"),
@@ -243,6 +242,6 @@ def test_scenario_file_errors_name_file_and_key(tmp_path):
     ]:
         p = tmp_path / "bad.toml"
         p.write_text(text)
-        with _pytest.raises(InputError) as e:
-            _steer_case(str(p), "kcs-full", tmp_path / "o")
+        with pytest.raises(InputError) as e:
+            steer_case(str(p), "kcs-full", tmp_path / "o")
         assert str(p) in str(e.value) and needle in str(e.value), str(e.value)

@@ -1,4 +1,5 @@
-"""Sweeps: grid = pointwise model, chunked = unchunked, 2 devices = 1, resume, studies, Jacobians, sweep files."""
+"""Force maps and sweeps: grid = pointwise model, chunked = unchunked = threaded, 2 devices = 1, errors and resume,
+studies, Jacobians, sweep files."""
 
 import json
 import subprocess
@@ -13,10 +14,12 @@ import xarray as xr
 
 import rudderjax as rj
 from rudderjax.app.cli import main
+from rudderjax.forcemap import force_map
 from rudderjax.io import InputError
-from rudderjax.sensitivity import jacobian_map, parameters, refine_tables
+from rudderjax.kinematics import grid_points, reference_speed
+from rudderjax.parameters import parameters, refine_tables
+from rudderjax.sensitivity import jacobian_map
 from rudderjax.studies import fig7, inflow_factor_4_20, km_bollard_study
-from rudderjax.sweep import force_map
 
 AXES = dict(
     delta=np.arange(-35.0, 36.0, 7.0),
@@ -86,10 +89,10 @@ def test_staged_model_equals_the_single_program(kcs, rng, torque_model):
     for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(staged)):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-12)
     # the model cut at the inflow velocities (the calibration differentiates the two parts apart)
-    from rudderjax.model import _model_forces, _model_inflow
+    from rudderjax.model import model_forces, model_inflow
 
-    p, vel = _model_inflow(kcs, c, *(jnp.asarray(x) for x in (u, v, r, n, d)))
-    cut = _model_forces(kcs, c, p, vel, torque_model)
+    p, vel = model_inflow(kcs, c, *(jnp.asarray(x) for x in (u, v, r, n, d)))
+    cut = model_forces(kcs, c, p, vel, torque_model)
     for a, b in zip(jax.tree_util.tree_leaves(one), jax.tree_util.tree_leaves(cut)):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-12)
     # the grid engine: every (rudder angle, operating point) pair, kinematics once per point
@@ -116,55 +119,58 @@ def test_map_does_not_depend_on_the_number_of_worker_threads(kcs, grid, tmp_path
     streamed.close()
 
 
-def test_an_error_in_a_worker_stops_the_map(kcs, tmp_path):
-    import rudderjax.sweep as sw
+def test_an_error_in_a_chunk_stops_the_run_in_grid_order():
+    """The executor: results reach the sink in order, an error cancels the chunks not started, the sink is closed."""
+    from rudderjax.forcemap.executor import Progress, run_chunks
 
-    real = sw._make_kernel
+    class Chunk:
+        def __init__(self, i):
+            self.index, self.points = i, 10
 
-    def failing(*a):
-        kernel = real(*a)
-        calls = {"n": 0}
+    class Sink:
+        def __init__(self):
+            self.written, self.closed = [], False
 
-        def k(*b):
-            calls["n"] += 1
-            if calls["n"] == 3:
-                raise RuntimeError("chunk failed")
-            return kernel(*b)
+        def done(self, chunk):
+            return chunk.index == 1  # already held (a resumed file): skipped
 
-        return k
+        def write(self, chunk, result):
+            self.written.append(result)
 
-    sw._make_kernel = failing
-    try:
-        with pytest.raises(RuntimeError, match="chunk failed"):
-            force_map(kcs, **AXES, chunk_points=1400, workers=2, out=tmp_path / "e.nc", progress=False)
-    finally:
-        sw._make_kernel = real
-    with xr.open_dataset(tmp_path / "e.nc") as partial:
-        assert 0 < partial.chunk_done.values.sum() < partial.chunk_done.size
+        def close(self):
+            self.closed = True
+
+    computed = []
+
+    def compute(chunk):
+        computed.append(chunk.index)
+        if chunk.index == 4:
+            raise RuntimeError("chunk failed")
+        return chunk.index
+
+    sink, seen = Sink(), []
+    with pytest.raises(RuntimeError, match="chunk failed"):
+        run_chunks([Chunk(i) for i in range(40)], compute, sink, workers=2, progress=Progress(400, lambda d, t: seen.append(d)))
+    assert sink.written == [0, 2, 3] and sink.closed
+    assert 1 not in computed and len(computed) < 40  # the rest was cancelled
+    assert seen == [10, 20, 30, 40]
 
 
 def test_resume_after_interruption(kcs, grid, tmp_path):
     path = tmp_path / "r.nc"
-    import rudderjax.sweep as sw
+    seen = []
 
-    calls = {"n": 0}
-    real = sw._NetCDFWriter.write
-
-    def flaky(self, *a):
-        calls["n"] += 1
-        if calls["n"] == 5:
+    def interrupt(done, total):  # a progress callback that stops the map after the fifth chunk
+        seen.append((done, total))
+        if len(seen) == 5:
             raise KeyboardInterrupt
-        return real(self, *a)
 
-    sw._NetCDFWriter.write = flaky
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, progress=False)
-    finally:
-        sw._NetCDFWriter.write = real
+    with pytest.raises(KeyboardInterrupt):
+        force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, progress=interrupt)
+    assert seen[-1][1] == grid.F_Y.size and [d for d, _ in seen] == sorted(d for d, _ in seen)
     with xr.open_dataset(path) as partial:
         done = partial.chunk_done.values
-    assert 0 < done.sum() < done.size
+        assert done.sum() == 5 and np.isnan(partial.F_Y.values).any()
     resumed = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, resume=True, progress=False)
     np.testing.assert_array_equal(resumed.F_Y.values, grid.F_Y.values)
     resumed.close()
@@ -174,12 +180,23 @@ def test_resume_after_interruption(kcs, grid, tmp_path):
         force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=50, out=path, resume=True, progress=False)
 
 
+def test_bad_axes_and_outputs_are_refused(kcs):
+    with pytest.raises(ValueError, match="gamma"):
+        force_map(kcs, delta=0.0, eps_star=0.0, gamma=90.0)
+    with pytest.raises(ValueError, match="eps_star"):
+        force_map(kcs, delta=0.0, eps_star=[0.0, np.nan])
+    with pytest.raises(ValueError, match="unknown outputs"):
+        force_map(kcs, delta=0.0, eps_star=0.0, outputs=("F_Z",))
+    one = force_map(kcs, delta=0.0, eps_star=0.0, outputs=("F_Q",), progress=False)
+    assert list(one.data_vars) == ["F_Q"] and one.F_Q.shape == (1, 1, 1, 1, 1)
+
+
 _TWO_DEVICES = r"""
 import jax, json, numpy as np
 jax.config.update("jax_enable_x64", True)
 assert len(jax.devices()) == 2, jax.devices()
 import rudderjax as rj
-from rudderjax.sweep import force_map
+from rudderjax.forcemap import force_map
 kw = dict(delta=np.arange(-35, 36, 7.0), eps_star=np.arange(-180, 181, 15.0), beta=[0.0, 45.0], chunk_points=64)
 ds = force_map(rj.load_ship("kcs"), **kw, progress=False)
 print(json.dumps(ds.F_Y.values.ravel().tolist()))
@@ -240,15 +257,13 @@ def test_km_back_computed_at_bollard_pull_recovers_the_table(kcs):
 def test_jacobian_maps_equal_finite_differences(kcs, rng):
     ds = jacobian_map(kcs, delta=np.arange(-30.0, 31.0, 10.0), eps_star=np.arange(-170.0, 171.0, 20.0), beta=[0.0, 30.0])
     c = refine_tables(kcs.coefficients[1.0])
-    theta, names, rebuild = parameters(c)
+    theta, index, rebuild = parameters(c)
+    names = index.names
     assert list(ds.param.values) == names
     for _ in range(12):
         p = rng.integers(len(names))
         idx = dict(delta=rng.integers(ds.delta.size), eps_star=rng.integers(ds.eps_star.size), beta=rng.integers(2), gamma=0)
         pt = ds.isel(**idx)
-        u, v, r, n = (float(pt[k]) for k in ("u", "v", "r", "n")) if "u" in pt else (None,) * 4
-        from rudderjax.sweep import grid_points, reference_speed
-
         u, v, r, n = (
             float(x)
             for x in grid_points(kcs, np.deg2rad(float(pt.eps_star)), np.deg2rad(float(pt.beta)), 0.0, reference_speed(kcs))
@@ -331,9 +346,9 @@ def test_malformed_sweep_file_names_file_and_key(tmp_path, text, needle):
 def test_python_sweep_file_runs(tmp_path):
     p = tmp_path / "s.py"
     p.write_text(
-        "import argparse, numpy as np, rudderjax as rj\nfrom rudderjax.forcemap import force_map, write_force_map\n"
+        "import argparse, numpy as np, rudderjax as rj\nfrom rudderjax.app.forcemap_job import force_map_2d, write_force_map\n"
         "def main(argv):\n    a = argparse.ArgumentParser(); a.add_argument('--out'); o = a.parse_args(argv).out\n"
-        "    write_force_map(force_map(rj.load_ship('kcs'), delta_deg=[0.0, 10.0], eps_star_deg=[0.0, 45.0]), o)\n"
+        "    write_force_map(force_map_2d(rj.load_ship('kcs'), delta=[0.0, 10.0], eps_star=[0.0, 45.0]), o)\n"
     )
     assert main(["sweep", str(p), "--out", str(tmp_path / "py")]) == 0
     assert (tmp_path / "py" / "forcemap.nc").exists()
@@ -343,8 +358,6 @@ def test_jit_grad_of_a_sum_of_squares_over_a_map(kcs):
     """The map is differentiable end to end (what calibration over a map needs)."""
     c = kcs.coefficients[1.0]
     e = jnp.deg2rad(jnp.linspace(-170, 170, 35))
-    from rudderjax.sweep import grid_points, reference_speed
-
     u, v, r, n = grid_points(kcs, e, 0.0, 0.0, reference_speed(kcs))
     g = jax.jit(jax.grad(lambda c: jnp.sum(rj.evaluate(kcs, c, u, v, r, n, 0.2).F_Y ** 2)))(c)
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(g))

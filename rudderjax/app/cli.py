@@ -14,20 +14,14 @@ def _forcemap(args) -> int:
     import numpy as np
 
     from ..coefficients import load_coefficients
-    from ..forcemap import force_map, write_force_map
     from ..ship import load_ship
+    from .forcemap_job import run_forcemap
 
     ship = load_ship(args.ship)
     coefficients = load_coefficients(args.coefficients) if args.coefficients else None
     delta = np.arange(-args.delta_max, args.delta_max + 1e-9, args.delta_step)
     eps = np.arange(-180.0, 180.0 + 1e-9, args.eps_step)
-    print(f"rudderjax forcemap: {ship.name}, {delta.size} rudder angles x {eps.size} loading angles, ukc {args.ukc}")
-    ds = force_map(ship, coefficients, delta_deg=delta, eps_star_deg=eps, ukc=args.ukc, torque_model=args.torque_model)
-    nc, png = write_force_map(ds, args.out)
-    print(f"wrote {nc}\nwrote {png}")
-    for name in ("F_X", "F_Y", "F_Q"):
-        v = ds[name].values
-        print(f"  {name}: {v.min():+.4g} .. {v.max():+.4g} {ds[name].attrs['units']}")
+    run_forcemap(ship, coefficients, delta=delta, eps_star=eps, ukc=args.ukc, torque_model=args.torque_model, out_dir=args.out)
     return 0
 
 
@@ -43,7 +37,7 @@ def _sweep(args) -> int:
 def _steer(args) -> int:
     import json
 
-    from ..steering import steer_case
+    from .steering_cases import steer_case
 
     result = steer_case(args.case, args.ship, args.out)
     print(json.dumps(result, indent=1)[:4000])
@@ -104,8 +98,9 @@ def _fit(args) -> int:
 
 def _discover(args) -> int:
     from ..campaign import load_campaign
-    from ..discovery import discover, write_discovery_report
+    from ..discovery import discover
     from ..ship import load_ship
+    from .discovery_report import write_discovery_report
 
     ship = load_ship(args.ship)
     campaign = load_campaign(args.campaign)
@@ -122,20 +117,13 @@ def _discover(args) -> int:
         raise InputError(str(e)) from None
     for f in write_discovery_report(report, ship, args.out):
         print(f"wrote {f}")
-    print(f"  named: {report['final'] or 'nothing'}; held-out gap {report['gap_base']:.4f} -> {report['gap_final']:.4f}")
-    for u in report["unexplained"]:
+    print(f"  named: {report.final or 'nothing'}; held-out gap {report.gap_base:.4f} -> {report.gap_final:.4f}")
+    for u in report.unexplained:
         print(f"  unexplained: {u['where']} ({u['share']:.0%} of the residual)")
     return 0
 
 
-def main(argv=None) -> int:
-    import jax
-
-    # The command line is an application: it computes in float64 (the library itself never flips it).
-    jax.config.update("jax_enable_x64", True)
-    parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+def _forcemap_options(sub, fmt) -> None:
     fm = sub.add_parser("forcemap", formatter_class=fmt, help="four-quadrant force map over delta x eps* (beta = gamma = 0)")
     fm.add_argument("--ship", default="kcs", help="built-in ship (kcs, kcs-full) or a ship TOML file")
     fm.add_argument("--coefficients", default=None, help="coefficient file (JSON); default: the ship's")
@@ -145,9 +133,15 @@ def main(argv=None) -> int:
     fm.add_argument("--delta-step", type=float, default=1.0, help="delta step [deg]")
     fm.add_argument("--eps-step", type=float, default=2.0, help="eps* step [deg]")
     fm.add_argument("--out", required=True, help="output folder (forcemap.nc, forcemap.png)")
+
+
+def _sweep_options(sub, fmt) -> None:
     sw = sub.add_parser("sweep", formatter_class=fmt, help="run a sweep definition file (TOML, or Python with main(argv))")
     sw.add_argument("file", help="sweep file, e.g. sweeps/kcs_forcemap_4q.toml")
     sw.add_argument("--out", required=True, help="output folder")
+
+
+def _steer_options(sub, fmt) -> None:
     st = sub.add_parser(
         "steer",
         formatter_class=fmt,
@@ -156,6 +150,9 @@ def main(argv=None) -> int:
     st.add_argument("--ship", default="kcs-full", help="built-in ship or ship TOML (default kcs-full)")
     st.add_argument("--case", required=True, help="zigzag | oil-loss | imo | path to a scenario .toml")
     st.add_argument("--out", required=True, help="output folder (result.json, CSV, PNG)")
+
+
+def _campaign_options(sub, fmt) -> None:
     ca = sub.add_parser(
         "campaign", formatter_class=fmt, help="generate a synthetic captive-test campaign (CSV) from known coefficients"
     )
@@ -168,10 +165,13 @@ def main(argv=None) -> int:
     ca.add_argument("--seed", type=int, default=0)
     ca.add_argument("--q4-oscillation", type=float, default=0.0, help="Fig. 11 lateral-force oscillation amplitude")
     ca.add_argument("--null", nargs="*", default=[], help="coefficients set to their null value, e.g. lateral.uplift")
+
+
+def _fit_options(sub, fmt) -> None:
     fi = sub.add_parser(
         "fit", formatter_class=fmt, help="calibrate every coefficient against a captive-test campaign (CSV or Parquet)"
     )
-    fi.add_argument("campaign", help="campaign file (format: README, 'Captive-test campaigns')")
+    fi.add_argument("campaign", help="campaign file (format: docs/files.md, 'Campaign file')")
     fi.add_argument("--ship", default="kcs", help="built-in ship or ship TOML")
     fi.add_argument("--out", required=True, help="output folder (coefficients.json, report.json, report.md, PNG)")
     fi.add_argument("--ukc", type=float, nargs="*", default=None, help="ukc values to fit (default: all in the campaign)")
@@ -186,6 +186,9 @@ def main(argv=None) -> int:
     fi.add_argument("--heldout", type=float, default=0.2, help="fraction of tests held out (by test_id)")
     fi.add_argument("--seed", type=int, default=0, help="seed of the held-out split")
     fi.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12"])
+
+
+def _discover_options(sub, fmt) -> None:
     di = sub.add_parser(
         "discover", formatter_class=fmt, help="find the effects the model misses in a campaign (score tests, refits, report)"
     )
@@ -197,7 +200,23 @@ def main(argv=None) -> int:
     di.add_argument("--seed", type=int, default=0, help="seed of the held-out split")
     di.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level of the score tests")
     di.add_argument("--out", required=True, help="output folder (report.json, report.md, residual_maps.png)")
-    args = parser.parse_args(argv)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rudderjax", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    for options in (_forcemap_options, _sweep_options, _steer_options, _campaign_options, _fit_options, _discover_options):
+        options(sub, fmt)
+    return parser
+
+
+def main(argv=None) -> int:
+    import jax
+
+    # The command line is an application: it computes in float64 (the library itself never flips it).
+    jax.config.update("jax_enable_x64", True)
+    args = _parser().parse_args(argv)
     commands = {
         "forcemap": _forcemap,
         "sweep": _sweep,

@@ -21,16 +21,15 @@ import json
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
-from ..calibration import relayout
 from ..campaign import FORCES, Campaign
 from ..coefficients import save_coefficients
 from ..kinematics import apparent_loading_angle, drift_angle
 from ..model import select_coefficients
-from ..sensitivity import parameters
-from .plots import _plt
+from ..parameters import parameters, relayout
 
-__all__ = ["write_fit_report", "ukc_key"]
+__all__ = ["write_fit_report", "ukc_key", "report_dict", "fit_scatter", "fit_tables", "fit_residuals"]
 
 _UNITS = {"F_X": "N", "F_Y": "N", "F_Q": "N m"}
 
@@ -92,10 +91,11 @@ def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
     )
 
 
-def _scatter(fit, campaign: Campaign, path):
-    plt = _plt()
+def fit_scatter(fit, campaign: Campaign) -> Figure:
+    """Modelled against measured F_X, F_Y, F_Q per ukc, fitted and held-out samples apart."""
     levels = list(fit.per_ukc)
-    fig, axes = plt.subplots(3, len(levels), figsize=(3.2 * len(levels), 9), squeeze=False)
+    fig = Figure(figsize=(3.2 * len(levels), 9))
+    axes = fig.subplots(3, len(levels), squeeze=False)
     for j, u in enumerate(levels):
         r = fit.per_ukc[u]
         sub = campaign.select(r.mask)
@@ -112,26 +112,24 @@ def _scatter(fit, campaign: Campaign, path):
             ax.set_ylabel(f"modelled {k} [{_UNITS[k]}]", fontsize=8)
     axes[0, 0].legend(fontsize=7, markerscale=4)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
-def _tables(fit, path, truth=None):
-    plt = _plt()
+def fit_tables(fit, truth=None) -> Figure:
+    """The fitted tables (every coefficient with an identifiable knot), +-2 standard errors, and the truth if given."""
     r0 = next(iter(fit.per_ukc.values()))
-    groups = list(dict.fromkeys(nm.split("@")[0] for nm in r0.names if "@" in nm))
-    groups = [
-        g for g in groups if any(r.identifiable[[nm.split("@")[0] == g for nm in r.names]].any() for r in fit.per_ukc.values())
-    ]
+    groups = [g for g in r0.index.groups if r0.index.is_table(g)]
+    groups = [g for g in groups if any(r.identifiable[r.index(g)].any() for r in fit.per_ukc.values())]
     ncol = 4
     nrow = max(1, -(-len(groups) // ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4 * ncol, 2.6 * nrow), squeeze=False)
+    fig = Figure(figsize=(4 * ncol, 2.6 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     for ax in axes.ravel()[len(groups) :]:
         ax.axis("off")
     for ax, g in zip(axes.ravel(), groups):
         for c, (u, r) in enumerate(fit.per_ukc.items()):
-            sel = np.asarray([nm.split("@")[0] == g for nm in r.names])
-            knots = np.asarray([float(nm.split("@")[1][:-3]) for nm in np.asarray(r.names)[sel]])
+            sel = r.index(g)
+            knots = r.index.knots_deg(g)
             th, se, ok = r.theta[sel], r.stderr[sel], r.identifiable[sel]
             colour = f"C{c}"
             ax.plot(knots, th, "-", color=colour, lw=1, label=f"ukc {u:g}")
@@ -148,13 +146,13 @@ def _tables(fit, path, truth=None):
     axes.ravel()[0].legend(fontsize=7)
     fig.suptitle("fitted tables (knot in deg), +-2 standard errors where identifiable, x: not identifiable", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
-def _residuals(fit, campaign: Campaign, ship, path):
-    plt = _plt()
-    fig, axes = plt.subplots(3, 3, figsize=(12, 8.5), squeeze=False)
+def fit_residuals(fit, campaign: Campaign, ship) -> Figure:
+    """Residuals (modelled - measured) of F_X, F_Y, F_Q against eps*, delta and beta, per ukc."""
+    fig = Figure(figsize=(12, 8.5))
+    axes = fig.subplots(3, 3, squeeze=False)
     for c, (u, r) in enumerate(fit.per_ukc.items()):
         sub = campaign.select(r.mask)
         eps = np.rad2deg(np.asarray(apparent_loading_angle(sub.u, sub.n, D_P=float(ship.propeller.D_P))))
@@ -170,8 +168,51 @@ def _residuals(fit, campaign: Campaign, ship, path):
                 ax.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=7, markerscale=4)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def _ukc_section(key, d) -> list:
+    """The markdown lines of one ukc: starts, w_T, samples, stages and what is not identifiable."""
+    lines = []
+    starts = ", ".join(f"{s['start']}: {s['loss']:.6g}" for s in d["starts"])
+    verdict = (
+        "both starts reached the same loss"
+        if d["same_loss"]
+        else "**the starts did NOT reach the same loss: a local minimum; the lower is reported**"
+    )
+    lines += [
+        f"### ukc {key}",
+        "",
+        f"- final loss {d['loss']:.6g} after {d['iterations']} iterations; starts: {starts}; {verdict}.",
+        f"- w_T: {d['wake']['source']}"
+        + (f", {d['wake'].get('used', 0)} samples used" if "used" in d["wake"] else "")
+        + "".join(f"; left out: {v} ({k})" for k, v in d["wake"].get("excluded", {}).items()),
+        "- samples per component: "
+        + ", ".join(f"{k} {v['used']} used, {v['not_measured']} not measured" for k, v in d["counts"].items())
+        + "".join(f"; {v} {k}" for k, v in d["excluded"].items()),
+        f"- {d['identifiable']} of {d['parameters']} values identifiable (standard error < 5 % of max(|value|, 0.05)).",
+        "",
+        "| stage | loss | iterations | directions |",
+        "|---|---|---|---|",
+    ]
+    for s in d["stages"][0]["stages"]:
+        lines.append(f"| {s['stage']} | {s['loss']:.6g} | {s['iterations']} | {s['free']} |")
+    reasons = {}
+    for name, why in d["not_identifiable"].items():
+        kind = (
+            why.split(":")[0]
+            if why.startswith("no data")
+            else "standard error too large"
+            if why.startswith("standard")
+            else why
+        )
+        reasons.setdefault(kind, []).append(name)
+    lines += ["", "Not identifiable from this campaign (by reason):", ""]
+    for kind, names in reasons.items():
+        shown = ", ".join(names[:12]) + (f", ... ({len(names)} in all)" if len(names) > 12 else "")
+        lines.append(f"- {kind}: {shown}")
+    lines.append("")
+    return lines
 
 
 def _markdown(doc, fit, *, campaign_name, ship_name):
@@ -213,44 +254,7 @@ def _markdown(doc, fit, *, campaign_name, ship_name):
         rows(key, "held out", doc["heldout_per_ukc"][key])
     lines += ["", "## Starts, stages and identifiability", ""]
     for key, d in doc["fit"]["ukc"].items():
-        starts = ", ".join(f"{s['start']}: {s['loss']:.6g}" for s in d["starts"])
-        verdict = (
-            "both starts reached the same loss"
-            if d["same_loss"]
-            else "**the starts did NOT reach the same loss: a local minimum; the lower is reported**"
-        )
-        lines += [
-            f"### ukc {key}",
-            "",
-            f"- final loss {d['loss']:.6g} after {d['iterations']} iterations; starts: {starts}; {verdict}.",
-            f"- w_T: {d['wake']['source']}"
-            + (f", {d['wake'].get('used', 0)} samples used" if "used" in d["wake"] else "")
-            + "".join(f"; left out: {v} ({k})" for k, v in d["wake"].get("excluded", {}).items()),
-            "- samples per component: "
-            + ", ".join(f"{k} {v['used']} used, {v['not_measured']} not measured" for k, v in d["counts"].items())
-            + "".join(f"; {v} {k}" for k, v in d["excluded"].items()),
-            f"- {d['identifiable']} of {d['parameters']} values identifiable (standard error < 5 % of max(|value|, 0.05)).",
-            "",
-            "| stage | loss | iterations | directions |",
-            "|---|---|---|---|",
-        ]
-        for s in d["stages"][0]["stages"]:
-            lines.append(f"| {s['stage']} | {s['loss']:.6g} | {s['iterations']} | {s['free']} |")
-        reasons = {}
-        for name, why in d["not_identifiable"].items():
-            kind = (
-                why.split(":")[0]
-                if why.startswith("no data")
-                else "standard error too large"
-                if why.startswith("standard")
-                else why
-            )
-            reasons.setdefault(kind, []).append(name)
-        lines += ["", "Not identifiable from this campaign (by reason):", ""]
-        for kind, names in reasons.items():
-            shown = ", ".join(names[:12]) + (f", ... ({len(names)} in all)" if len(names) > 12 else "")
-            lines.append(f"- {kind}: {shown}")
-        lines.append("")
+        lines += _ukc_section(key, d)
     lines += [
         "## Figures",
         "",
@@ -271,9 +275,9 @@ def write_fit_report(fit, campaign: Campaign, ship, out_dir, *, truth=None) -> l
     coef = save_coefficients(out / "coefficients.json", fit.coefficients)
     doc = report_dict(fit, coefficients_file=coef.name)
     (out / "report.json").write_text(json.dumps(doc, indent=1))
-    _scatter(fit, campaign, out / "scatter.png")
-    _tables(fit, out / "tables.png", truth=truth)
-    _residuals(fit, campaign, ship, out / "residuals.png")
+    fit_scatter(fit, campaign).savefig(out / "scatter.png", dpi=110)
+    fit_tables(fit, truth=truth).savefig(out / "tables.png", dpi=110)
+    fit_residuals(fit, campaign, ship).savefig(out / "residuals.png", dpi=110)
     md = _markdown(doc, fit, campaign_name=Path(campaign.source).name or "campaign", ship_name=ship.name)
     (out / "report.md").write_text(md)
     return [coef, out / "report.json", out / "report.md", out / "scatter.png", out / "tables.png", out / "residuals.png"]

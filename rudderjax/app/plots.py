@@ -1,23 +1,45 @@
-"""Figures (matplotlib, Agg): four-quadrant contour maps, the Fig. 7 curves, K_m at bollard pull, sensitivity maps."""
+"""Figures: four-quadrant contour maps, the Fig. 7 curves, K_m at bollard pull, sensitivity maps.
+
+Every ``plot_*`` function returns a :class:`matplotlib.figure.Figure` built without pyplot, so nothing
+here touches matplotlib's global state or backend (a live Jupyter session keeps its own); saving is the
+caller's choice, with :func:`save_figure`. :func:`new_figure` gives other report writers the same.
+"""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_force_map", "plot_sweep", "plot_fig7", "plot_km_bollard", "plot_sensitivity"]
+__all__ = ["new_figure", "save_figure", "plot_force_map", "plot_sweep", "plot_fig7", "plot_km_bollard", "plot_sensitivity"]
 
 _QUADRANTS = ((-135, "Q3"), (-45, "Q4"), (45, "Q1"), (135, "Q2"))
 
 
-def _plt():
-    import matplotlib
+def new_figure(nrows: int = 1, ncols: int = 1, figsize=None, *, constrained_layout: bool = False, **subplots_kw):
+    """(fig, axes): a :class:`matplotlib.figure.Figure` with a grid of axes, as ``pyplot.subplots`` makes them
+    but without pyplot (no backend, no global figure list).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Args:
+        nrows, ncols: the grid of axes; figsize: (width, height) [inch];
+        constrained_layout: use matplotlib's constrained layout;
+        subplots_kw: passed to :meth:`matplotlib.figure.Figure.subplots` (``squeeze``, ``sharey``, ...).
+    """
+    from matplotlib.figure import Figure
 
-    return plt
+    fig = Figure(figsize=figsize, constrained_layout=constrained_layout)
+    return fig, fig.subplots(nrows, ncols, **subplots_kw)
+
+
+def save_figure(fig, path, dpi: float = 100) -> Path:
+    """Save ``fig`` to ``path`` (format from the suffix) at ``dpi`` and close it; returns the path."""
+    path = Path(path)
+    fig.savefig(path, dpi=dpi)
+    plt = sys.modules.get("matplotlib.pyplot")  # only a figure made by pyplot is held open by it
+    if plt is not None:
+        plt.close(fig)
+    return path
 
 
 def _contour(fig, ax, x, y, z, label, *, quadrants=True):
@@ -45,10 +67,13 @@ def _contour(fig, ax, x, y, z, label, *, quadrants=True):
     ax.set_xlabel(r"apparent loading angle $\varepsilon^*$ [deg]")
 
 
-def plot_force_map(ds, path):
-    """Three contour panels (F_X, F_Y, F_Q) over eps* (x) and delta (y), quadrant boundaries marked."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), sharey=True, constrained_layout=True)
+def plot_force_map(ds):
+    """Three contour panels (F_X, F_Y, F_Q) over eps* (x) and delta (y), quadrant boundaries marked.
+
+    Args:
+        ds: a delta x eps* map at beta = gamma = 0, with attrs ship, ukc, V_ref_m_s, torque_model.
+    """
+    fig, axes = new_figure(1, 3, figsize=(16, 4.8), sharey=True, constrained_layout=True)
     for ax, name in zip(axes, ("F_X", "F_Y", "F_Q")):
         _contour(fig, ax, ds.eps_star, ds.delta, ds[name].values, f"{name} [{ds[name].attrs['units']}]")
         ax.set_title(ds[name].attrs["long_name"], fontsize=9)
@@ -57,17 +82,18 @@ def plot_force_map(ds, path):
         f"{ds.attrs['ship']}: four-quadrant rudder forces, ukc {100 * ds.attrs['ukc']:.0f} %, "
         rf"$\beta=\gamma=0$, $V_{{ref}}$ = {ds.attrs['V_ref_m_s']:.3g} m/s, torque ({ds.attrs['torque_model']})"
     )
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
-def plot_sweep(ds, out_dir, *, delta_for_beta=20.0):
-    """For each ukc: F_X, F_Y, F_Q over eps* x delta (at beta, gamma nearest 0) and over eps* x beta
-    (at delta nearest ``delta_for_beta``) when the sweep has a beta axis. Returns the PNG paths (none
-    for a grid too small to contour)."""
-    plt = _plt()
-    paths = []
+def plot_sweep(ds, *, delta_for_beta=20.0) -> dict:
+    """{ukc: Figure}: for each ukc, F_X, F_Y, F_Q over eps* x delta (at beta, gamma nearest 0) and over
+    eps* x beta (at delta nearest ``delta_for_beta`` [deg]) when the sweep has a beta axis. A ukc whose
+    grid is too small to contour (one eps*, or one delta and one beta) has no figure.
+
+    Args:
+        ds: a :func:`rudderjax.forcemap.force_map` Dataset.
+    """
+    figures = {}
     for ukc in ds.ukc.values:
         sub = ds.sel(ukc=ukc).sel(gamma=0.0, method="nearest")
         if sub.eps_star.size < 2:
@@ -79,7 +105,7 @@ def plot_sweep(ds, out_dir, *, delta_for_beta=20.0):
             panels.append(("beta", sub.sel(delta=delta_for_beta, method="nearest")))
         if not panels:
             continue
-        fig, axes = plt.subplots(len(panels), 3, figsize=(16, 4.6 * len(panels)), constrained_layout=True, squeeze=False)
+        fig, axes = new_figure(len(panels), 3, figsize=(16, 4.6 * len(panels)), constrained_layout=True, squeeze=False)
         for row, (ycoord, data) in zip(axes, panels):
             for ax, name in zip(row, ("F_X", "F_Y", "F_Q")):
                 z = data[name].transpose(ycoord, "eps_star").values
@@ -90,17 +116,13 @@ def plot_sweep(ds, out_dir, *, delta_for_beta=20.0):
         fig.suptitle(
             f"{ds.attrs['ship']}: four-quadrant force map, ukc {100 * float(ukc):.0f} %, torque ({ds.attrs['torque_model']})"
         )
-        p = Path(out_dir) / f"forcemap_ukc{100 * float(ukc):.0f}.png"
-        fig.savefig(p, dpi=100)
-        plt.close(fig)
-        paths.append(p)
-    return paths
+        figures[float(ukc)] = fig
+    return figures
 
 
-def plot_fig7(ds, path):
-    """The dimensionless factor (4.20) against zeta for each eps* (Fig. 7)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+def plot_fig7(ds):
+    """The dimensionless factor (4.20) against zeta for each eps* (Fig. 7), from :func:`rudderjax.studies.fig7`."""
+    fig, ax = new_figure(figsize=(6.5, 4.5), constrained_layout=True)
     for e in ds.eps_star.values:
         ax.plot(ds.zeta, ds.factor.sel(eps_star=e), label=rf"$\varepsilon^*$ = {e:g} deg")
     ax.set_xlabel(r"$\zeta$ [-]")
@@ -108,15 +130,12 @@ def plot_fig7(ds, path):
     ax.set_title(f"{ds.attrs['ship']}: sensitivity of the inflow to zeta (Fig. 7)")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
-def plot_km_bollard(ds, path):
+def plot_km_bollard(ds):
     """K_m back-computed from F_Y at bollard pull (4.17) against delta, per propeller rate (Fig. 5)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    fig, ax = new_figure(figsize=(6.5, 4.5), constrained_layout=True)
     for n in ds.n.values:
         ax.plot(ds.delta, ds.K_m_back.sel(n=n), "o", ms=3, label=f"n = {n:.3g} 1/s")
     ax.plot(ds.delta, ds.K_m_table, "k-", lw=1, label=r"model $K_m(\delta)$")
@@ -125,18 +144,16 @@ def plot_km_bollard(ds, path):
     ax.set_title(f"{ds.attrs['ship']}: K_m from the lateral force at bollard pull (4.17)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
-def plot_sensitivity(ds, path, *, component="F_Y", top=6):
-    """Maps over eps* x delta of dF/dtheta * scale for the ``top`` most influential parameters."""
-    plt = _plt()
+def plot_sensitivity(ds, *, component="F_Y", top=6):
+    """Maps over eps* x delta of dF/dtheta * scale for the ``top`` most influential parameters
+    (``component``: "F_Y" or "F_Q"), from :func:`rudderjax.sensitivity.jacobian_map`."""
     order = np.argsort(ds[f"rank_{component}"].values)[:top]
     cols = 3
     rows = -(-len(order) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(15, 4.2 * rows), constrained_layout=True, squeeze=False)
+    fig, axes = new_figure(rows, cols, figsize=(15, 4.2 * rows), constrained_layout=True, squeeze=False)
     for ax, i in zip(axes.ravel(), order):
         name = str(ds.param.values[i])
         z = (ds[f"d{component}_dtheta"].isel(param=i, beta=0, gamma=0) * float(ds.scale[i])).transpose("delta", "eps_star")
@@ -146,6 +163,4 @@ def plot_sensitivity(ds, path, *, component="F_Y", top=6):
     for ax in axes.ravel()[len(order) :]:
         ax.axis("off")
     fig.suptitle(f"{ds.attrs['ship']}: where each coefficient matters for {component}")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return fig

@@ -185,8 +185,8 @@ def _run_kind(doc, path, out, kind, ukc, common):
 
 
 def _forcemap(out, grid, ukc, run, path, *, ship, coefficients, torque_model, V_ref):
-    from ..sweep import CHUNK_POINTS, force_map
-    from .plots import plot_sweep
+    from ..forcemap import CHUNK_POINTS, force_map
+    from .plots import plot_sweep, save_figure
 
     chunk = run.get("chunk_points", CHUNK_POINTS)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
@@ -206,14 +206,14 @@ def _forcemap(out, grid, ukc, run, path, *, ship, coefficients, torque_model, V_
         out=nc,
         resume=resume,
     )
-    pngs = plot_sweep(ds, out)
+    pngs = [save_figure(fig, out / f"forcemap_ukc{100 * ukc:.0f}.png", dpi=100) for ukc, fig in plot_sweep(ds).items()]
     ds.close()
     return [nc, *pngs]
 
 
 def _jacobian(out, grid, ukc, *, ship, coefficients, torque_model, V_ref):
     from ..sensitivity import jacobian_map
-    from .plots import plot_sensitivity
+    from .plots import plot_sensitivity, save_figure
 
     ds = jacobian_map(ship, coefficients, **grid, ukc=float(ukc[0]), torque_model=torque_model, V_ref=V_ref)
     nc = out / "jacobian.nc"
@@ -229,28 +229,28 @@ def _jacobian(out, grid, ukc, *, ship, coefficients, torque_model, V_ref):
             )
     files = [nc, rank]
     for comp in ("F_Y", "F_Q"):
-        files.append(plot_sensitivity(ds, out / f"sensitivity_{comp}.png", component=comp))
+        files.append(save_figure(plot_sensitivity(ds, component=comp), out / f"sensitivity_{comp}.png", dpi=100))
     return files
 
 
 def _fig7(out, eps, zeta, ukc, *, ship, coefficients, torque_model, V_ref):
     from ..studies import fig7
-    from .plots import plot_fig7
+    from .plots import plot_fig7, save_figure
 
     ds = fig7(ship, coefficients, eps_star_deg=eps, zeta=zeta, ukc=ukc)
     nc = out / "fig7.nc"
     ds.to_netcdf(nc)
-    return [nc, plot_fig7(ds, out / "fig7.png")]
+    return [nc, save_figure(plot_fig7(ds), out / "fig7.png", dpi=110)]
 
 
 def _km(out, delta, n, ukc, *, ship, coefficients, torque_model, V_ref):
     from ..studies import km_bollard_study
-    from .plots import plot_km_bollard
+    from .plots import plot_km_bollard, save_figure
 
     ds = km_bollard_study(ship, coefficients, delta_deg=delta, n=n, ukc=ukc)
     nc = out / "km_bollard.nc"
     ds.to_netcdf(nc)
-    return [nc, plot_km_bollard(ds, out / "km_bollard.png")]
+    return [nc, save_figure(plot_km_bollard(ds), out / "km_bollard.png", dpi=110)]
 
 
 def _run_python(path: Path, out: Path) -> list[Path]:

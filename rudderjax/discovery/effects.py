@@ -28,7 +28,7 @@ import dataclasses
 import equinox as eqx
 import numpy as np
 
-from .tables import Table
+from ..tables import Table
 
 __all__ = ["Effect", "EFFECTS", "Shapes", "register", "base_directions", "effect_directions", "effect_names", "with_effect"]
 
@@ -185,7 +185,7 @@ def _ex_kHr(c, A, S):
 
 
 def _ex_uplift(c, A, S):
-    # nominal: the shape of the default (README), a bump over -25 deg < eps* < 0 peaking at 1 + 0.5 A at -12.5 deg
+    # nominal: the shape of the default (docs/data.md), a bump over -25 deg < eps* < 0 peaking at 1 + 0.5 A at -12.5 deg
     lo, peak, hi = S.bump()
     k = sorted({-180.0, lo, peak, hi, 0.0})
     return _set_both(c, "uplift", Table.from_degrees(k, [1 + 0.5 * A if x == peak else 1.0 for x in k]))

@@ -1,0 +1,351 @@
+"""The fit of a campaign: one coefficient set per ukc, staged Levenberg-Marquardt from two starts.
+
+Per under-keel clearance:
+
+1. **Knot layout.** Every table of the start set is refined onto the union of its own knots and a
+   uniform grid every ``knot_step_deg`` (:func:`rudderjax.parameters.refine_tables`); the values at
+   those knots, eta and delta0 are the parameters. ``start="null"`` puts the plain model on that
+   layout (constant K_m = 0.6, zeta = 1, w_T = 0, one k_H = 0.5, no uplift, no torque terms,
+   eta = D_P/b, delta0 = 0): a deliberately poor start.
+2. **w_T from the thrust identity** where the campaign has ``T_P`` (:func:`wake_from_thrust`); the
+   knots the thrust identifies are then held. Without ``T_P`` w_T is fitted with the forces.
+3. **Staged Levenberg-Marquardt** (:data:`SCHEDULES`, :func:`levenberg_marquardt`).
+4. **Second start.** The whole fit is repeated from a second start (the ship's coefficients if the
+   first was the null model, the null model otherwise). The lower loss is kept, and the result says
+   whether both reached the same loss (``same_loss``): no silent local minimum.
+5. **Uncertainty** (:mod:`rudderjax.calibration.uncertainty`) and the paper's statistics on the
+   fitting and held-out samples.
+
+:func:`fit_campaign` pads the samples of every ukc to a common length with zero weight, so that the
+ukc of a campaign share one compilation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..campaign import FORCES, Campaign
+from ..coefficients import Coefficients, CoefficientsByUKC, null_coefficients
+from ..model import select_coefficients
+from ..parameters import parameters, refine_tables, relayout
+from ..ship import Ship
+from .arrays import campaign_arrays, component_scales
+from .problem import Problem
+from .schedule import SCHEDULES, stage_mask, torque_tables_used
+from .solver import levenberg_marquardt, stage_directions
+from .statistics import heldout_mask, regression_stats
+from .uncertainty import identifiability, standard_errors
+from .wake import wake_from_thrust
+
+__all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign"]
+
+_TORQUE = ("torque.c_P_eps", "torque.c_P_alpha", "torque.F_Q_beta", "torque.F_Q_gamma", "torque.F_Q_eps")
+
+
+@dataclasses.dataclass
+class FitResult:
+    """A fitted coefficient set with its uncertainty and statistics (one ukc).
+
+    Attributes:
+        coefficients: the fitted set (on the fit's knot layout).
+        index: the parameters (:class:`rudderjax.parameters.ParameterIndex`); names: their display names.
+        theta, stderr: fitted values and Gauss-Newton standard errors, per parameter.
+        identifiable: per parameter, stderr < 5 % of max(|value|, 0.05).
+        reasons: per parameter not identifiable (by display name), why.
+        loss: final loss (sum of squared normalised residuals plus the smoothness penalty).
+        stages: per start, per stage: name, loss after it, iterations.
+        starts: per start: its name and final loss; same_loss: whether they agree (relative 1e-3).
+        stats_fit, stats_heldout: :func:`regression_stats` per component, fitting and held-out samples.
+        counts: samples used per component and those not measured; excluded: other exclusions by reason.
+        wake: how w_T was obtained ("thrust identity" or "fitted") and the thrust-identity details.
+        predicted: (F_X, F_Y, F_Q) modelled at every sample of this ukc (NaN-free), for plots.
+        mask: the samples of this ukc in the campaign; heldout: which of those are held out.
+        seconds: wall time of the fit.
+        traces: per start, per stage: (seconds since the stage's first residual, loss) per accepted step.
+    """
+
+    coefficients: Coefficients
+    index: object
+    names: list
+    theta: np.ndarray
+    stderr: np.ndarray
+    identifiable: np.ndarray
+    reasons: dict
+    loss: float
+    iterations: int
+    converged: bool
+    stages: list
+    starts: list
+    same_loss: bool
+    stats_fit: dict
+    stats_heldout: dict
+    counts: dict
+    excluded: dict
+    wake: dict
+    predicted: np.ndarray
+    mask: np.ndarray
+    heldout: np.ndarray
+    seconds: float
+    traces: list = dataclasses.field(default_factory=list, repr=False)
+
+
+def start_coefficients(ship: Ship, start=None, *, ukc: float = 1.0, knot_step_deg: float = 15.0) -> Coefficients:
+    """The start set of a fit on its knot layout: ``None`` the ship's set, ``"null"`` the plain model, or a set."""
+    if isinstance(start, str):
+        if start != "null":
+            raise ValueError(f"start must be None, 'null' or a coefficient set, got {start!r}")
+        layout = refine_tables(select_coefficients(ship.coefficients, ukc), knot_step_deg)
+        return relayout(layout, null_coefficients(eta=float(ship.propeller.D_P / ship.rudder.height)))
+    c = ship.coefficients if start is None else start
+    return refine_tables(select_coefficients(c, ukc if isinstance(c, CoefficientsByUKC) else None), knot_step_deg)
+
+
+def _starts(ship, start, second_start, c_start, *, ukc, knot_step_deg):
+    """(label, coefficient set) of each start."""
+    first = "ship coefficients" if start is None else start if isinstance(start, str) else "given"
+    starts = [(first, c_start)]
+    if second_start is True:
+        alt = "null" if not (isinstance(start, str) and start == "null") else None
+        label = "null model" if alt == "null" else "ship coefficients"
+        starts.append((label, start_coefficients(ship, alt, ukc=ukc, knot_step_deg=knot_step_deg)))
+    elif second_start is not False and second_start is not None:
+        starts.append(("second start", start_coefficients(ship, second_start, ukc=ukc, knot_step_deg=knot_step_deg)))
+    return starts
+
+
+def _stage_args(stages, pts, meas, w, scale, n_samples, D_P):
+    """The residual arguments of each stage: its samples and components weighted in, the rest out."""
+    out = []
+    for st in stages:
+        m = stage_mask(st.samples, pts[0], pts[3], D_P) & (np.arange(pts.shape[1]) < n_samples)
+        comp = np.asarray([k in st.components for k in FORCES], float)
+        out.append(tuple(jnp.asarray(a) for a in (pts, meas, w * m[None, :] * comp[:, None], scale, st.smoothing)))
+    return out
+
+
+def _run_start(problem, c, stages, stage_args, base_free, *, max_iter, tol):
+    """One start through every stage: (loss, z, iterations, converged, stage log, traces)."""
+    z = problem.inverse(np.asarray(parameters(c)[0]))
+    log, traces, its, conv, loss = [], [], 0, True, float("nan")
+    for stage, args in zip(stages, stage_args):
+        free = base_free & problem.index.matches(stage.free)
+        P = stage_directions(problem.names, free, stage.tied)
+        trace = []
+        z, loss, it, conv = levenberg_marquardt(problem, z, P, args, max_iter=max_iter, tol=tol, trace=trace)
+        log.append({"stage": stage.name, "loss": loss, "iterations": it, "free": int(P.shape[1])})
+        traces.append(trace)
+        its += it
+    return loss, z, its, conv, log, traces
+
+
+def _wake(ship, sub, problem, c_start, wake, smoothness, base_free):
+    """w_T from the thrust identity where the campaign has T_P: (table or None, info); ``base_free``
+    is cleared (in place) for the knots the thrust identifies."""
+    has_thrust = sub.T_P is not None and np.isfinite(sub.T_P).any()
+    if wake == "thrust" and not has_thrust:
+        raise ValueError("wake='thrust' needs a campaign with measured T_P")
+    if not (wake == "thrust" or (wake == "auto" and has_thrust)):
+        return None, {"source": "fitted"}
+    table, info = wake_from_thrust(ship, sub, c_start.w_T, smoothness=smoothness)
+    wi = problem.index("w_T")
+    base_free[wi[info["identified"]]] = False  # held at the thrust-identity value; the others are fitted
+    return table, {"source": "thrust identity (4.1)", **info}
+
+
+def fit_ukc(
+    ship: Ship,
+    campaign: Campaign,
+    *,
+    ukc: float = 1.0,
+    start=None,
+    second_start: bool | object = True,
+    knot_step_deg: float = 15.0,
+    smoothness: float = 0.01,
+    huber: float | None = None,
+    heldout: np.ndarray | None = None,
+    torque_model: str = "5.3",
+    schedule: str = "graduated",
+    wake: str = "auto",
+    max_iter: int = 60,
+    tol: float = 1e-10,
+    pad_to: int | None = None,
+) -> FitResult:
+    """Fit all coefficients at one ukc (see the module docstring).
+
+    Args:
+        ship: the ship (its propeller, rudder and, for ``start=None``, its coefficients).
+        campaign: the campaign; the samples at ``ukc`` are used.
+        start: None (the ship's set), "null" (the plain model on the ship's knots) or a coefficient set.
+        second_start: repeat the fit from a second start and compare the losses: True (null if the
+            first start is not "null", else the ship's set), False, or a start as for ``start``.
+        knot_step_deg: the uniform knot spacing added to every table.
+        smoothness: weight of the second-difference penalty; huber: Huber threshold (None = least squares).
+        heldout: boolean mask over the campaign of held-out samples (not fitted; reported apart).
+        torque_model: "2.9", "5.3", "5.12" or "combined".
+        schedule: a key of :data:`SCHEDULES`: "graduated" (default), "paper" or "joint".
+        wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
+        max_iter, tol: per Levenberg-Marquardt run, the iteration limit and the relative loss improvement that stops it.
+        pad_to: pad the fitting samples to this length with zero weight (at least their count), so that
+            fits of several ukc or held-out splits share one compilation (:func:`fit_campaign` pads every
+            ukc to the largest); None: no padding (padding costs time in every residual).
+    """
+    t0 = time.perf_counter()
+    if schedule not in SCHEDULES:
+        raise ValueError(f"schedule must be one of {list(SCHEDULES)}, got {schedule!r}")
+    sel = np.isclose(campaign.ukc, ukc)
+    if not sel.any():
+        raise ValueError(f"the campaign has no samples at ukc = {ukc}")
+    held = np.zeros(len(campaign), bool) if heldout is None else np.asarray(heldout, bool)
+    fit_mask = sel & ~held
+
+    # the problem: layout, compiled residuals, the fitting samples and their scales
+    c_start = start_coefficients(ship, start, ukc=ukc, knot_step_deg=knot_step_deg)
+    problem = Problem(ship, c_start, torque_model=torque_model, smoothness=smoothness, huber=huber)
+    n_fit = int(fit_mask.sum())
+    if pad_to is not None and pad_to < n_fit:
+        raise ValueError(f"pad_to = {pad_to} is below the {n_fit} fitting samples at ukc {ukc:g}")
+    pts, meas, w, sub = campaign_arrays(campaign, fit_mask, n_fit if pad_to is None else int(pad_to))
+    scale = component_scales(sub)
+    unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
+    base_free = ~unused
+    wT_table, wake_info = _wake(ship, sub, problem, c_start, wake, smoothness, base_free)
+
+    # the starts through the stages
+    stages = SCHEDULES[schedule]
+    stage_args = _stage_args(stages, pts, meas, w, scale, len(sub), float(ship.propeller.D_P))
+    problem.set_pattern(pts, base_free)
+    results = []
+    for label, c in _starts(ship, start, second_start, c_start, ukc=ukc, knot_step_deg=knot_step_deg):
+        c = relayout(c_start, c if wT_table is None else _with_w_T(c, wT_table))
+        results.append((label, *_run_start(problem, c, stages, stage_args, base_free, max_iter=max_iter, tol=tol)))
+    label, loss, z, its, conv, _, _ = min(results, key=lambda r: r[1])
+    losses = [r[1] for r in results]
+    same = bool(max(losses) - min(losses) <= 1e-3 * max(min(losses), 1e-12))
+
+    theta = problem.forward(z)
+    stderr, identifiable, reasons = _uncertainty(problem, z, base_free, stage_args[-1], wake_info, unused, torque_model)
+    pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
+    return FitResult(
+        coefficients=problem.coefficients(z),
+        index=problem.index,
+        names=problem.names,
+        theta=theta,
+        stderr=stderr,
+        identifiable=identifiable,
+        reasons=reasons,
+        loss=loss,
+        iterations=its,
+        converged=conv,
+        stages=[{"start": r[0], "loss": r[1], "stages": r[5]} for r in results],
+        starts=[{"start": r[0], "loss": r[1]} for r in results],
+        same_loss=same,
+        stats_fit=stats_fit,
+        stats_heldout=stats_heldout,
+        counts=campaign.select(fit_mask).counts(),
+        excluded={"held out (whole tests)": int((sel & held).sum())},
+        wake=wake_info,
+        predicted=pred,
+        mask=sel,
+        heldout=held[sel],
+        seconds=time.perf_counter() - t0,
+        traces=[r[6] for r in results],
+    )
+
+
+def _uncertainty(problem, z, free, args, wake_info, unused, torque_model):
+    """Standard errors (the thrust identity's for the w_T knots it fixes), identifiability and reasons."""
+    theta = problem.forward(z)
+    stderr, no_gradient = standard_errors(problem, z, free, args, 3 * np.shape(args[0])[1])
+    if "identified" in wake_info:
+        ok = wake_info["identified"]
+        stderr[problem.index("w_T")[ok]] = wake_info["stderr"][ok]
+    identifiable, reasons = identifiability(problem.index, theta, stderr, no_gradient, unused, torque_model)
+    return stderr, identifiable, reasons
+
+
+def _statistics(problem, z, campaign, sel, held):
+    """The model at every sample of this ukc, and the regression statistics of the fitting and held-out samples."""
+    all_pts, _, _, all_sub = campaign_arrays(campaign, sel, int(sel.sum()))
+    pred = np.asarray(problem.model(z, all_pts))
+    held_sel = held[sel]
+
+    def stats(mask):
+        if not mask.any():
+            return {}
+        return {k: regression_stats(pred[i][mask], getattr(all_sub, k)[mask]) for i, k in enumerate(FORCES)}
+
+    return pred, stats(~held_sel), stats(held_sel)
+
+
+def _with_w_T(c: Coefficients, table) -> Coefficients:
+    return Coefficients(w_T=table, longitudinal=c.longitudinal, lateral=c.lateral, torque=c.torque)
+
+
+@dataclasses.dataclass
+class CampaignFit:
+    """Per-ukc fits of a campaign, with pooled statistics (the paper's Tables 2 and 3)."""
+
+    coefficients: CoefficientsByUKC
+    per_ukc: dict
+    stats_fit: dict
+    stats_heldout: dict
+    n_samples: int
+    torque_model: str
+    seconds: float
+    schedule: str = "graduated"
+
+
+def fit_campaign(
+    ship: Ship,
+    campaign: Campaign,
+    *,
+    ukc=None,
+    heldout_fraction: float = 0.2,
+    seed: int = 0,
+    progress=None,
+    **options,
+) -> CampaignFit:
+    """Fit one coefficient set per ukc of the campaign (options as :func:`fit_ukc`), held-out split by test_id.
+
+    ``progress``: a callable given a message per ukc (e.g. ``print``).
+    """
+    t0 = time.perf_counter()
+    levels = (
+        sorted({float(x) for x in np.unique(campaign.ukc)}, reverse=True)
+        if ukc is None
+        else [float(x) for x in np.atleast_1d(ukc)]
+    )
+    held = heldout_mask(campaign, heldout_fraction, seed) if heldout_fraction else np.zeros(len(campaign), bool)
+    pad_to = max(int((np.isclose(campaign.ukc, u) & ~held).sum()) for u in levels)  # one compilation for every ukc
+    per = {}
+    for u in levels:
+        res = per[u] = fit_ukc(ship, campaign, ukc=u, heldout=held, pad_to=pad_to, **options)
+        if progress is not None:
+            r2 = ", ".join(f"{k} {res.stats_heldout.get(k, {}).get('r2', float('nan')):.4f}" for k in FORCES)
+            progress(f"ukc {u:g}: loss {res.loss:.5g} after {res.iterations} iterations, held-out R2 {r2} ({res.seconds:.1f} s)")
+    # pooled statistics over all ukc
+    pred = np.full((3, len(campaign)), np.nan)
+    in_fit = np.zeros(len(campaign), bool)
+    for res in per.values():
+        pred[:, res.mask] = res.predicted
+        in_fit |= res.mask
+
+    def pooled(mask):
+        if not mask.any():
+            return {}
+        return {k: regression_stats(pred[i][mask], getattr(campaign, k)[mask]) for i, k in enumerate(FORCES)}
+
+    return CampaignFit(
+        coefficients=CoefficientsByUKC(ukc=tuple(levels), sets=tuple(per[u].coefficients for u in levels)),
+        per_ukc=per,
+        stats_fit=pooled(in_fit & ~held),
+        stats_heldout=pooled(in_fit & held),
+        n_samples=int(in_fit.sum()),
+        torque_model=options.get("torque_model", "5.3"),
+        seconds=time.perf_counter() - t0,
+        schedule=options.get("schedule", "graduated"),
+    )

@@ -1,0 +1,102 @@
+"""Fit schedules: the stages of a calibration, what each frees and on which samples it fits them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..campaign import FORCES
+from ..kinematics import apparent_loading_angle, quadrant
+
+__all__ = ["Stage", "SCHEDULES", "BOLLARD_DEG", "TORQUE_TABLES", "torque_tables_used", "stage_mask"]
+
+BOLLARD_DEG = 5.0
+"""|eps*| (or |180 deg - |eps*||) below which a sample counts as bollard pull [deg]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One stage of the staged fit: the parameters it frees, the samples and components it fits them on.
+
+    Attributes:
+        name: short name used in reports.
+        samples: sample groups, any of "bollard" (|eps*| or 180 deg - |eps*| below 5 deg), "Q1",
+            "Q2", "Q3", "Q4" (quadrants of (u, n)), or "all".
+        free: glob patterns on the coefficients (e.g. "*.K_m", "torque.*", "w_T", "*").
+        components: the force components whose residuals the stage fits.
+        tied: move each longitudinal inflow coefficient together with its lateral counterpart (one
+            shared inflow set): the lateral force, much the larger, fixes the shared shape first.
+        smoothing: multiplier on the smoothness weight in this stage (graduated smoothing: a stiff
+            first pass finds the overall shape of every table, later passes let the data sharpen it).
+    """
+
+    name: str
+    samples: tuple
+    free: tuple
+    components: tuple = ("F_X", "F_Y")
+    tied: bool = True
+    smoothing: float = 1.0
+
+
+_STIFF = 100.0
+_GRADUATED = (
+    Stage("shared set, smoothness x100", ("all",), ("*",), FORCES, smoothing=_STIFF),
+    Stage("shared set, smoothness x10", ("all",), ("*",), FORCES, smoothing=10.0),
+    Stage("shared set", ("all",), ("*",), FORCES),
+    Stage("joint: longitudinal and lateral sets apart", ("all",), ("*",), FORCES, tied=False),
+)
+# The paper's order (sec. 4-5). Each stage keeps the samples of the stages before it, so that a
+# table shared by several quadrants (K_m(delta) is used everywhere) is not pulled away from what the
+# earlier samples fixed; it runs with stiff smoothing and is followed by the graduated passes.
+_PAPER = (
+    Stage("bollard pull: K_m(delta), delta0", ("bollard",), ("*.K_m", "*.delta0"), smoothing=_STIFF),
+    Stage(
+        "quadrant 1: zeta, eta, k_Hv, k_Hr, w_T",
+        ("bollard", "Q1"),
+        ("*.zeta", "*.eta", "*.k_Hv", "*.k_Hr", "w_T"),
+        smoothing=_STIFF,
+    ),
+    Stage("quadrant 4: vortex-ring uplift", ("bollard", "Q1", "Q4"), ("*.uplift",), smoothing=_STIFF),
+    Stage("quadrants 2 and 3: zeta, k_Hv, k_Hr, w_T", ("all",), ("*.zeta", "*.k_Hv", "*.k_Hr", "w_T"), smoothing=_STIFF),
+    Stage("torque tables", ("all",), ("torque.*",), ("F_Q",), smoothing=_STIFF),
+)
+SCHEDULES = {
+    "graduated": _GRADUATED,
+    "paper": _PAPER + _GRADUATED,
+    "joint": _GRADUATED[-1:],
+}
+"""Fit schedules (sequences of :class:`Stage`). Measured on synthetic KCS campaigns
+(docs/guides/calibration.md): "graduated" (stiff-to-final smoothing on a shared longitudinal/lateral
+set, then the sets apart) reaches the same loss from the null model as from the true coefficients;
+"paper" (the paper's quadrant order first) and "joint" (everything at once) can stop in a worse
+local minimum, which the second start then reports."""
+
+TORQUE_TABLES = {
+    "2.9": (),
+    "5.3": ("c_P_eps", "F_Q_beta", "F_Q_gamma"),
+    "5.12": ("c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"),  # (5.12) keeps the drift and yaw terms of (5.3)
+    "combined": ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"),
+}
+"""The torque tables each torque model reads."""
+
+
+def torque_tables_used(torque_model: str) -> tuple:
+    """Coefficients (``"torque.c_P_eps"``, ...) of the torque tables that enter the chosen torque model."""
+    return tuple(f"torque.{t}" for t in TORQUE_TABLES[torque_model])
+
+
+def stage_mask(groups, u, n, D_P) -> np.ndarray:
+    """Samples (u [m/s], n [1/s]) in any of the sample ``groups`` of a :class:`Stage`."""
+    e = np.asarray(apparent_loading_angle(jnp.asarray(u), jnp.asarray(n), D_P=D_P))
+    q = np.asarray(quadrant(jnp.asarray(u), jnp.asarray(n)))
+    masks = {
+        "bollard": (np.abs(e) < np.deg2rad(BOLLARD_DEG)) | (np.pi - np.abs(e) < np.deg2rad(BOLLARD_DEG)),
+        **{f"Q{k}": q == k for k in (1, 2, 3, 4)},
+        "all": np.ones(u.shape, bool),
+    }
+    out = np.zeros(u.shape, bool)
+    for g in groups:
+        out |= masks[g]
+    return out

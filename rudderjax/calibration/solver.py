@@ -1,0 +1,144 @@
+"""Levenberg-Marquardt on the calibration's sparse Jacobians: normal equations from one sparse
+product, a Cholesky step with an LU fallback, Marquardt scaling and adaptive damping."""
+
+from __future__ import annotations
+
+import time
+
+import jax.numpy as jnp
+import numpy as np
+from scipy import linalg, sparse
+from threadpoolctl import threadpool_limits
+
+__all__ = ["levenberg_marquardt", "stage_directions", "gram", "select_columns", "damped_step"]
+
+
+def stage_directions(names, free, tied) -> np.ndarray:
+    """Columns of the parameter directions a stage moves: one per free parameter, with each longitudinal
+    parameter moved together with its lateral counterpart when ``tied`` (one shared inflow set).
+
+    Args:
+        names: the parameters' display names (:attr:`rudderjax.parameters.ParameterIndex.names`): a
+            lateral parameter's counterpart is the longitudinal one of the same coefficient and knot.
+        free: per parameter, whether the stage moves it.
+    """
+    index = {nm: i for i, nm in enumerate(names)}
+    cols = []
+    for i, nm in enumerate(names):
+        if not free[i]:
+            continue
+        if tied and nm.startswith("longitudinal.") and free[index.get("lateral." + nm[13:], i)]:
+            continue  # moved with its lateral counterpart
+        col = np.zeros(len(names))
+        col[i] = 1.0
+        if tied and nm.startswith("lateral."):
+            j = index.get("longitudinal." + nm[8:])
+            if j is not None and free[j]:
+                col[j] = 1.0
+        cols.append(col)
+    return np.asarray(cols).reshape(-1, len(names)).T
+
+
+def gram(J: sparse.csc_matrix) -> np.ndarray:
+    """J^T J (dense) of a sparse Jacobian, from the sparse product.
+
+    The pattern's entries that are exactly zero at this point (e.g. a table value of the uplift at
+    samples outside quadrant 4) are dropped first. Measured on the paper-size campaign (27,151 x 365,
+    4 % of the entries in the pattern, 2 % nonzero): 7.6 ms, against 46 ms for the dense product (and
+    139 ms to expand the dense Jacobian first), and 8.1 ms with the columns that reach more than a
+    tenth of the rows (eta, delta0, ...) multiplied as a dense block; on the small campaign (1561 x
+    375) 0.43 ms, against 1.9 ms with that dense block.
+    """
+    J.eliminate_zeros()  # in place: the LM loop passes a matrix of its own (see ProbePattern.assemble)
+    return (J.T @ J).toarray()
+
+
+def select_columns(J: sparse.csc_matrix, cols) -> sparse.csc_matrix:
+    """``J[:, cols]``; without copying the data when ``cols`` is increasing and every column left out
+    is empty (a stage that moves every fitted parameter)."""
+    if np.all(np.diff(cols) > 0):
+        counts = np.diff(J.indptr)
+        if counts[cols].sum() == J.nnz:
+            return sparse.csc_matrix((J.data, J.indices, np.append(J.indptr[cols], J.nnz)), shape=(J.shape[0], len(cols)))
+    return J[:, cols]
+
+
+def damped_step(H, g, lam, d):
+    """The Levenberg-Marquardt step -(H + lam diag(d))^-1 g (Cholesky; LU if the matrix is not
+    numerically positive definite).
+
+    LAPACK gets the transpose of the C-ordered sum, a Fortran-ordered view of the same (symmetric)
+    matrix, and factors its lower triangle in place: no copy, and on 375 parameters 0.87 ms
+    against 1.14 ms for scipy's ``cho_factor`` (upper triangle of a Fortran copy).
+    """
+    A = H.copy()
+    A.flat[:: A.shape[0] + 1] += lam * d
+    c, info = linalg.lapack.dpotrf(A.T, lower=1, overwrite_a=1, clean=0)
+    if info == 0:
+        x, info = linalg.lapack.dpotrs(c, g, lower=1)
+        if info == 0:
+            return -x
+    return -np.linalg.solve(H + lam * np.diag(d), g)
+
+
+def levenberg_marquardt(problem, z, P, args, *, max_iter: int = 60, tol: float = 1e-10, trace=None):
+    """Minimise |r(z)|^2 over z = z0 + P y (Marquardt scaling, adaptive damping).
+
+    Each iteration takes one sparse Jacobian from the probes' forward passes and forms the normal
+    equations from its nonzeros (:func:`gram`); a rejected step costs one residual evaluation.
+
+    Args:
+        problem: a :class:`rudderjax.calibration.Problem` with its Jacobian pattern set.
+        z: the start (unconstrained parameters); P: the directions (parameters x directions).
+        args: the residual arguments (pts, meas, w, scale, smooth_factor).
+        trace: None, or a list to which (seconds since the first residual, loss) is appended per accepted step.
+
+    Returns:
+        (z, loss, iterations, converged).
+    """
+    t0 = time.perf_counter()  # the trace's clock: from the first residual on
+    z = np.asarray(z, float).copy()
+    r = np.asarray(problem.residuals(jnp.asarray(z), *args))
+    loss = float(r @ r)
+    if P.shape[1] == 0:
+        return z, loss, 0, True
+    select = np.all((P != 0).sum(axis=0) == 1) and np.all(P.max(axis=0) == 1)
+    cols = np.argmax(P, axis=0)  # used when every direction is one parameter: a column selection
+    P_sparse = sparse.csr_matrix(P)
+    # One BLAS thread: the matrices are small (parameters x parameters), and BLAS threads that
+    # spin between calls take the cores from XLA's Jacobian (measured on 2 cores, paper-size
+    # campaign: 2.2 s to the final loss against 3.7 s with BLAS's default threads). The limit is
+    # process-wide while the loop runs: BLAS work in other threads of the process runs on one thread too.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, t0, max_iter=max_iter, tol=tol, trace=trace)
+
+
+def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, t0, *, max_iter, tol, trace):
+    lam, converged, it = 1e-3, False, 0
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
+        J = problem.jacobian_sparse(jnp.asarray(z), *args)
+        J = select_columns(J, cols) if select else (J @ P_sparse).tocsc()
+        g = J.T @ r
+        H = gram(J)
+        d = np.diag(H) + 1e-12 * max(float(np.max(np.diag(H))), 1e-300)
+        while True:
+            z_new = z + P @ damped_step(H, g, lam, d)
+            r_new = np.asarray(problem.residuals(jnp.asarray(z_new), *args))
+            loss_new = float(r_new @ r_new)
+            if np.isfinite(loss_new) and loss_new < loss:
+                break
+            lam *= 10.0
+            if lam > 1e12:
+                break
+        if not (loss_new < loss):
+            converged = True
+            break
+        improvement = (loss - loss_new) / max(loss, 1e-300)
+        z, r, loss = z_new, r_new, loss_new
+        if trace is not None:
+            trace.append((time.perf_counter() - t0, loss))
+        lam = max(lam / 3.0, 1e-9)
+        if improvement < tol:
+            converged = True
+            break
+    return z, loss, it, converged

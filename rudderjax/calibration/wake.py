@@ -1,0 +1,127 @@
+"""w_T(eps*) from the measured propeller thrust: the thrust identity (4.1) solved per sample."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..campaign import Campaign
+from ..parameters import Parameter, ParameterIndex
+from ..propeller import thrust
+from ..ship import Ship
+from ..tables import Table
+from .arrays import bucket
+
+__all__ = ["wake_from_thrust"]
+
+
+@jax.jit
+def _dthrust_dwake(curve, w_T, u, n, rho, D_P):
+    """dT_P/dw_T per sample, (4.1); compiled once, not per call of :func:`wake_from_thrust`."""
+    return jax.vmap(jax.grad(lambda w, uu, nn: thrust(curve, uu, nn, rho=rho, D_P=D_P, w_T=w)))(w_T, u, n)
+
+
+_ROOT_GRID = np.linspace(1e-4, 1 - 1e-4, 2001)  # fractions of the quadrant searched for a root of (4.1)
+
+
+@jax.jit
+def _thrust_identity_roots(curve, lo, eps_star, target, s):
+    """The root of C_T,total(eps) / cos^2(eps) = target nearest eps* within (lo, lo + 90 deg), per
+    sample: the sign changes on the grid lo + s 90 deg, then linear interpolation in the cell.
+    Compiled: (samples x 2001) evaluations in one fused program (1.1-1.7 s eagerly on the
+    paper-size campaign)."""
+    grid = lo[:, None] + s[None, :] * (jnp.pi / 2)
+    h = curve.total(grid) / jnp.cos(grid) ** 2 - target[:, None]
+    cross = jnp.signbit(h[:, :-1]) != jnp.signbit(h[:, 1:])
+    dist = jnp.where(cross, jnp.abs(grid[:, :-1] - eps_star[:, None]), jnp.inf)
+    j = jnp.argmin(dist, axis=1)[:, None]
+    solved = jnp.isfinite(jnp.take_along_axis(dist, j, axis=1)[:, 0])
+    h0, h1 = (jnp.take_along_axis(h, j + k, axis=1)[:, 0] for k in (0, 1))
+    e0, e1 = (jnp.take_along_axis(grid, j + k, axis=1)[:, 0] for k in (0, 1))
+    return e0 + (e1 - e0) * h0 / jnp.where(h0 - h1 == 0, 1.0, h0 - h1), solved
+
+
+def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothness: float = 0.01, min_speed: float | None = None):
+    """w_T(eps*) from the measured thrust: solve (4.1) for eps per sample, then fit the table.
+
+    Per sample with n != 0 and |u| >= ``min_speed`` (default 10 % of the ship's reference speed),
+    (4.1) reads T_P / (pi/8 rho D_P^2 (0.7 pi n D_P)^2) = C_T,total(eps) / cos^2(eps), solved on a fine
+    grid within the quadrant of eps* (1 - w_T > 0 keeps eps there) for the root nearest eps*; then
+    w_T = 1 - tan(eps) 0.7 pi n D_P / u. Solutions outside -1 < w_T < 1 are left out (counted).
+    The table on ``layout``'s knots is the weighted least-squares fit of those values, weights
+    (dT/dw_T)^2 at the current table (two passes), with the smoothness penalty of the force fit and a
+    weak pull (1e-6 of the best-informed knot's weight) towards ``layout``'s values, so that a knot
+    the thrust does not inform keeps its start value. A knot is *identified by the thrust* when less
+    than 1 % of its value comes from that pull and its standard error is below 5 % of
+    max(|value|, 0.05); the force fit holds those and fits the others.
+
+    Returns:
+        (table, info): the fitted w_T table and a dict with the per-sample ``eps_star``, ``w_T``,
+        ``weight``, per knot ``stderr`` and ``identified``, ``used`` and the ``excluded`` counts by reason.
+    """
+    prop = ship.propeller
+    D_P, rho = float(prop.D_P), float(ship.rho)
+    u, n, T = campaign.u, campaign.n, campaign.T_P
+    min_speed = 0.1 * float(ship.u_ref) if min_speed is None else min_speed
+    measured = np.isfinite(T)
+    excluded = {
+        "T_P not measured": int((~measured).sum()),
+        "n = 0 (no loading angle to solve for)": int((measured & (n == 0)).sum()),
+        f"|u| < {min_speed:.3g} m/s (w_T does not change the thrust near bollard pull)": int(
+            (measured & (n != 0) & (np.abs(u) < min_speed)).sum()
+        ),
+    }
+    ok = measured & (n != 0) & (np.abs(u) >= min_speed)
+    u, n, T = u[ok], n[ok], T[ok]
+    nD = 0.7 * np.pi * n * D_P
+    eps_star = np.arctan2(u, nD)
+    target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
+    # grid inside the quadrant of eps*: eps in (lo, lo + 90 deg)
+    lo = np.floor(eps_star / (np.pi / 2)) * (np.pi / 2)
+    # padded to a bucketed length (padding: a sample at eps* = 45 deg with target 1): one compilation
+    # for campaigns and ukc of nearby sizes
+    pad = bucket(u.size) - u.size
+    padded = [np.concatenate([a, np.full(pad, f)]) for a, f in ((lo, 0.0), (eps_star, np.pi / 4), (target, 1.0))]
+    eps, solved = (np.asarray(a)[: u.size] for a in _thrust_identity_roots(prop.C_T, *padded, _ROOT_GRID))
+    w_T = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
+    excluded["no root of (4.1) in the quadrant of eps*"] = int((~solved).sum())
+    excluded["solution of (4.1) outside -1 < w_T < 1"] = int((solved & ~(np.abs(w_T) < 1)).sum())
+    keep = solved & (np.abs(w_T) < 1)
+    u, n, eps_star, w_T = u[keep], n[keep], eps_star[keep], w_T[keep]
+    knots = np.asarray(layout.knots)
+    basis = np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(eps_star)))(jnp.asarray(layout.values)))
+    names = [Parameter("w_T", float(k)) for k in layout.knots]
+    D = np.zeros((0, len(names)))
+    for a, b, c in ParameterIndex(names).smoothness_rows():
+        row = np.zeros(len(names))
+        row[[a, b, c]] += (1.0, -2.0, 1.0)
+        D = np.vstack([D, row])
+    theta0 = np.asarray(layout.values, float)
+    theta = theta0
+    for _ in range(2):  # weights at the start table, then at the fitted one
+        weight = np.asarray(_dthrust_dwake(prop.C_T, jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n), rho, D_P)) ** 2
+        # in the units of the force fit: thrust residuals over the spread of the measured thrust
+        wn = weight / max(float(np.var(T)), 1e-300)
+        G = basis.T @ (wn[:, None] * basis)
+        ridge = 1e-6 * max(float(np.max(np.diag(G))), 1e-300)
+        A = G + smoothness**2 * D.T @ D + ridge * np.eye(len(names))
+        theta = np.linalg.solve(A, basis.T @ (wn * w_T) + ridge * theta0)
+    res = w_T - basis @ theta
+    dof = max(w_T.size - len(names), 1)
+    s2 = float(np.sum(wn * res**2)) / dof
+    A_inv = np.linalg.inv(A)
+    stderr = np.sqrt(np.clip(np.diag(A_inv) * s2, 0, None))
+    # the share of a knot's value that comes from the pull towards the start rather than from data
+    shrinkage = ridge * np.abs(A_inv).sum(axis=1)  # d(value)/d(start values), summed over the knots
+    stderr = np.where((np.diag(G) > 0) & (shrinkage < 0.01), stderr, np.inf)
+    info = {
+        "eps_star": eps_star,
+        "w_T": w_T,
+        "weight": weight,
+        "stderr": stderr,
+        "identified": stderr < 0.05 * np.maximum(np.abs(theta), 0.05),
+        "used": int(w_T.size),
+        "excluded": {k: v for k, v in excluded.items() if v},
+    }
+    return Table(knots=knots, values=np.asarray(theta)), info

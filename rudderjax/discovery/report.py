@@ -1,0 +1,58 @@
+"""The result of the discrepancy workflow."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..campaign import Campaign
+
+__all__ = ["DiscoveryReport"]
+
+
+@dataclasses.dataclass
+class DiscoveryReport:
+    """What :func:`rudderjax.discover` found at one ukc.
+
+    Attributes:
+        ukc: the under-keel clearance studied; base: the effects in the base model.
+        gap_base, gap_final: the held-out gap (pooled rms of (modelled - measured)/sd over F_X, F_Y,
+            F_Q) of the base and of the final model.
+        localisation_base, localisation_final: bins carrying most of the residual (component, bin,
+            share, mean_square, n), before and after.
+        steps: per effect added, in order: effect, description, section, where, statistic, df, z,
+            p_value, gap_before, gap_after and the score of every candidate at that step.
+        rejected: candidates significant in the score test but not confirmed by the refit.
+        final: the effects of the final model; unexplained: bins whose residual stays well above the noise.
+        maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
+        samples: the fitting samples.
+    """
+
+    ukc: float
+    base: list
+    gap_base: float
+    localisation_base: list
+    steps: list
+    rejected: list
+    final: list
+    gap_final: float
+    unexplained: list
+    localisation_final: list
+    maps: list = dataclasses.field(repr=False)
+    samples: Campaign = dataclasses.field(repr=False)
+
+    def to_json(self) -> dict:
+        """The report as a JSON-ready dict (everything but the maps and the samples)."""
+        keys = [f.name for f in dataclasses.fields(self) if f.name not in ("maps", "samples")]
+        return {k: _plain(getattr(self, k)) for k in keys}
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return x

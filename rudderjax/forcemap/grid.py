@@ -1,0 +1,112 @@
+"""The grid of a force map: its axes [deg], its outputs, and the operating point of every grid point.
+
+The axes are ukc x delta x eps* x beta x gamma. The operating point (u, v, r, n) of a grid point depends
+on (eps*, beta, gamma) only, through :func:`rudderjax.kinematics.grid_points` at one reference speed
+V_ref; the dataset also records the paper's own eps* (4.3), beta (2.1) and gamma (2.2) of every point.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..kinematics import apparent_loading_angle, drift_angle, grid_points, reference_speed, yaw_angle
+from ..ship import Ship
+
+__all__ = ["OUTPUTS", "AXES", "AXIS_ATTRS", "grid_axes", "check_outputs", "grid_kinematics", "operating_points"]
+
+OUTPUTS = {
+    "F_X": ("N", "longitudinal rudder force (x forward)"),
+    "F_Y": ("N", "lateral rudder force (y starboard)"),
+    "F_Q": ("N m", "rudder torque about the stock (positive reduces delta)"),
+    "u_R": ("m/s", "longitudinal inflow to the rudder (lateral-force coefficient set)"),
+    "v_R": ("m/s", "lateral inflow to the rudder (lateral-force coefficient set)"),
+    "alpha": ("deg", "inflow angle, eq. (2.3), wrapped to [-180, 180)"),
+    "beta_R": ("deg", "drift angle at the rudder, eq. (2.5)"),
+}
+AXES = ("ukc", "delta", "eps_star", "beta", "gamma")
+AXIS_ATTRS = {
+    "ukc": ("1", "under-keel clearance, fraction of draft"),
+    "delta": ("deg", "rudder angle (positive: trailing edge to port)"),
+    "eps_star": ("deg", "loading angle of the grid: U_s = V_ref sin, 0.7 pi n D_P = V_ref cos (eq. (4.3) at beta = 0)"),
+    "beta": ("deg", "drift angle of the grid: u = U_s cos, v = -U_s sin (eq. (2.1) for U_s > 0)"),
+    "gamma": ("deg", "yaw angle of the grid: r = 2 u tan / L_pp (eq. (2.2) for u > 0)"),
+}
+
+
+def check_outputs(outputs) -> tuple[str, ...]:
+    """The requested outputs as a tuple; an error names any that is not one of :data:`OUTPUTS`."""
+    outputs = tuple(outputs)
+    unknown = set(outputs) - set(OUTPUTS)
+    if unknown:
+        raise ValueError(f"unknown outputs {sorted(unknown)}; choose from {list(OUTPUTS)}")
+    if not outputs:
+        raise ValueError(f"outputs is empty; name at least one of {list(OUTPUTS)}")
+    return outputs
+
+
+def grid_axes(*, ukc, delta, eps_star, beta, gamma) -> dict[str, np.ndarray]:
+    """The five axes (ukc [-], angles [deg]) as finite 1-D float arrays, in the order of :data:`AXES`.
+
+    Args:
+        ukc: under-keel clearance(s), fraction of draft (None: 1.0).
+        delta, eps_star, beta, gamma: scalars or 1-D arrays [deg]; |gamma| < 90 deg.
+    """
+    axes = {
+        "ukc": np.atleast_1d(np.asarray(1.0 if ukc is None else ukc, float)),
+        "delta": np.atleast_1d(np.asarray(delta, float)),
+        "eps_star": np.atleast_1d(np.asarray(eps_star, float)),
+        "beta": np.atleast_1d(np.asarray(beta, float)),
+        "gamma": np.atleast_1d(np.asarray(gamma, float)),
+    }
+    for name, a in axes.items():
+        if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
+            raise ValueError(f"axis {name!r} must be a finite scalar or 1-D array")
+    if np.any(np.abs(axes["gamma"]) >= 90.0):
+        raise ValueError("gamma must lie in (-90, 90) deg (r = 2 u tan(gamma) / L_pp)")
+    return axes
+
+
+@jax.jit
+def _grid_kinematics(ship, e, b, g, V):
+    """(u, v, r, n) of the grid angles [rad] and the paper's eps* (4.3), beta (2.1), gamma (2.2) [deg]."""
+    u, v, r, n = grid_points(ship, e, b, g, V)
+    n = jnp.broadcast_to(n, u.shape)
+    es = apparent_loading_angle(u, n, D_P=ship.propeller.D_P)
+    return u, v, r, n, *(jnp.rad2deg(a) for a in (es, drift_angle(u, v), yaw_angle(u, r, L_pp=ship.L_pp)))
+
+
+def grid_kinematics(ship: Ship, axes: dict, V_ref: float) -> dict:
+    """The operating point of every (eps*, beta, gamma) of the grid, as ``{name: (dims, values, attrs)}``.
+
+    Args:
+        ship: the ship; axes: from :func:`grid_axes`; V_ref: reference speed [m/s].
+
+    Returns:
+        u, v [m/s], r [rad/s], n [1/s] and the paper's eps* (4.3), beta (2.1), gamma (2.2) [deg]
+        (``eps_star_paper``, ``beta_paper``, ``gamma_paper``) on dims (eps_star, beta, gamma).
+    """
+    e, b, g = np.meshgrid(*(np.deg2rad(axes[k]) for k in ("eps_star", "beta", "gamma")), indexing="ij")
+    u, v, r, n, es, be, ga = (np.asarray(x) for x in _grid_kinematics(ship, e, b, g, V_ref))
+    dims = ("eps_star", "beta", "gamma")
+    return {
+        "u": (dims, u, {"units": "m/s", "long_name": "surge velocity"}),
+        "v": (dims, v, {"units": "m/s", "long_name": "sway velocity (positive to starboard)"}),
+        "r": (dims, r, {"units": "rad/s", "long_name": "yaw rate (positive bow to starboard)"}),
+        "n": (dims, n, {"units": "1/s", "long_name": "propeller rate"}),
+        "eps_star_paper": (dims, es, {"units": "deg", "long_name": "apparent loading angle, eq. (4.3)"}),
+        "beta_paper": (dims, be, {"units": "deg", "long_name": "drift angle, eq. (2.1)"}),
+        "gamma_paper": (dims, ga, {"units": "deg", "long_name": "yaw angle, eq. (2.2)"}),
+    }
+
+
+def operating_points(ship: Ship, eps_star_rad, V_ref=None):
+    """(u [m/s], n [1/s]) on the constant-V_ref circle for apparent loading angles eps* [rad] (4.3), beta = gamma = 0.
+
+    Args:
+        ship: the ship; eps_star_rad: loading angles [rad];
+        V_ref: reference speed [m/s] (default :func:`rudderjax.kinematics.reference_speed`).
+    """
+    u, _, _, n = grid_points(ship, eps_star_rad, 0.0, 0.0, reference_speed(ship) if V_ref is None else V_ref)
+    return u, n

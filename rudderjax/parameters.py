@@ -1,0 +1,248 @@
+"""The parameters of a coefficient set: every value that a fit, a sensitivity study or an effect moves.
+
+A coefficient set (:class:`rudderjax.Coefficients`) holds tables (K_m(delta), zeta(eps*), w_T(eps*),
+...) and two scalars per force direction (eta, delta0). Its *parameters* are the tables' values at
+their knots and the scalars, in a fixed order (:func:`parameters`). Each is described by a
+:class:`Parameter`: which coefficient (``"lateral.K_m"``, ``"w_T"``, ``"torque.c_P_eps"``,
+``"longitudinal.eta"``) and, for a table value, its knot angle in radians, as data. A
+:class:`ParameterIndex` is the ordered collection, with the indices of each coefficient, the
+constraint of each parameter and the smoothness rows of each table; names such as
+``"lateral.K_m@+15deg"`` are for display only and are never parsed back.
+
+Constraints are a reparameterisation (as dynamax's ``parameters.py``): the optimiser moves an
+unconstrained z, the model sees theta = :func:`constrain` (z):
+
+    K_m, eta in (0, 1)      theta = sigmoid(z)
+    zeta, k_Hv, k_Hr > 0    theta = softplus(z)
+    w_T < 1                 theta = 1 - softplus(z)
+    others                  theta = z
+
+Clients: calibration, discovery (its effects are directions in this parameter space), sensitivity.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fnmatch
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from .coefficients import Coefficients, InflowCoefficients, TorqueCoefficients
+from .tables import Table
+
+__all__ = [
+    "Parameter",
+    "ParameterIndex",
+    "parameters",
+    "with_parameters",
+    "refine_tables",
+    "relayout",
+    "coefficient_of",
+    "constrain",
+    "unconstrain",
+    "FREE",
+    "UNIT_INTERVAL",
+    "POSITIVE",
+    "BELOW_ONE",
+]
+
+SCALARS = ("eta", "delta0")
+FREE, UNIT_INTERVAL, POSITIVE, BELOW_ONE = 0, 1, 2, 3
+_UNIT_INTERVAL = ("K_m", "eta")
+_POSITIVE = ("zeta", "k_Hv", "k_Hr")
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """One parameter of a coefficient set.
+
+    Attributes:
+        coefficient: the coefficient it belongs to, as ``set.field`` (``"lateral.K_m"``,
+            ``"torque.F_Q_beta"``) or ``"w_T"``.
+        knot: the knot angle [rad] of a table value; None for a scalar (eta, delta0).
+    """
+
+    coefficient: str
+    knot: float | None = None
+
+    @property
+    def field(self) -> str:
+        """The coefficient's field name (``"K_m"``, ``"w_T"``, ``"eta"``)."""
+        return self.coefficient.split(".")[-1]
+
+    @property
+    def knot_deg(self) -> float | None:
+        return None if self.knot is None else float(np.rad2deg(self.knot))
+
+    @property
+    def name(self) -> str:
+        """Display name: ``"lateral.K_m@+15deg"`` for a knot value, the coefficient for a scalar."""
+        return self.coefficient if self.knot is None else f"{self.coefficient}@{self.knot_deg:+g}deg"
+
+    @property
+    def constraint(self) -> int:
+        """FREE, UNIT_INTERVAL, POSITIVE or BELOW_ONE (see the module docstring)."""
+        f = self.field
+        return UNIT_INTERVAL if f in _UNIT_INTERVAL else POSITIVE if f in _POSITIVE else BELOW_ONE if f == "w_T" else FREE
+
+
+class ParameterIndex:
+    """The ordered parameters of a coefficient set (as :func:`parameters` flattens it).
+
+    ``index("lateral.K_m")`` gives the indices of a coefficient's parameters, in knot order.
+    """
+
+    def __init__(self, params):
+        self.parameters = tuple(params)
+        groups: dict = {}
+        for i, p in enumerate(self.parameters):
+            groups.setdefault(p.coefficient, []).append(i)
+        self.groups = {k: np.asarray(v) for k, v in groups.items()}
+
+    def __len__(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def n(self) -> int:
+        return len(self.parameters)
+
+    def __call__(self, coefficient: str) -> np.ndarray:
+        return self.groups[coefficient]
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, ParameterIndex) and self.parameters == other.parameters
+
+    def __hash__(self) -> int:
+        return hash(self.parameters)
+
+    @property
+    def names(self) -> list:
+        """Display names, one per parameter."""
+        return [p.name for p in self.parameters]
+
+    def knots(self, coefficient: str) -> np.ndarray:
+        """Knot angles [rad] of a table coefficient's parameters (empty for a scalar)."""
+        return np.asarray([p.knot for p in self.parameters if p.coefficient == coefficient and p.knot is not None])
+
+    def knots_deg(self, coefficient: str) -> np.ndarray:
+        return np.rad2deg(self.knots(coefficient))
+
+    def is_table(self, coefficient: str) -> bool:
+        return self.parameters[self.groups[coefficient][0]].knot is not None
+
+    def constraints(self) -> np.ndarray:
+        """Per parameter: FREE, UNIT_INTERVAL, POSITIVE or BELOW_ONE."""
+        return np.asarray([p.constraint for p in self.parameters], int)
+
+    def matches(self, patterns) -> np.ndarray:
+        """Per parameter: whether its coefficient matches any of the glob ``patterns`` (``"*.K_m"``, ``"torque.*"``)."""
+        return np.asarray([any(fnmatch.fnmatchcase(p.coefficient, pat) for pat in patterns) for p in self.parameters], bool)
+
+    def smoothness_rows(self) -> np.ndarray:
+        """Index triples (i-1, i, i+1) of neighbouring knots within each periodic table of >= 3 knots."""
+        rows = []
+        for c, idx in self.groups.items():
+            m = len(idx)
+            if self.is_table(c) and m >= 3:
+                rows += [(idx[(j - 1) % m], idx[j], idx[(j + 1) % m]) for j in range(m)]
+        return np.asarray(rows, int).reshape(-1, 3)
+
+
+def _paths(c: Coefficients):
+    """(coefficient, getter) of every parameter array: table values and the scalars eta, delta0."""
+    out = [("w_T", lambda x: x.w_T.values)]
+    for direction in ("longitudinal", "lateral"):
+        for f in dataclasses.fields(InflowCoefficients):
+            if f.name in SCALARS:
+                out.append((f"{direction}.{f.name}", lambda x, d=direction, n=f.name: getattr(getattr(x, d), n)))
+            else:
+                out.append((f"{direction}.{f.name}", lambda x, d=direction, n=f.name: getattr(getattr(x, d), n).values))
+    for f in dataclasses.fields(TorqueCoefficients):
+        out.append((f"torque.{f.name}", lambda x, n=f.name: getattr(x.torque, n).values))
+    return out
+
+
+def coefficient_of(c: Coefficients, coefficient: str):
+    """The table or scalar ``coefficient`` (``"lateral.K_m"``, ``"w_T"``) of the set ``c``."""
+    return functools.reduce(getattr, coefficient.split("."), c)
+
+
+def parameters(c: Coefficients):
+    """The parameters of ``c``.
+
+    Returns:
+        (theta, index, rebuild): the flat vector of values, its :class:`ParameterIndex`, and a function
+        of a vector returning ``c`` with those values (``rebuild(theta)`` is ``c``).
+    """
+    paths = _paths(c)
+    values = [jnp.asarray(get(c)) for _, get in paths]
+    flat, unravel = ravel_pytree(values)
+    params = []
+    for (name, _get), v in zip(paths, values):
+        table = coefficient_of(c, name)
+        if isinstance(table, Table):
+            params.extend(Parameter(name, float(k)) for k in table.knots)
+        else:
+            params.append(Parameter(name))
+        assert v.size == (len(table.knots) if isinstance(table, Table) else 1)
+    return flat, ParameterIndex(params), lambda theta: with_parameters(c, unravel(theta))
+
+
+def with_parameters(c: Coefficients, values) -> Coefficients:
+    """``c`` with the parameter arrays (in the order of :func:`parameters`, one array per coefficient) replaced."""
+    getters = [get for _, get in _paths(c)]
+    return eqx.tree_at(lambda x: [g(x) for g in getters], c, list(values))
+
+
+def refine_tables(c: Coefficients, knot_step_deg: float = 15.0) -> Coefficients:
+    """The same model with every table's knots refined to include a uniform grid every ``knot_step_deg``.
+
+    The refined table interpolates the same piecewise-linear function, so the model is unchanged; each
+    knot becomes local, so that a constant (null) table can take a shape.
+    """
+    grid = np.deg2rad(np.arange(-180.0, 180.0, knot_step_deg))
+
+    def refine(t):
+        if not isinstance(t, Table):
+            return t
+        k = np.union1d(np.asarray(t.knots), grid)
+        k = k[np.concatenate([[True], np.diff(k) > 1e-9])]  # merge knots that coincide up to rounding
+        return Table(knots=k, values=np.asarray(t(k)))
+
+    return jax.tree_util.tree_map(refine, c, is_leaf=lambda x: isinstance(x, Table))
+
+
+def relayout(layout: Coefficients, source: Coefficients) -> Coefficients:
+    """``layout``'s knots with ``source``'s values (each source table evaluated at the layout's knots)."""
+    values = []
+    for name, get in _paths(layout):
+        t = coefficient_of(layout, name)
+        if isinstance(t, Table):
+            values.append(jnp.asarray(coefficient_of(source, name)(jnp.asarray(t.knots))))
+        else:
+            values.append(jnp.asarray(get(source)))
+    return with_parameters(layout, values)
+
+
+def constrain(z, kind):
+    """theta from the unconstrained z, per parameter of constraint ``kind`` (module docstring)."""
+    return jnp.where(
+        kind == UNIT_INTERVAL,
+        jax.nn.sigmoid(z),
+        jnp.where(kind == POSITIVE, jax.nn.softplus(z), jnp.where(kind == BELOW_ONE, 1.0 - jax.nn.softplus(z), z)),
+    )
+
+
+def unconstrain(theta, kind) -> np.ndarray:
+    """The inverse of :func:`constrain` (NumPy); values on or past a bound are moved 1e-9 inside it."""
+    t = np.asarray(theta, float)
+    eps = 1e-9
+    sig = np.log(np.clip(t, eps, 1 - eps) / (1 - np.clip(t, eps, 1 - eps)))
+    sp = np.log(np.expm1(np.clip(t, eps, None)))
+    sp3 = np.log(np.expm1(np.clip(1.0 - t, eps, None)))
+    return np.where(kind == UNIT_INTERVAL, sig, np.where(kind == POSITIVE, sp, np.where(kind == BELOW_ONE, sp3, t)))
