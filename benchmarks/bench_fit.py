@@ -1,5 +1,7 @@
 """Benchmark of the calibration: rudderjax's Levenberg-Marquardt (sparse forward-mode Jacobians) against
-scipy.optimize.least_squares with a finite-difference Jacobian, on the same problem, in one run.
+scipy.optimize.least_squares on the same problem, in one run: with a finite-difference Jacobian (what a
+user without JAX has), and with the same sparse probe Jacobian (trf, x_scale="jac", tr_solver="lsmr":
+the fair comparison of the optimisers alone).
 
 The problem: one ukc of a synthetic KCS campaign (2 % noise), every table value, eta and delta0 free
 (the "joint" schedule: one Levenberg-Marquardt run), the same reparameterised residual vector, the
@@ -12,7 +14,7 @@ never gets there its final loss and total time are printed and the ratio is a lo
 printed: the cost of one reverse-mode gradient of the loss, and of one forward-mode Jacobian,
 relative to one loss evaluation.
 
-Run:  python benchmarks/bench_fit.py [--size small|paper] [--start ship|null] [--method trf|lm]
+Run:  python benchmarks/bench_fit.py [--size small|paper] [--start ship|null] [--method trf|lm] [--jacobian 2-point|probe|both]
 """
 
 import argparse
@@ -33,6 +35,7 @@ def main(argv=None):
     ap.add_argument("--method", default="trf", choices=["trf", "lm"])
     ap.add_argument("--ukc", type=float, default=1.0)
     ap.add_argument("--scipy-limit", type=float, default=600.0, help="stop scipy after this many seconds")
+    ap.add_argument("--jacobian", default="both", choices=["2-point", "probe", "both"], help="scipy's Jacobian")
     args = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
@@ -74,7 +77,7 @@ def main(argv=None):
         table = cal.wake_from_thrust(ship, sub, c0.w_T, smoothness=0.01)[0]
         c0 = rj.Coefficients(w_T=table, longitudinal=c0.longitudinal, lateral=c0.lateral, torque=c0.torque)
     names = problem.names
-    free = ~problem.index.matches(["torque.c_P_alpha", "torque.F_Q_eps"])
+    free = ~problem.index.matches(["torque.c_P_alpha", "torque.F_Q_eps", "swirl"])  # as fit_ukc frees them
     if res.wake["source"].startswith("thrust"):
         wi = problem.index("w_T")
         free[wi[res.wake["identified"]]] = False
@@ -98,31 +101,42 @@ def main(argv=None):
         return r
 
     fun(z_all[idx])  # compile outside the timing (a favour to scipy)
-    trace.clear()
-    t_start[0] = time.perf_counter()
-    scipy_opts = dict(jac="2-point", method=args.method, x_scale="jac", max_nfev=200000, xtol=1e-12, ftol=1e-12)
-    try:
-        out = least_squares(fun, z_all[idx], **scipy_opts)
-        loss_sp, nfev, note = float(np.sum(out.fun**2)), out.nfev, ""
-    except TimeoutError:
-        loss_sp, nfev, note = min(ls for _, ls in trace), len(trace), f" (stopped at the {args.scipy_limit:g} s limit)"
-    t_sp = time.perf_counter() - t_start[0]
-    reached = [t for t, ls in trace if ls <= target * (1 + 1e-6)]
-    print(
-        f"scipy least_squares ({args.method}, 2-point): final loss {loss_sp:.8g}, {nfev} residual evaluations, "
-        f"{t_sp:.2f} s{note}; start loss {loss0:.6g}"
-    )
-    if reached:
+    problem.set_pattern(pts, free)
+
+    def probe_jac(y):
+        z = z_all.copy()
+        z[idx] = y
+        return problem.jacobian_sparse(jnp.asarray(z), *args_j)[:, idx]
+
+    probe_jac(z_all[idx])  # compiled outside the timing too
+    runs = {
+        "2-point": dict(jac="2-point", method=args.method, x_scale="jac"),
+        "probe Jacobian, lsmr": dict(jac=probe_jac, method="trf", x_scale="jac", tr_solver="lsmr"),
+    }
+    for label, opts in runs.items():
+        if args.jacobian != "both" and not label.startswith(args.jacobian):
+            continue
+        trace.clear()
+        t_start[0] = time.perf_counter()
+        try:
+            out = least_squares(fun, z_all[idx], max_nfev=200000, xtol=1e-12, ftol=1e-12, **opts)
+            loss_sp, nfev, note = float(np.sum(out.fun**2)), out.nfev, ""
+        except TimeoutError:
+            loss_sp, nfev, note = min(ls for _, ls in trace), len(trace), f" (stopped at the {args.scipy_limit:g} s limit)"
+        t_sp = time.perf_counter() - t_start[0]
+        reached = [t for t, ls in trace if ls <= target * (1 + 1e-6)]
         print(
-            f"time to rudderjax's loss, optimiser loops: scipy {reached[0]:.2f} s, rudderjax {t_rj:.3f} s -> ratio "
-            f"{reached[0] / t_rj:.1f}x; against the whole fit_ukc {reached[0] / t_fit:.1f}x compiled, "
-            f"{reached[0] / t_cold:.2f}x on its first call (compilation included)"
+            f"scipy least_squares ({opts['method']}, {label}): final loss {loss_sp:.8g}, {nfev} residual evaluations, "
+            f"{t_sp:.2f} s{note}; start loss {loss0:.6g}"
         )
-    else:
-        print(
-            f"scipy never reached rudderjax's loss; ratio > {t_sp / t_rj:.1f}x (scipy's whole run / rudderjax), "
-            f"> {t_sp / t_cold:.1f}x against rudderjax's first call"
-        )
+        if reached:
+            print(
+                f"  time to rudderjax's loss, optimiser loops: scipy {reached[0]:.3f} s, rudderjax {t_rj:.3f} s -> ratio "
+                f"{reached[0] / t_rj:.1f}x; against the whole fit_ukc {reached[0] / t_fit:.1f}x compiled, "
+                f"{reached[0] / t_cold:.2f}x on its first call (compilation included)"
+            )
+        else:
+            print(f"  scipy never reached rudderjax's loss; ratio > {t_sp / t_rj:.1f}x (scipy's whole run / rudderjax)")
 
     # gradient and Jacobian cost relative to one loss evaluation
     z = jnp.asarray(problem.inverse(res.theta))

@@ -49,10 +49,13 @@ print(len(campaign), "samples in", len(set(campaign.test_id.tolist())), "tests;"
 # One coefficient set per under-keel clearance. Whole tests (not single samples) are held out, so the
 # held-out statistics say how the model predicts a test it has not seen. Each fit is started twice
 # (here from the plain model and from the ship's own set); the same final loss from both says the
-# optimiser did not stop in a local minimum.
+# optimiser did not stop in a local minimum. This notebook fits every table value (the "graduated"
+# schedule: the campaign is large and clean); the default schedule, "growth", starts from the plain
+# model and adds only the effects that cross-validation supports, the choice for a small real campaign
+# (docs/guides/calibration.md).
 
 # %%
-fit = rj.fit_campaign(ship, campaign, start="null", progress=print)
+fit = rj.fit_campaign(ship, campaign, start="null", schedule="graduated", progress=print)
 for split, stats in (("fitting samples", fit.stats_fit), ("held-out tests", fit.stats_heldout)):
     print(f"\n{split}:  component  slope   intercept    R^2      rmse")
     for k, s in stats.items():

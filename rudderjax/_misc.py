@@ -8,6 +8,7 @@ NaN even though its value is discarded (the "double-where" trick, as in jax-md
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 __all__ = ["safe_sqrt", "signed_sqrt", "signed_square", "safe_norm", "safe_atan2", "wrap_angle"]
@@ -38,9 +39,32 @@ def signed_sqrt(x):
     return jnp.where(nonzero, jnp.sign(x) * jnp.sqrt(jnp.where(nonzero, jnp.abs(x), 1.0)), 0.0)
 
 
+def _underflow_scale(m):
+    """A power of two ``s`` for magnitudes ``m >= 0``: exactly 1 where ``m * m`` is a normal number, and
+    about ``1 / m`` where it would underflow (``m`` below 2^-408, about 1e-123, in float64; 2^-50 in float32).
+
+    Multiplying by a power of two is exact, so ``(a s) / (b s) == a / b`` and ``sqrt((a s)^2) / s == |a|``
+    bit for bit. Where the squares would underflow to 0 (XLA on a CPU also flushes subnormals to 0), their
+    reverse-mode derivatives such as ``-a / b**2`` are inf or NaN; scaled to about 1 they are not, and the
+    chain rule's factors stay normal numbers.
+    """
+    fi = jnp.finfo(jnp.result_type(m))
+    small = m < 2.0 ** int(0.4 * fi.minexp)
+    _, exponent = jnp.frexp(jnp.where(small, m, 1.0))
+    one = jnp.ones_like(m)
+    return jax.lax.stop_gradient(jnp.where(small, jnp.ldexp(one, -exponent), one))
+
+
 def safe_norm(x, y):
-    """``sqrt(x**2 + y**2)``, 0 with zero gradient at the origin (u = n = 0, V_R = 0)."""
-    return safe_sqrt(x * x + y * y)
+    """``sqrt(x**2 + y**2)``, 0 with zero gradient at the origin (u = n = 0, V_R = 0).
+
+    Inputs so small that their squares underflow are rescaled by a power of two first
+    (:func:`_underflow_scale`), so that the value and the gradient stay right and finite there.
+    """
+    s = _underflow_scale(jnp.maximum(jnp.abs(x), jnp.abs(y)))
+    xs, ys = x * s, y * s
+    # two branches, so that a normal-sized case is the plain expression, op for op (its gradient too)
+    return jnp.where(s == 1, safe_sqrt(x * x + y * y), safe_sqrt(xs * xs + ys * ys) / s)
 
 
 # Cephes atan (S. L. Moshier): atan(x) = x + x^3 P(x^2)/Q(x^2) on [0, 0.66], relative error ~1e-16.
@@ -72,14 +96,8 @@ def _atan_unit(t):
     return jnp.where(big, 0.25 * jnp.pi + r, r)
 
 
-def safe_atan2(y, x):
-    """Four-quadrant ``arctan2(y, x)`` in [-pi, pi]; 0 with zero gradient at ``x = y = 0``.
-
-    Evaluated with octant reduction and the Cephes rational approximation of atan (within 5e-16 of
-    numpy's arctan2; about 9x faster than XLA's float64 arctan2 on a CPU, which calls libm per
-    element). The sign of a zero ``y`` is respected (``arctan2(-0., -1) = -pi``), as numpy does;
-    both ends of the range are the same direction and every table in the package is periodic.
-    """
+def _atan2(y, x):
+    """The Cephes four-quadrant atan2 of :func:`safe_atan2` (its value, and its derivative off the underflow range)."""
     # |x|, |y| through signbit, so that the derivative at -0 has the right sign (d|y|/dy = -1 there)
     ax = jnp.where(jnp.signbit(x), -x, x)
     ay = jnp.where(jnp.signbit(y), -y, y)
@@ -92,6 +110,35 @@ def safe_atan2(y, x):
     a = jnp.where(steep, 0.5 * jnp.pi - a, a)
     a = jnp.where(x < 0, jnp.pi - a, a)
     return jnp.where(jnp.signbit(y), -a, a)
+
+
+@jax.custom_jvp
+def safe_atan2(y, x):
+    """Four-quadrant ``arctan2(y, x)`` in [-pi, pi]; 0 with zero gradient at ``x = y = 0``.
+
+    Evaluated with octant reduction and the Cephes rational approximation of atan (within 5e-16 of
+    numpy's arctan2; about 9x faster than XLA's float64 arctan2 on a CPU, which calls libm per
+    element). The sign of a zero ``y`` is respected (``arctan2(-0., -1) = -pi``), as numpy does;
+    both ends of the range are the same direction and every table in the package is periodic.
+
+    The derivative is that of the same expression, except where ``x`` and ``y`` are so small that
+    their squares underflow (below about 1e-123 in float64): there the derivative of ``mn / mx`` would
+    be inf or NaN, and it is taken on the pair rescaled by a power of two (:func:`_underflow_scale`,
+    the same angle) instead. The value itself is computed as without that rule, bit for bit.
+    """
+    return _atan2(y, x)
+
+
+@safe_atan2.defjvp
+def _safe_atan2_jvp(primals, tangents):
+    y, x = jnp.broadcast_arrays(*(jnp.asarray(p, jnp.result_type(*primals, float)) for p in primals))
+    ty, tx = (jnp.broadcast_to(jnp.asarray(t, y.dtype), y.shape) for t in tangents)
+    s = _underflow_scale(jnp.maximum(jnp.abs(x), jnp.abs(y)))
+    small = s != 1
+    # double where: each branch sees inputs where its derivative is finite
+    value, plain = jax.jvp(_atan2, (jnp.where(small, 1.0, y), jnp.where(small, 1.0, x)), (ty, tx))
+    _, scaled = jax.jvp(lambda a, b: _atan2(a * s, b * s), (jnp.where(small, y, 1.0), jnp.where(small, x, 1.0)), (ty, tx))
+    return _atan2(y, x), jnp.where(small, scaled, plain)
 
 
 def wrap_angle(x):

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import InputError
+from .io import InputError, parse_number, read_csv_rows, resolve_path
 
 __all__ = ["Campaign", "CampaignWarning", "load_campaign", "write_campaign", "REQUIRED", "FORCES"]
 
@@ -135,14 +135,8 @@ def _read_rows(path: Path):
                     cells.append(str(value))
             rows.append((i, cells))
         return header, rows
-    with path.open(newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = next(reader)
-        except StopIteration:
-            raise InputError(f"{path}: empty file (no header row)") from None
-        rows = [(i, row) for i, row in enumerate(reader, start=2) if row and any(c.strip() for c in row)]
-    return [h.strip() for h in header], rows
+    header, rows, _ = read_csv_rows(path)
+    return header, rows
 
 
 def load_campaign(path) -> Campaign:
@@ -151,13 +145,16 @@ def load_campaign(path) -> Campaign:
     Raises:
         InputError: naming the file, the line and the column, for: a missing required column, a
             non-numeric or NaN value, an empty file, a duplicated (test_id, sample) row (or a row
-            repeated exactly, without a ``sample`` column), an ``ukc`` outside (0, 10], a force column
-            whose measured values are all zero.
+            repeated exactly, without a ``sample`` column), an ``ukc`` outside (0, 10], a ``delta``
+            outside [-180, 180] deg, a ``sample`` that is not a whole number >= 0, a test whose rows have
+            different ``ukc`` values, a force or ``T_P`` column whose measured values are all zero. The
+            text may be UTF-8 (with or without a byte-order mark) or UTF-16 with one; the delimiter a
+            comma, a tab or a semicolon (read from the header).
     Warns:
         CampaignWarning: a ``delta`` column that looks like radians (every |delta| <= 0.62, i.e. 35 deg
-            in radians, with non-integer values).
+            in radians, with non-integer values); an ``n`` column that looks like rpm (|n| > 60 1/s).
     """
-    path = Path(path)
+    path = resolve_path(str(path), None)  # builtin:NAME is a file of the package data (e.g. builtin:examples/...)
     if not path.is_file():
         raise InputError(f"{path}: file not found")
     header, rows = _read_rows(path)
@@ -191,7 +188,7 @@ def load_campaign(path) -> Campaign:
                 arr[i] = np.nan  # not measured
                 continue
             try:
-                value = float(cell)
+                value = parse_number(cell)
             except ValueError:
                 raise InputError(f"{path}, line {line}, column {k!r}: not a number: {cell!r}") from None
             if not math.isfinite(value):
@@ -209,8 +206,11 @@ def load_campaign(path) -> Campaign:
         raise InputError(f"{path}, line {lines[i]}, column 'ukc': {ukc[i]:g} is outside (0, 10] (a fraction of the draft)")
     test_id = np.asarray(text["test_id"], dtype=str)
     _check_duplicates(path, header, rows, test_id, optional.get("sample"), lines)
-    for k in FORCES:
-        f = numeric[k]
+    _check_ranges(path, numeric, optional, lines, test_id)
+    for k in (*FORCES, "T_P"):
+        f = numeric[k] if k in numeric else optional.get(k)
+        if f is None:
+            continue
         measured = np.isfinite(f)
         if measured.any() and np.all(f[measured] == 0):
             raise InputError(
@@ -236,6 +236,39 @@ def load_campaign(path) -> Campaign:
         source=str(path),
         lines=lines,
     )
+
+
+def _check_ranges(path, numeric, optional, lines, test_id):
+    """Values that cannot be right: an error naming the line and the column (a warning where they could)."""
+    delta = numeric["delta"]
+    bad = np.flatnonzero(np.abs(delta) > 180.0)
+    if bad.size:
+        i = bad[0]
+        raise InputError(f"{path}, line {lines[i]}, column 'delta': {delta[i]:g} is outside [-180, 180] deg")
+    sample = optional.get("sample")
+    if sample is not None:
+        bad = np.flatnonzero((sample < 0) | (sample != np.round(sample)))
+        if bad.size:
+            i = bad[0]
+            raise InputError(f"{path}, line {lines[i]}, column 'sample': {sample[i]:g} is not a whole number >= 0")
+    ukc = numeric["ukc"]
+    first = {}
+    for i, (t, u) in enumerate(zip(test_id.tolist(), ukc.tolist())):
+        j = first.setdefault(t, i)
+        if ukc[j] != u:
+            raise InputError(
+                f"{path}, line {lines[i]}, column 'ukc': test {t!r} has ukc {u:g} here and {ukc[j]:g} at line {lines[j]} "
+                "(one test runs at one under-keel clearance)"
+            )
+    n = numeric["n"]
+    if np.any(np.abs(n) > 60.0):
+        i = int(np.argmax(np.abs(n)))
+        warnings.warn(
+            f"{path}, column 'n': |n| up to {abs(n[i]):g} 1/s (line {lines[i]}); n is in revolutions per second, "
+            "this looks like rpm",
+            CampaignWarning,
+            stacklevel=3,
+        )
 
 
 def _check_duplicates(path, header, rows, test_id, sample, lines):

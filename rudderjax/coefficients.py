@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import equinox as eqx
@@ -38,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .io import InputError
+from .io import InputError, read_text
 from .tables import Table
 
 __all__ = [
@@ -51,6 +52,7 @@ __all__ = [
     "UKC_LEVELS",
     "null_coefficients",
     "default_coefficients",
+    "TORQUE_DEFAULTS",
     "mirror_coefficients",
     "save_coefficients",
     "load_coefficients",
@@ -108,12 +110,16 @@ class Coefficients(eqx.Module):
         longitudinal: inflow coefficients used for F_X.
         lateral: inflow coefficients used for F_Y (and hence for the torque).
         torque: torque coefficients.
+        swirl: the jet-swirl coefficient [-] of the forward force of the slipstream's swirl on the
+            rudder, F_X,swirl = swirl 1/2 rho A_R q_jet (docs/model.md, "Jet swirl"); null 0 (the paper's
+            model), physically >= 0.
     """
 
     w_T: Table
     longitudinal: InflowCoefficients
     lateral: InflowCoefficients
     torque: TorqueCoefficients
+    swirl: jnp.ndarray = 0.0
 
 
 class CoefficientsByUKC(eqx.Module):
@@ -131,6 +137,41 @@ class CoefficientsByUKC(eqx.Module):
             if np.isclose(value, float(ukc)):
                 return s
         raise KeyError(f"no coefficient set for ukc = {ukc}; available: {list(self.ukc)}")
+
+    def at(self, ukc: float) -> Coefficients:
+        """The set at any under-keel clearance ukc > 0 (see :meth:`how`): a set of that ukc; between two
+        sets of the same structure (knots), every value interpolated linearly in ukc; otherwise (outside
+        the sets' range, e.g. deep water beyond the deepest set, or sets of other knots) the nearest set."""
+        kind, a, b, w = self._bracket(ukc)
+        if kind != "interpolated":
+            return self.sets[a]
+        return jax.tree_util.tree_map(lambda x, y: (1.0 - w) * x + w * y, self.sets[a], self.sets[b])
+
+    def how(self, ukc: float) -> str:
+        """How :meth:`at` makes the set of ``ukc``, in words (for reports and command-line notes)."""
+        kind, a, b, w = self._bracket(ukc)
+        if kind == "exact":
+            return f"the set of ukc {self.ukc[a]:g}"
+        if kind == "interpolated":
+            return f"interpolated between the sets of ukc {self.ukc[a]:g} and {self.ukc[b]:g} (weight {w:.3g} on {self.ukc[b]:g})"
+        return f"the set of the nearest ukc, {self.ukc[a]:g} (no set for ukc {float(ukc):g})"
+
+    def _bracket(self, ukc: float):
+        u = float(ukc)
+        if not (np.isfinite(u) and u > 0):
+            raise ValueError(f"ukc must be a finite number > 0, got {ukc!r}")
+        levels = np.asarray(self.ukc, float)
+        exact = np.flatnonzero(np.isclose(levels, u))
+        if exact.size:
+            return "exact", int(exact[0]), None, 0.0
+        below, above = np.flatnonzero(levels < u), np.flatnonzero(levels > u)
+        if below.size and above.size:
+            a = int(below[np.argmax(levels[below])])
+            b = int(above[np.argmin(levels[above])])
+            same = jax.tree_util.tree_structure(self.sets[a]) == jax.tree_util.tree_structure(self.sets[b])
+            if same:
+                return "interpolated", a, b, float((u - levels[a]) / (levels[b] - levels[a]))
+        return "nearest", int(np.argmin(np.abs(levels - u))), None, 0.0
 
     def replace(self, ukc: float, coefficients: Coefficients) -> CoefficientsByUKC:
         sets = tuple(coefficients if np.isclose(v, ukc) else s for v, s in zip(self.ukc, self.sets))
@@ -188,10 +229,36 @@ def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: f
         longitudinal=inflow,
         lateral=inflow,
         torque=TorqueCoefficients(c_P_eps=zero, c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero),
+        swirl=np.asarray(0.0),
     )
 
 
-def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_MMG) -> CoefficientsByUKC:
+#: The named default torque sets of :func:`default_coefficients`: "fig19b" (the default, calibrated to the
+#: paper's Fig. 19b) and "forward-shift" (the set of rudderjax 0.1.0: the forward shift alone, overbalanced).
+TORQUE_DEFAULTS = ("fig19b", "forward-shift")
+
+# The forward shift of the centre of pressure with propeller loading of 0.1.0 (sec. 5.1, Fig. 16), chords.
+_FORWARD_SHIFT = [(-180, 0.0), (-90, 0.0), (-45, -0.08), (-15, -0.12), (0, -0.15), (20, -0.10), (45, -0.05), (90, 0.0)]
+_FIG19B_STOCK = 0.14  # chords: the stock ahead of the open-water table's reference (quarter chord), calibrated
+_FIG19B_OFFSET = -0.009  # F_Q(beta) for |beta| <= 60 deg: the propeller's asymmetry torque, calibrated
+
+
+def _default_torque(name: str) -> TorqueCoefficients:
+    """The named default torque tables (:data:`TORQUE_DEFAULTS`; docs/data.md, "Default torque coefficients")."""
+    zero = _const(0.0)
+    if name == "forward-shift":
+        return TorqueCoefficients(
+            c_P_eps=_deg_table(_FORWARD_SHIFT, "c_P_eps"), c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero
+        )
+    if name != "fig19b":
+        raise ValueError(f"torque defaults must be one of {TORQUE_DEFAULTS}, got {name!r}")
+    c_P_eps = _deg_table([(e, _FIG19B_STOCK + v) for e, v in _FORWARD_SHIFT], "c_P_eps")
+    q = _FIG19B_OFFSET
+    F_Q_beta = _deg_table([(-180, 0.0), (-90, 0.0), (-60, q), (60, q), (90, 0.0)], "F_Q_beta")
+    return TorqueCoefficients(c_P_eps=c_P_eps, c_P_alpha=zero, F_Q_beta=F_Q_beta, F_Q_gamma=zero, F_Q_eps=zero)
+
+
+def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_MMG, torque: str = "fig19b") -> CoefficientsByUKC:
     """Illustrative four-quadrant defaults derived from first-quadrant MMG values.
 
     Derivation (docs/data.md, "Default coefficients and where they come from"):
@@ -209,10 +276,14 @@ def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_
       * k_Hr(gamma) = -2 l_R' k_Hv(gamma): matching (4.22) with the MMG v_R = -gamma_R (v + l_R' L r).
       * uplift(eps*): 1 except for a bump over -25 deg < eps* < 0 (vortex-ring region, sec. 4.4.2)
         peaking at 1.5 at eps* = -12.5 deg. Illustrative: the paper's Fig. 13 values are not given.
-      * c_P(eps*): forward shift of the centre of pressure with propeller loading (sec. 5.1, Fig. 16):
-        0 at eps* = 90 and -90 deg (no propeller action), -0.15 chord at bollard pull (eps* = 0),
-        0 in quadrants 2 and 3. Illustrative.
-      * F_Q(beta), F_Q(gamma), F_Q(eps*), c_P(alpha), delta0: null (0).
+      * torque (``torque``, :data:`TORQUE_DEFAULTS`), "fig19b" (default), calibrated to the paper's Fig. 19b
+        (a stable rudder at small angles ahead, the oil-pressure loss at -10 deg at the approach condition
+        ending at +7.5 deg): c_P(eps*) = 0.14 chord (the stock ahead of the open-water table's quarter
+        chord) plus the forward shift with propeller loading (sec. 5.1, Fig. 16: 0 at eps* = +-90 deg,
+        -0.15 chord at bollard pull, 0 in quadrants 2 and 3); F_Q(beta) = -0.009 for |beta| <= 60 deg
+        (0 beyond 90 deg and astern): the torque at delta = 0 of the single-screw propeller's asymmetry.
+        "forward-shift": the set of 0.1.0, the forward shift alone (overbalanced at small angles ahead).
+      * F_Q(gamma), F_Q(eps*), c_P(alpha), delta0: null (0).
     The same set is used for every ukc (the MMG values are deep-water values).
     """
     ahead = 1.0 - mmg.one_minus_wP
@@ -245,13 +316,8 @@ def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_
         k_Hr=k_Hr,
         uplift=uplift,
     )
-    c_P_eps = _deg_table(
-        [(-180, 0.0), (-90, 0.0), (-45, -0.08), (-15, -0.12), (0, -0.15), (20, -0.10), (45, -0.05), (90, 0.0)],
-        "c_P_eps",
-    )
-    zero = _const(0.0)
-    torque = TorqueCoefficients(c_P_eps=c_P_eps, c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero)
-    one = Coefficients(w_T=w_T, longitudinal=inflow, lateral=inflow, torque=torque)
+    torque = _default_torque(torque)
+    one = Coefficients(w_T=w_T, longitudinal=inflow, lateral=inflow, torque=torque, swirl=np.asarray(0.0))
     return CoefficientsByUKC(ukc=UKC_LEVELS, sets=tuple(one for _ in UKC_LEVELS))
 
 
@@ -289,7 +355,9 @@ def mirror_coefficients(c):
             shift=None if t.F_Q_eps.shift is None else -t.F_Q_eps.shift,
         ),
     )
-    return Coefficients(w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque)
+    return Coefficients(
+        w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque, swirl=c.swirl
+    )  # the swirl's forward force is the same on the mirrored side
 
 
 # ------------------------------------------------------------------------------------------
@@ -348,6 +416,9 @@ def _json_to_module(cls, doc, path, where):
     for f in dataclasses.fields(cls):
         sub = _FIELD_TYPES.get((cls, f.name))
         key = f.name + "_deg" if f.name in _SCALARS_DEG else f.name
+        if key not in doc and (cls, f.name) in _OPTIONAL_KEYS:
+            kwargs[f.name] = np.asarray(_OPTIONAL_KEYS[(cls, f.name)])  # absent: its null (files written before it existed)
+            continue
         if key not in doc:
             raise InputError(f"{path}: missing key {where}.{key}")
         if sub is not None:
@@ -363,6 +434,8 @@ def _json_to_module(cls, doc, path, where):
     return cls(**kwargs)
 
 
+_OPTIONAL_KEYS = {(Coefficients, "swirl"): 0.0}
+
 _FIELD_TYPES = {
     **{(InflowCoefficients, n): Table for n in ("K_m", "zeta", "k_Hv", "k_Hr", "uplift")},
     **{(TorqueCoefficients, n): Table for n in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps")},
@@ -373,17 +446,74 @@ _FIELD_TYPES = {
 }
 
 
+# Ranges of the coefficients a file may hold: (low, high, low included, high included, what it is). A value
+# outside is an error naming the key (these are the constraints of rudderjax.parameters.constrain, closed).
+_RANGES = {
+    "w_T": (-math.inf, 1.0, False, False, "the thrust wake fraction, eq. (4.2): w_T < 1"),
+    "K_m": (0.0, 1.0, True, True, "the jet contraction, eq. (4.18): 0 <= K_m <= 1"),
+    "zeta": (0.0, math.inf, False, False, "the wake ratio, eq. (4.19): zeta > 0"),
+    "eta": (0.0, 1.0, False, True, "the share of the rudder in the jet, eq. (4.21): 0 < eta <= 1"),
+    "k_Hv": (0.0, math.inf, True, False, "the flow straightening for drift, eq. (4.22): k_Hv >= 0"),
+    "k_Hr": (0.0, math.inf, True, False, "the flow straightening for yaw, eq. (4.22): k_Hr >= 0"),
+    "uplift": (0.0, math.inf, True, False, "the vortex-ring multiplier on K_m, sec. 4.4.3: uplift >= 0"),
+    "delta0": (-0.5 * math.pi, 0.5 * math.pi, True, True, "the neutral rudder angle, eq. (2.4): |delta0| <= 90 deg"),
+}
+
+
+def _check_ranges(c: Coefficients, path, where: str) -> None:
+    parts = [("w_T", c.w_T)]
+    for direction in ("longitudinal", "lateral"):
+        inflow = getattr(c, direction)
+        parts += [(f"{direction}.{f.name}", getattr(inflow, f.name)) for f in dataclasses.fields(inflow)]
+    for name, value in parts:
+        field = name.split(".")[-1]
+        if field not in _RANGES:
+            continue
+        low, high, low_in, high_in, what = _RANGES[field]
+        values = np.atleast_1d(np.asarray(value.values if isinstance(value, Table) else value, float))
+        bad = ~((values >= low if low_in else values > low) & (values <= high if high_in else values < high))
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            at = f" at {value.knots_deg()[i]:g} deg" if isinstance(value, Table) and values.size > 1 else ""
+            shown = f"{np.rad2deg(values[i]):g} deg" if field == "delta0" else f"{values[i]:g}"
+            key = f"{where}.{name}" + ("_deg" if field == "delta0" else "")
+            raise InputError(f"{path}: key {key}: {shown}{at} is out of range ({what})")
+
+
+def _no_duplicate_keys(pairs):
+    keys = [k for k, _ in pairs]
+    repeated = sorted({k for k in keys if keys.count(k) > 1})
+    if repeated:
+        raise _DuplicateKey(repeated[0])
+    return dict(pairs)
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
 def load_coefficients(path) -> CoefficientsByUKC:
-    """Read a coefficient file written by :func:`save_coefficients` (or by hand)."""
+    """Read a coefficient file written by :func:`save_coefficients` (or by hand).
+
+    Raises:
+        InputError: naming the file and the key, for: invalid JSON (with its line and column) or text that
+            is not UTF-8, a repeated key, a ``version`` other than 1, a ukc that is not a number in (0, 10]
+            or that repeats another (``"1"`` and ``"1.0"``), a missing, unknown or malformed key, and a
+            value out of its range (w_T < 1, 0 <= K_m <= 1, zeta > 0, 0 < eta <= 1, k_Hv, k_Hr, uplift >= 0,
+            |delta0| <= 90 deg).
+    """
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
+        doc = json.loads(read_text(path), object_pairs_hook=_no_duplicate_keys)
     except json.JSONDecodeError as e:
         raise InputError(f"{path}: not valid JSON (line {e.lineno}, column {e.colno}): {e.msg}") from None
+    except _DuplicateKey as e:
+        raise InputError(f"{path}: key {str(e)!r} appears twice in one table") from None
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
         raise InputError(f"{path}: key 'format' must be {_FORMAT!r}")
+    version = doc.get("version", 1)
+    if isinstance(version, bool) or version != 1:
+        raise InputError(f"{path}: key 'version' is {version!r}; this rudderjax reads version 1")
     if "ukc" not in doc or not isinstance(doc["ukc"], dict) or not doc["ukc"]:
         raise InputError(f"{path}: missing key 'ukc' (one coefficient set per under-keel clearance)")
     ukcs, sets = [], []
@@ -392,6 +522,13 @@ def load_coefficients(path) -> CoefficientsByUKC:
             u = float(key)
         except ValueError:
             raise InputError(f"{path}: key ukc.{key}: not a number") from None
+        if not (math.isfinite(u) and 0 < u <= 10):
+            raise InputError(f"{path}: key ukc.{key}: the under-keel clearance must be in (0, 10] (a fraction of the draft)")
+        same = [k for k, v in zip(doc["ukc"], ukcs) if np.isclose(v, u)]
+        if same:
+            raise InputError(f"{path}: key ukc.{key} is the same ukc as ukc.{same[0]}; give each ukc once")
         ukcs.append(u)
-        sets.append(_json_to_module(Coefficients, sub, path, f"ukc.{key}"))
+        c = _json_to_module(Coefficients, sub, path, f"ukc.{key}")
+        _check_ranges(c, path, f"ukc.{key}")
+        sets.append(c)
     return CoefficientsByUKC(ukc=tuple(ukcs), sets=tuple(sets))

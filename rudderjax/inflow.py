@@ -25,9 +25,18 @@ e.g. (4.8) (zeta + 1 - K_m) sin eps - (1 - K_m) sqrt(sin^2 eps + |C_T|) in Q2. T
 average reproduces both branches of each dominance condition (4.5)/(4.10): in Q2, when the propeller
 dominates (eta u_RP^2 >= (1 - eta) u_R0^2) (4.6) is sign(u_RP) sqrt(eta u_RP^2 + sign(u_RP)(1-eta) u_R0^2),
 which is ssqrt of the sum because u_R0 >= 0; otherwise (4.7) is sqrt(sign(u_RP) eta u_RP^2 + (1-eta) u_R0^2)
-and the sum is positive. Q4 is the same with u_R0 <= 0 ((4.11), (4.12)); in Q1 and Q3 both terms
-have one sign. ``tests/test_transcription.py`` checks this against a branch-by-branch transcription
-of the printed equations.
+and the sum is positive. Q4 is the same with u_R0 <= 0 ((4.11), (4.12)). In Q3 both terms have one
+sign (u_R0 <= 0 and u_RP <= u_R0).
+
+In Q1 the signed square departs from the printed (4.4), which squares u_RP, where u_RP < 0: the jet
+reverses at the rudder, which happens only when K_m > zeta and C_T < -sin^2(eps) [1 - (1 - zeta/K_m)^2]
+(a strongly windmilling propeller; not with the MMG-derived defaults, K_m = kappa zeta < zeta).
+There (4.4) counts the reversed jet as flow from ahead, so its u_R grows again as C_T falls further
+(a harder-braking propeller giving a faster inflow); the signed square keeps the jet's direction, as
+(4.6)/(4.7) and (4.11)/(4.12) do in Q2 and Q4, so u_R decreases monotonically with C_T. Both are
+continuous, and equal wherever u_RP >= 0 (docs/model.md, "Quadrant 1 with u_RP < 0").
+``tests/test_transcription.py`` checks the form against a branch-by-branch transcription of the
+printed equations, and the Q1 departure on both sides of its condition.
 
 Written without dividing by V_P, the expression is finite at u = n = 0 (u_R = 0), and the limits hold
 by construction: (4.14)/(9.25)/(9.31)/(9.49) u_R = (1 - w_R) u at n = 0 when C_T(+-90 deg) = 0, and
@@ -71,7 +80,9 @@ def inflow_components(u, n, *, D_P, w_T, zeta, K_m, C_T, uplift=1.0):
 def longitudinal_inflow(u, n, *, D_P, w_T, zeta, K_m, eta, C_T, uplift=1.0):
     """Longitudinal inflow velocity to the rudder u_R [m/s] in all four quadrants, eqs. (4.4)-(4.13).
 
-    All arguments broadcast against each other.
+    All arguments broadcast against each other. In Q1 this is (4.4) wherever the jet does not reverse at
+    the rudder (u_RP >= 0); where it does (K_m > zeta, C_T < -sin^2(eps) [1 - (1 - zeta/K_m)^2]) the jet
+    keeps its sign instead of being squared (a departure from the printed (4.4), module docstring).
 
     Args:
         u: surge velocity of the ship [m/s].

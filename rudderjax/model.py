@@ -13,9 +13,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from ._misc import signed_sqrt, signed_square
 from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients
 from .forces import FlowAtRudder, flow_at_rudder, rudder_force
-from .inflow import lateral_inflow, longitudinal_inflow
+from .inflow import inflow_components, lateral_inflow
 from .kinematics import apparent_loading_angle, drift_angle, loading_angle, yaw_angle
 from .ship import Ship, mirror_ship
 from .tables import evaluate_tables
@@ -71,9 +72,13 @@ class RudderForces(NamedTuple):
 
 
 def select_coefficients(coefficients, ukc=None) -> Coefficients:
-    """A :class:`Coefficients` from a set or a per-ukc collection (default ukc = 1.0)."""
+    """A :class:`Coefficients` from a set or a per-ukc collection (default ukc = 1.0).
+
+    Any ukc > 0 is accepted for a collection (:meth:`CoefficientsByUKC.at`): its own set, an
+    interpolation between the two sets around it, or the nearest set outside their range.
+    """
     if isinstance(coefficients, CoefficientsByUKC):
-        return coefficients[1.0 if ukc is None else ukc]
+        return coefficients.at(1.0 if ukc is None else ukc)
     if ukc is not None:
         raise ValueError("ukc given but the coefficients are a single set")
     return coefficients
@@ -119,7 +124,8 @@ def _stage_thrust(C_T_table, eps):
 
 def _inflow_velocities(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, C_T):
     """The inflow velocities ((u_R, v_R) of the longitudinal set, (u_R, v_R) of the lateral set):
-    u_R (4.4)-(4.13), v_R (4.22)."""
+    u_R (4.4)-(4.13), v_R (4.22); and the longitudinal set's jet pressure q_jet of the swirl term
+    (:func:`_swirl_force`)."""
     zeta = _pair(cx.zeta, cy.zeta, p.eps_star, principal=True)
     uplift = _pair(cx.uplift, cy.uplift, p.eps_star, principal=True)
     K_m = _pair(cx.K_m, cy.K_m, p.delta)
@@ -127,19 +133,50 @@ def _inflow_velocities(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients
     k_Hr = _pair(cx.k_Hr, cy.k_Hr, p.gamma, principal=True)
     out = []
     for j, c in enumerate((cx, cy)):
-        u_R = longitudinal_inflow(p.u, p.n, D_P=D_P, w_T=p.w_T, zeta=zeta[j], K_m=K_m[j], eta=c.eta, C_T=C_T, uplift=uplift[j])
+        u_R0, u_RP = inflow_components(p.u, p.n, D_P=D_P, w_T=p.w_T, zeta=zeta[j], K_m=K_m[j], C_T=C_T, uplift=uplift[j])
+        u_R = signed_sqrt(c.eta * signed_square(u_RP) + (1.0 - c.eta) * signed_square(u_R0))  # (4.4), longitudinal_inflow
         out.append((u_R, lateral_inflow(p.v, p.r, L_pp=L_pp, k_Hv=k_Hv[j], k_Hr=k_Hr[j])))
-    return tuple(out)
+        if j == 0:
+            q_jet = _jet_pressure(p.n, c.eta, u_R0, u_RP)
+    return out[0], out[1], q_jet
+
+
+def _jet_pressure(n, eta, u_R0, u_RP):
+    """q_jet = eta max(u_RP|u_RP| - u_R0|u_R0|, 0) for n > 0, else 0 [m^2/s^2]: the share of the rudder's
+    inflow dynamic pressure that the propeller's slipstream adds (the rudder behind a propeller
+    working ahead: quadrants 1 and 4), the measure of the slipstream's swirl in :func:`_swirl_force`."""
+    return jnp.where(n > 0, eta * jnp.maximum(signed_square(u_RP) - signed_square(u_R0), 0.0), 0.0)
+
+
+def _swirl_force(swirl, rho, A_R, q_jet):
+    """The forward force of the slipstream's swirl on the rudder [N], added to F_X (the jet-swirl effect).
+
+    The slipstream rotates: the part of the rudder in it meets the flow at a swirl angle phi, of
+    opposite sign above and below the propeller axis. The lift on each part, 1/2 rho (eta A_R / 2)
+    u_RP^2 C_L,alpha phi (perpendicular to the local flow), has the forward component lift x phi of the
+    same sign on both: in all 1/2 rho eta A_R u_RP^2 C_L,alpha phi^2, with no net lateral force. With
+    phi^2 = kappa_s^2 (1 - u_R0^2 / u_RP^2) (the swirl grows with the slipstream's acceleration, from
+    momentum theory with rotation: the swirl angle is the tangential over the axial induced velocity,
+    in a fixed ratio for a given propeller), this is
+
+        F_X,swirl = swirl x 1/2 rho A_R q_jet,   q_jet = eta (u_RP^2 - u_R0^2)   (n > 0),   swirl = C_L,alpha kappa_s^2
+
+    linear in the coefficient ``swirl`` (>= 0 physically; null 0: the model without it, exactly). It grows
+    with the propeller loading and vanishes without the propeller (u_RP = u_R0), as the forward rudder
+    force measured at delta = 0 behind a working propeller does (e.g. the HMRI KVLCC2 runs).
+    """
+    return swirl * (0.5 * rho * A_R) * q_jet
 
 
 def _flows(cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, velocities):
     """beta_R, V_R and alpha (2.3)-(2.6) of both sets from their inflow velocities."""
-    return tuple(flow_at_rudder(u_R, v_R, delta=p.delta, delta0=c.delta0) for (u_R, v_R), c in zip(velocities, (cx, cy)))
+    return tuple(flow_at_rudder(u_R, v_R, delta=p.delta, delta0=c.delta0) for (u_R, v_R), c in zip(velocities[:2], (cx, cy)))
 
 
 def _stage_inflow(L_pp, D_P, cx: InflowCoefficients, cy: InflowCoefficients, p: _Point, C_T):
-    """The inflow (u_R (4.4)-(4.13), v_R (4.22), beta_R, V_R, alpha) of both coefficient sets."""
-    return _flows(cx, cy, p, _inflow_velocities(L_pp, D_P, cx, cy, p, C_T))
+    """The inflow (u_R (4.4)-(4.13), v_R (4.22), beta_R, V_R, alpha) of both coefficient sets, and q_jet."""
+    velocities = _inflow_velocities(L_pp, D_P, cx, cy, p, C_T)
+    return (*_flows(cx, cy, p, velocities), velocities[2])
 
 
 def _stage_open_water(ow, alpha_x, alpha_y):
@@ -188,9 +225,10 @@ def _thrust_and_inflow(L_pp, D_P, C_T_table, cx, cy, p: _Point):
     return _stage_inflow(L_pp, D_P, cx, cy, p, _stage_thrust(C_T_table, p.eps))
 
 
-def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y):
+def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y, swirl, q_jet):
     ow_values = _stage_open_water(rudder.open_water, flow_x.alpha, flow_y.alpha)
-    return _stage_forces(hull, rudder, t, torque_model, p, flow_x, flow_y, ow_values)
+    F_X, F_Y, F_Q = _stage_forces(hull, rudder, t, torque_model, p, flow_x, flow_y, ow_values)
+    return F_X + _swirl_force(swirl, hull[0], rudder.A_R, q_jet), F_Y, F_Q
 
 
 def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_identity) -> RudderForces:
@@ -203,15 +241,15 @@ def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_
         raise ValueError(f"torque_model must be one of {TORQUE_MODELS}, got {torque_model!r}")
     L_pp, D_P = ship.L_pp, ship.propeller.D_P
     p = stage(_stage_kinematics)(L_pp, D_P, c.w_T, u, v, r, n, delta)
-    flow_x, flow_y = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
+    flow_x, flow_y, q_jet = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
     hull = (ship.rho, L_pp, D_P)
-    F_X, F_Y, F_Q = stage(_open_water_and_forces)(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y)
+    F_X, F_Y, F_Q = stage(_open_water_and_forces)(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, c.swirl, q_jet)
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 
 def model_inflow(ship: Ship, c: Coefficients, u, v, r, n, delta):
     """The model up to the inflow velocities: the operating points with their kinematics, and
-    ((u_R, v_R) longitudinal, (u_R, v_R) lateral). With :func:`model_forces`, :func:`evaluate`
+    ((u_R, v_R) longitudinal, (u_R, v_R) lateral, q_jet longitudinal). With :func:`model_forces`, :func:`evaluate`
     cut in two (tested: the same numbers); the calibration differentiates the parts apart."""
     L_pp, D_P = ship.L_pp, ship.propeller.D_P
     p = _stage_kinematics(L_pp, D_P, c.w_T, u, v, r, n, delta)
@@ -223,7 +261,7 @@ def model_forces(ship: Ship, c: Coefficients, p: _Point, velocities, torque_mode
     coefficients only through delta0 and the torque tables."""
     flow_x, flow_y = _flows(c.longitudinal, c.lateral, p, velocities)
     hull = (ship.rho, ship.L_pp, ship.propeller.D_P)
-    F_X, F_Y, F_Q = _open_water_and_forces(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y)
+    F_X, F_Y, F_Q = _open_water_and_forces(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, c.swirl, velocities[2])
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 

@@ -13,7 +13,8 @@ Constraints are a reparameterisation (as dynamax's ``parameters.py``): the optim
 unconstrained z, the model sees theta = :func:`constrain` (z):
 
     K_m, eta in (0, 1)      theta = sigmoid(z)
-    zeta, k_Hv, k_Hr > 0    theta = softplus(z)
+    zeta, k_Hv, k_Hr,
+    uplift > 0              theta = softplus(z)  (uplift: a multiplier on K_m, sec. 4.4.3)
     w_T < 1                 theta = 1 - softplus(z)
     others                  theta = z
 
@@ -54,7 +55,7 @@ __all__ = [
 SCALARS = ("eta", "delta0")
 FREE, UNIT_INTERVAL, POSITIVE, BELOW_ONE = 0, 1, 2, 3
 _UNIT_INTERVAL = ("K_m", "eta")
-_POSITIVE = ("zeta", "k_Hv", "k_Hr")
+_POSITIVE = ("zeta", "k_Hv", "k_Hr", "uplift")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,7 +64,7 @@ class Parameter:
 
     Attributes:
         coefficient: the coefficient it belongs to, as ``set.field`` (``"lateral.K_m"``,
-            ``"torque.F_Q_beta"``) or ``"w_T"``.
+            ``"torque.F_Q_beta"``), ``"w_T"`` or ``"swirl"``.
         knot: the knot angle [rad] of a table value; None for a scalar (eta, delta0).
     """
 
@@ -164,6 +165,7 @@ def _paths(c: Coefficients):
                 out.append((f"{direction}.{f.name}", lambda x, d=direction, n=f.name: getattr(getattr(x, d), n).values))
     for f in dataclasses.fields(TorqueCoefficients):
         out.append((f"torque.{f.name}", lambda x, n=f.name: getattr(x.torque, n).values))
+    out.append(("swirl", lambda x: x.swirl))
     return out
 
 

@@ -142,6 +142,22 @@ def captive_programme(ship: Ship, size: str = "paper"):
     return tests
 
 
+def _check_arguments(*, ukc, noise, seed, q4_oscillation, null):
+    for name, value in (("noise", noise), ("q4_oscillation", q4_oscillation)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
+    levels = np.atleast_1d(np.asarray(ukc, dtype=float))
+    if levels.size == 0 or not np.all(np.isfinite(levels) & (levels > 0)):
+        raise ValueError(f"ukc must be one or more finite numbers > 0, got {ukc!r}")
+    unknown = [name for name in null if name not in NULLABLE]
+    if unknown:
+        raise ValueError(f"unknown coefficient(s) {unknown} in null; choose from {list(NULLABLE)}")
+
+
 def generate_campaign(
     ship: Ship,
     truth=None,
@@ -165,7 +181,13 @@ def generate_campaign(
             of the jet-force scale 1/2 rho A_R (0.7 pi n D_P)^2 (0 = none).
         null: coefficient names set to their null value in the truth (see :data:`NULLABLE`).
         torque_model: "2.9", "5.3" or "5.12".
+
+    Raises:
+        ValueError: a noise or oscillation amplitude that is negative or not finite (NaN noise would
+            write a campaign whose forces are all "not measured"), a seed that is not a whole number
+            >= 0, an empty ukc list or a ukc that is not > 0, an unknown ``null`` name or ``size``.
     """
+    _check_arguments(ukc=ukc, noise=noise, seed=seed, q4_oscillation=q4_oscillation, null=null)
     truth = ship.coefficients if truth is None else truth
     rng = np.random.default_rng(seed)
     matrix = captive_programme(ship, size)

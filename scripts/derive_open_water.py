@@ -1,8 +1,11 @@
-"""Derive the built-in KCS open-water table (NACA 0018, aspect ratio 1.8) from section data.
+"""Derive the built-in open-water tables from section data: the KCS rudder (NACA 0018, aspect ratio 1.8,
+all-movable) and the KVLCC2 semi-balanced horn rudder (the same section and aspect ratio, with the
+horn's flap effectiveness, step 6).
 
 Run from the repository root:  python scripts/derive_open_water.py
 Reads  rudderjax/data/sheldahl-klimas/{naca0018_sk_m180to180.csv, sandia_cm_naca0012_0015_via_shipsim.csv}
-Writes rudderjax/data/kcs_rudder_naca0018_ar18.csv  (alpha_deg, C_L, C_D, c_P)
+Writes rudderjax/data/kcs_rudder_naca0018_ar18.csv and rudderjax/data/kvlcc2_horn_rudder_naca0018_ar18.csv
+(alpha_deg, C_L, C_D, c_P)
 
 The method (documented in docs/data.md, section "Open-water characteristics"):
 
@@ -27,6 +30,18 @@ The method (documented in docs/data.md, section "Open-water characteristics"):
    is blended to the thin-aerofoil limits c_P = 0 at 0 deg (quarter chord) and 0.5 at 180 deg
    (three-quarter chord).
 5. Symmetry: C_L odd, C_D and c_P even in alpha; resampled on a 1-deg grid -180..179 deg.
+6. Horn rudder (KVLCC2 only): the horn, fixed at delta = 0, stands ahead of the movable blade over
+   the upper part of the span, where the blade acts as a flap. Thin-aerofoil theory gives a flap of
+   chord fraction E the lift effectiveness tau = 1 - (theta - sin theta)/pi, cos theta = 1 - 2E; over
+   a span share h behind the horn the blade at angle alpha then works like an all-movable foil at
+   tau alpha, elsewhere at alpha, so the whole blade at k alpha with k = 1 - h (1 - tau). Assumed
+   from the SIMMAN 2014 KVLCC2 drawings' proportions (not given in the data file): h = 0.5, E = 0.7,
+   tau = 0.66, k = 0.83. Applied in attached flow with the weight w of step 2 (effective angle
+   alpha (1 - (1 - k) w)), not in separated flow (the blade's normal force at 90 deg is its own):
+   a lower lift slope and a stall delayed to about 1/k of the all-movable stall angle, as horn
+   rudders show in open-water tests (e.g. Molland & Turnock, Marine Rudders and Control Surfaces).
+   The stock position of the horn rudder is not in the data; c_P keeps the 0.25-chord stock of step 4
+   (the KVLCC2 campaign has no torque measured).
 """
 
 from __future__ import annotations
@@ -39,6 +54,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "rudderjax" / "data" / "sheldahl-klimas"
 OUT = ROOT / "rudderjax" / "data" / "kcs_rudder_naca0018_ar18.csv"
+OUT_HORN = ROOT / "rudderjax" / "data" / "kvlcc2_horn_rudder_naca0018_ar18.csv"
 
 AR = 1.8
 RE = 360000.0
@@ -72,7 +88,39 @@ def weight(alpha_deg):
     return np.cos(0.5 * np.pi * t) ** 2
 
 
+def horn_effectiveness(h=0.5, E=0.7):
+    """k = 1 - h (1 - tau(E)), tau the thin-aerofoil flap effectiveness (step 6)."""
+    theta = np.arccos(1.0 - 2.0 * E)
+    tau = 1.0 - (theta - np.sin(theta)) / np.pi
+    return 1.0 - h * (1.0 - tau), tau
+
+
+def horn_angle(alpha_deg, k):
+    """The all-movable foil's angle at which the horn rudder's blade at alpha_deg (0..180) works (step 6)."""
+    w = weight(alpha_deg)
+    factor = 1.0 - (1.0 - k) * w
+    return np.where(alpha_deg <= 90.0, alpha_deg * factor, 180.0 - (180.0 - alpha_deg) * factor)
+
+
 def main():
+    grid, CL, CD, CP = derive()
+    write(OUT, grid, CL, CD, CP, "KCS rudder open-water characteristics, NACA 0018, aspect ratio 1.8 (illustrative, derived).")
+    k, tau = horn_effectiveness()
+    a_eff = horn_angle(grid, k)
+    hCL, hCD, hCP = (np.interp(a_eff, grid, x) for x in (CL, CD, CP))
+    write(
+        OUT_HORN,
+        grid,
+        hCL,
+        hCD,
+        hCP,
+        f"KVLCC2 semi-balanced horn rudder, NACA 0018, aspect ratio 1.8, horn effectiveness k = {k:.3f} (tau = {tau:.3f}) "
+        "(illustrative, derived; step 6).",
+    )
+
+
+def derive():
+    """The all-movable NACA 0018, AR 1.8 curves on a 1-deg grid 0..180 deg (steps 1-4)."""
     a2, cl2, cd2 = load_section()
     # refine the 2-D data to 0.25 deg so that the mapped curve is smooth after resampling
     fine = np.arange(0.0, 180.0 + 1e-9, 0.25)
@@ -102,13 +150,17 @@ def main():
     CD = np.interp(grid, alpha3, cd3)
     CP = np.interp(grid, alpha3, cp)
     CL[0] = CL[-1] = 0.0
-    # mirror: C_L odd, C_D and c_P even; -180..179 deg
+    return grid, CL, CD, CP
+
+
+def write(out, grid, CL, CD, CP, title):
+    """Mirror (C_L odd, C_D and c_P even; -180..179 deg) and write the table."""
     full_a = np.concatenate([-grid[::-1], grid[1:-1]]) + 0.0
     full_cl = np.concatenate([-CL[::-1], CL[1:-1]])
     full_cd = np.concatenate([CD[::-1], CD[1:-1]])
     full_cp = np.concatenate([CP[::-1], CP[1:-1]])
-    with OUT.open("w", newline="") as fh:
-        fh.write("# KCS rudder open-water characteristics, NACA 0018, aspect ratio 1.8 (illustrative, derived).\n")
+    with out.open("w", newline="") as fh:
+        fh.write(f"# {title}\n")
         fh.write("# Derived by scripts/derive_open_water.py from Sheldahl & Klimas (1981) NACA 0018, Re 3.6e5,\n")
         fh.write("# lifting-line (Prandtl) + Viterna-Corrigan (1982) aspect-ratio corrections; c_P from NACA 0015\n")
         fh.write("# moment data (substitute). c_P: centre of pressure aft of the rudder stock in chords; stock at\n")
@@ -118,7 +170,7 @@ def main():
             fh.write("{:.0f},{:.5f},{:.5f},{:.5f}\n".format(*row))
     i = np.argmax(CL[:90])
     print(
-        f"wrote {OUT}: C_L,max = {CL[i]:.3f} at {grid[i]:.0f} deg; C_D(90) = {CD[90]:.3f}; "
+        f"wrote {out}: C_L,max = {CL[i]:.3f} at {grid[i]:.0f} deg; C_D(90) = {CD[90]:.3f}; "
         f"dC_L/dalpha(0) = {np.rad2deg(CL[2] - CL[0]) / 2:.2f} /rad; c_P(10,30,90,170) = "
         f"{CP[10]:.3f}, {CP[30]:.3f}, {CP[90]:.3f}, {CP[170]:.3f}"
     )

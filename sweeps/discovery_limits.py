@@ -2,7 +2,7 @@
 
 For every effect of the library, synthetic campaigns (small programme, 2 % noise, KCS, ukc 1.0) are
 generated from the plain model with that effect present at amplitudes AMPLITUDES (1 = the effect's
-nominal example, rudderjax.discovery.effects), for SEEDS; the workflow runs on each. An effect counts as
+nominal example, rudderjax.effects), for SEEDS; the workflow runs on each. An effect counts as
 detected at an amplitude when it is the first effect named for every seed. Controls (noise only) over
 CONTROL_SEEDS give the false-alarm rate (the share of controls in which anything is named).
 

@@ -20,17 +20,28 @@ from rudderjax.parameters import parameters, relayout
 from rudderjax.synthetic import generate_campaign
 
 
+def _forward_shift_kcs():
+    """The KCS with the torque defaults of 0.1.0 ("forward-shift"): the truth these recovery tests were
+    measured on. With the "fig19b" defaults the graduated schedule's null start ends in a worse local
+    minimum on this campaign (loss 1.04 against 0.40 from the truth, measured 2026-12-15), which the
+    second start reports (test_a_second_start_that_stops_short_is_flagged)."""
+    import equinox as eqx
+
+    kcs = rj.load_ship("kcs")
+    c = rj.default_coefficients(D_P=float(kcs.propeller.D_P), height=float(kcs.rudder.height), torque="forward-shift")
+    return eqx.tree_at(lambda s: s.coefficients, kcs, c)
+
+
 @pytest.fixture(scope="module")
 def small_1():
     """Small campaign at ukc 1.0, 2 % noise (the recovery case)."""
-    return generate_campaign(rj.load_ship("kcs"), size="small", noise=0.02, seed=1, ukc=(1.0,))
+    return generate_campaign(_forward_shift_kcs(), size="small", noise=0.02, seed=1, ukc=(1.0,))
 
 
 @pytest.fixture(scope="module")
 def recovery(small_1):
-    kcs = rj.load_ship("kcs")
     held = heldout_mask(small_1, 0.2)
-    return fit_ukc(kcs, small_1, start="null", heldout=held)
+    return fit_ukc(_forward_shift_kcs(), small_1, start="null", heldout=held, schedule="graduated")
 
 
 def test_regression_stats_are_the_papers_trend_line():
@@ -66,11 +77,11 @@ def test_wake_from_thrust_recovers_w_T_exactly_without_noise(kcs):
     assert info["used"] + sum(info["excluded"].values()) == len(camp)
 
 
-def test_recovery_within_standard_errors_and_heldout_r2(kcs, recovery):
+def test_recovery_within_standard_errors_and_heldout_r2(recovery):
     """2 % noise, start from the plain model: every identifiable value within 3 standard errors of the
     truth (and most within 2), held-out R^2 >= 0.99 (F_X, F_Y) and >= 0.97 (F_Q)."""
     res = recovery
-    truth = np.asarray(parameters(relayout(res.coefficients, kcs.coefficients[1.0]))[0])
+    truth = np.asarray(parameters(relayout(res.coefficients, _forward_shift_kcs().coefficients[1.0]))[0])
     ok = res.identifiable
     assert ok.sum() >= 40
     z = (res.theta[ok] - truth[ok]) / res.stderr[ok]

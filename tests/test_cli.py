@@ -21,7 +21,7 @@ def test_forcemap_cli_end_to_end(tmp_path, kcs):
     ds = xr.open_dataset(out / "forcemap.nc")
     assert set(ds.data_vars) >= {"F_X", "F_Y", "F_Q", "u_R", "alpha"}
     assert ds.F_Y.dims == ("delta", "eps_star") and ds.F_Y.shape == (15, 37)
-    assert ds.F_Y.attrs["units"] == "N" and ds.delta.attrs["units"] == "deg"
+    assert ds.F_Y.attrs["units"] == "N" and ds.delta.attrs["units"] == "degree"
     assert ds.attrs["ship"] == "kcs" and ds.attrs["rudderjax_version"] == rj.__version__
     json.loads(ds.attrs["coefficients_json"])
     # the file's numbers are the model's numbers at the file's own (u, n, delta)
@@ -86,3 +86,81 @@ def test_cli_reports_bad_ship_file(tmp_path, capsys):
 def test_console_script_is_installed():
     out = subprocess.run([sys.executable, "-m", "rudderjax", "--help"], capture_output=True, text=True, check=True)
     assert "forcemap" in out.stdout
+
+
+@pytest.fixture
+def no_cache(monkeypatch):
+    monkeypatch.setenv("RUDDERJAX_NO_CACHE", "1")  # tests never write into the user's cache folder
+
+
+def test_forcemap_files_follow_cf_and_open_alone(tmp_path, kcs, no_cache):
+    out = tmp_path / "fm"
+    argv = ["forcemap", "--out", str(out), "--delta-step", "10", "--eps-step", "30", "--nondimensional"]
+    argv += ["--null", "torque.c_P_eps"]
+    assert main(argv) == 0
+    with xr.open_dataset(out / "forcemap.nc") as ds:
+        a = ds.attrs
+        assert a["Conventions"] == "CF-1.10" and "rudderjax forcemap" in a["history"] and "rudderjax" in a["source"]
+        assert "Delefortrie" in a["references"] and "institution" not in a  # left to the user
+        assert a["ship_D_P_m"] == float(kcs.propeller.D_P) and a["ship_chord_m"] == float(kcs.rudder.chord)
+        assert a["null_coefficients"] == "torque.c_P_eps"
+        assert all(ds[k].attrs["units"] == "degree" for k in ("delta", "eps_star", "alpha", "beta_R", "eps_star_paper"))
+        assert {"u", "n"} <= set(ds.coords) and "chunk_done" not in ds.variables
+        q = 0.5 * a["ship_rho_kg_m3"] * a["ship_A_R_m2"] * a["V_ref_m_s"] ** 2
+        np.testing.assert_allclose(ds.C_Y.values, ds.F_Y.values / q, rtol=1e-15)
+        np.testing.assert_allclose(ds.C_Q.values, ds.F_Q.values / (q * a["ship_chord_m"]), rtol=1e-15)
+        # --null torque.c_P_eps: the torque is the plain (5.3) one without the loading term
+        null = rj.synthetic.with_null(kcs, kcs.coefficients, ["torque.c_P_eps"])
+        f = rj.rudder_forces(kcs, null, u=float(ds.u[2]), v=0.0, r=0.0, n=float(ds.n[2]), delta=float(ds.delta[1]))
+        assert float(ds.F_Q[1, 2]) == pytest.approx(float(f.F_Q), rel=1e-12)
+    # a second run into the same folder replaces the files whole
+    assert main(argv[:-2]) == 0
+    with xr.open_dataset(out / "forcemap.nc") as ds:
+        assert "null_coefficients" not in ds.attrs and "C_Y" in ds
+    assert sorted(p.name for p in out.iterdir()) == ["forcemap.nc", "forcemap.png"]
+
+
+def test_zarr_outputs_read_chunk_by_chunk(tmp_path, kcs, no_cache):
+    pytest.importorskip("zarr")
+    pytest.importorskip("dask")
+    assert main(["forcemap", "--out", str(tmp_path / "z"), "--delta-step", "10", "--eps-step", "30", "--format", "zarr"]) == 0
+    with xr.open_zarr(tmp_path / "z" / "forcemap.zarr") as ds:
+        assert ds.attrs["Conventions"] == "CF-1.10" and ds.F_Y.dims == ("delta", "eps_star")
+    from rudderjax.forcemap import force_map
+
+    axes = dict(delta=[-20.0, 0.0, 20.0], eps_star=np.arange(-180.0, 181.0, 30.0), beta=[0.0, 45.0])
+    streamed = force_map(kcs, **axes, chunk_points=20, out=tmp_path / "m.zarr", progress=False)
+    memory = force_map(kcs, **axes, progress=False)
+    assert streamed.F_Y.chunks is not None  # dask-backed, one dask chunk per stored chunk
+    np.testing.assert_array_equal(streamed.F_Y.values, memory.F_Y.values)
+    assert "chunk_done" not in streamed.variables and {"u", "v", "r", "n"} <= set(streamed.coords)
+
+
+def test_help_states_every_option_once(capsys):
+    import re
+
+    for command in ("forcemap", "sweep", "steer", "campaign", "fit", "discover"):
+        assert main([command, "--help"]) == 0
+        text = capsys.readouterr().out
+        assert "default: None" not in text and not re.search(r"\(default[^)]*\)\s*\(default", text), command
+        options = text.split("options:")[1]
+        blocks = re.split(r"\n  (?=-)", options)[1:]
+        for block in blocks:
+            flag, _, help_text = block.partition("  ")
+            assert help_text.strip() or "\n" in block.strip(), f"{command} {flag.split()[0]} has no help"
+    assert main(["steer", "--help"]) == 0
+    assert "Steering scenario file" in capsys.readouterr().out
+
+
+def test_compilation_cache_folder(monkeypatch, tmp_path):
+    from rudderjax.app.compilation_cache import cache_dir
+
+    monkeypatch.delenv("RUDDERJAX_NO_CACHE", raising=False)
+    monkeypatch.setenv("RUDDERJAX_CACHE_DIR", str(tmp_path / "c"))
+    assert cache_dir() == tmp_path / "c"
+    monkeypatch.delenv("RUDDERJAX_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    if sys.platform.startswith("linux"):
+        assert cache_dir() == tmp_path / "xdg" / "rudderjax" / "jax"
+    monkeypatch.setenv("RUDDERJAX_NO_CACHE", "1")
+    assert cache_dir() is None

@@ -50,8 +50,13 @@ def test_torque_sign_restoring_for_centre_of_pressure_aft_of_stock(kcs):
 
 
 def test_torque_forms(kcs):
-    """(5.3) adds c_P(eps*) and the drift/yaw terms; (5.12) replaces c_P(eps*) by c_P(alpha) and adds F_Q(eps*)."""
-    c = kcs.coefficients[1.0]
+    """(5.3) adds c_P(eps*) and the drift/yaw terms; (5.12) replaces c_P(eps*) by c_P(alpha) and adds F_Q(eps*).
+    Checked with the drift/yaw tables at zero (the default F_Q(beta) has an offset), so that (5.3) is (2.9)
+    plus the c_P(eps*) shift alone and (5.12) is (2.9)."""
+    import equinox as eqx
+
+    zero = rj.Table.constant(0.0)
+    c = eqx.tree_at(lambda x: (x.torque.F_Q_beta, x.torque.F_Q_gamma), kcs.coefficients[1.0], (zero, zero))
     u, v, r, n, d = 0.5, 0.05, 0.02, 4.0, 12.0
     f29 = rj.rudder_forces(kcs, c, u=u, v=v, r=r, n=n, delta=d, torque_model="2.9")
     f53 = rj.rudder_forces(kcs, c, u=u, v=v, r=r, n=n, delta=d, torque_model="5.3")

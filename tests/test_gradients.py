@@ -154,3 +154,73 @@ def test_finite_gradient_where_u_R_changes_sign(kcs):
     for n in (a, b):
         g = jax.grad(lambda nn: rj.rudder_forces(kcs, u=-0.3, v=0.0, r=0.0, n=nn, delta=5.0).F_Y)(n)
         assert np.isfinite(float(g))
+
+
+def _tiny_points(tiny):
+    """Operating points where some or all of u, v, r, n are +-tiny (their squares underflow), delta 10 deg."""
+    base = np.array([0.5, 0.02, 0.01, 5.0])
+    rows = []
+    for sign in (1.0, -1.0):
+        rows.append(np.full(4, sign * tiny))  # everything tiny: u = n = 0 in all but name
+        for k in range(4):
+            one = base.copy()
+            one[k] = sign * tiny
+            rows.append(one)
+            rest = np.full(4, sign * tiny)
+            rest[k] = base[k]
+            rows.append(rest)
+    return np.array(rows)
+
+
+_UNDERFLOW = r"""
+import sys, jax, numpy as np, jax.numpy as jnp
+if sys.argv[1] == "float64":
+    jax.config.update("jax_enable_x64", True)
+import rudderjax as rj
+from test_gradients import _tiny_points
+ship = rj.load_ship("kcs")
+c = rj.select_coefficients(ship.coefficients)
+pts = jnp.asarray(_tiny_points(float(sys.argv[2])))
+def forces(x):
+    f = rj.evaluate(ship, c, x[0], x[1], x[2], x[3], jnp.deg2rad(10.0))
+    return jnp.stack([f.F_X, f.F_Y, f.F_Q, f.u_R])
+values, jac = jax.vmap(forces)(pts), jax.vmap(jax.jacrev(forces))(pts)
+assert values.dtype == jac.dtype == jnp.dtype(sys.argv[1]), (values.dtype, jac.dtype)
+assert np.all(np.isfinite(np.asarray(values))), "values"
+bad = np.argwhere(~np.isfinite(np.asarray(jac)))
+assert bad.size == 0, f"non-finite gradients at {pts[bad[:, 0]]}"
+"""
+
+
+@pytest.mark.parametrize("dtype, tiny", [("float64", "1e-300"), ("float32", "1e-19")])
+def test_finite_gradients_where_squares_underflow(dtype, tiny):
+    """Inputs whose squares underflow (1e-300 in float64, 1e-19 in float32; the library's own dtype, x64 on
+    or off): values and the Jacobian with respect to u, v, r, n are finite."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).parent)}
+    out = subprocess.run([sys.executable, "-c", _UNDERFLOW, dtype, tiny], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+
+
+def test_angle_and_norm_gradients_stay_right_at_tiny_scales():
+    """atan2 and the norm are scale-free: at 2^-1000 (1e-301) the gradients are those at 1 times 2^1000."""
+    from rudderjax.forces import flow_at_rudder
+    from rudderjax.kinematics import drift_angle
+
+    tiny = 2.0**-1000
+    for y, x in ((1.0, 1.0), (-0.3, 0.8), (0.0, -1.0), (2.0, 0.0)):
+        g1 = np.array(jax.grad(drift_angle, argnums=(0, 1))(x, -y))
+        gt = np.array(jax.grad(drift_angle, argnums=(0, 1))(tiny * x, -tiny * y))
+        np.testing.assert_allclose(gt * tiny, g1, rtol=1e-12)
+        assert float(drift_angle(tiny * x, -tiny * y)) == float(drift_angle(x, -y))
+
+    def speed(u_R, v_R):
+        return flow_at_rudder(u_R, v_R, delta=0.0, delta0=0.0).V_R
+
+    for u_R, v_R in ((3e-300, 4e-300), (1e-160, -1e-160)):
+        assert float(speed(u_R, v_R)) == pytest.approx(np.hypot(u_R, v_R), rel=1e-14)
+        g = np.array(jax.grad(speed, argnums=(0, 1))(u_R, v_R))
+        np.testing.assert_allclose(g, np.array([u_R, v_R]) / np.hypot(u_R, v_R), rtol=1e-12)

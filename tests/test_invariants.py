@@ -46,15 +46,19 @@ def test_lift_perpendicular_drag_opposes_motion():
 
 
 def _symmetric(ship):
-    """KCS with symmetric flow straightening (the defaults' gamma_R+ != gamma_R- is a single-screw asymmetry)."""
+    """KCS with symmetric flow straightening and drift/yaw torque (the defaults' gamma_R+ != gamma_R- and
+    F_Q(beta) offset are single-screw asymmetries): k_Hv, k_Hr even, F_Q(beta), F_Q(gamma) odd."""
     c = ship.coefficients[1.0]
 
-    def sym(t):
+    def sym(t, *, odd=False):
         k = np.asarray(t.knots)
-        return rj.Table(knots=k, values=0.5 * (np.asarray(t(k)) + np.asarray(t.mirrored()(k))))
+        return rj.Table(knots=k, values=0.5 * (np.asarray(t(k)) + np.asarray(t.mirrored(odd=odd)(k))))
 
     lat = eqx.tree_at(lambda x: (x.k_Hv, x.k_Hr), c.lateral, (sym(c.lateral.k_Hv), sym(c.lateral.k_Hr)))
-    return rj.Coefficients(w_T=c.w_T, longitudinal=lat, lateral=lat, torque=c.torque)
+    torque = eqx.tree_at(
+        lambda x: (x.F_Q_beta, x.F_Q_gamma), c.torque, (sym(c.torque.F_Q_beta, odd=True), sym(c.torque.F_Q_gamma, odd=True))
+    )
+    return rj.Coefficients(w_T=c.w_T, longitudinal=lat, lateral=lat, torque=torque)
 
 
 def test_mirrored_inputs_give_mirrored_forces(kcs, rng):

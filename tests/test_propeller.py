@@ -1,4 +1,4 @@
-"""Propeller curves: the B-series check values, (4.1) = the series' thrust, the jet/drag split, K_T(J) tables."""
+"""Propeller curves: the B-series check values, (4.1) = the series' thrust, the jet/drag split and its forms, K_T(J) tables."""
 
 import csv
 from importlib import resources
@@ -6,10 +6,13 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from rudderjax.io import read_numeric_csv
+import rudderjax as rj
+from rudderjax.inflow import longitudinal_inflow
+from rudderjax.io import InputError, read_numeric_csv
 from rudderjax.propeller import (
     curve_from_eps_table,
     curve_from_kt_table,
+    drag_weight,
     load_thrust_curve,
     thrust,
     wageningen_ct_star,
@@ -98,3 +101,81 @@ def test_user_eps_table_and_spec_errors(tmp_path):
     with pytest.raises(ValueError, match="proxy"):
         load_thrust_curve(str(p))
     assert load_thrust_curve("kt.csv", base_dir=tmp_path, proxy="wageningen:B5-75:1.0").name.startswith("kt.csv")
+
+
+# ------------------------------------------------------------------ the n = 0 correction: its forms (issue 16)
+
+
+def _kp505(drag):
+    folder = resources.files("rudderjax") / "data" / "ships"
+    return load_thrust_curve(
+        "builtin:kcs-kp505-mmg/kp505_open_water_nmri_simman2008.csv", base_dir=folder, proxy="wageningen:B5-75:1.0", drag=drag
+    )
+
+
+@pytest.mark.parametrize("form", ["sin8", "window", "window:45", "none"])
+def test_each_drag_form_splits_the_measured_curve(form):
+    """The total is the measured curve whatever the form; the jet part is 0 at n = 0 (not for "none"),
+    continuous, and the measured one in the working range: to 2e-4 of C_drag (sin8) or exactly (window)."""
+    c = wageningen_curve("B5-75", 1.0, drag=form)
+    e_deg = np.arange(-180.0, 180.0, 0.01)
+    eps = np.deg2rad(e_deg)
+    total, jet = np.asarray(c.total(eps)), np.asarray(c(eps))
+    knots = np.deg2rad(np.arange(-180.0, 180.0, 0.5))  # the table's knots: the measured values there
+    np.testing.assert_allclose(np.asarray(c.total(knots)), wageningen_ct_star("B5-75", 1.0, knots), atol=1e-12)
+    at_rest = np.asarray(c(np.array([np.pi / 2, -np.pi / 2])))
+    if form == "none":
+        np.testing.assert_array_equal(jet, total)
+        assert np.all(np.abs(at_rest) > 0.7)  # the measured drag: C_T(+-90 deg) = -0.85, +0.76
+        return
+    np.testing.assert_allclose(at_rest, 0.0, atol=1e-12)
+    assert np.max(np.abs(np.diff(jet))) < 1e-3  # continuous: at most 1e-3 per 0.01 deg
+    working = (np.abs(e_deg) <= 20.0) | (np.abs(e_deg) >= 160.0)
+    drag = np.where(np.sin(eps) >= 0, float(c.drag_ahead), float(c.drag_astern))
+    if form == "sin8":
+        assert np.max(np.abs(jet - total)[working] / np.abs(drag[working])) < 2e-4
+    else:
+        width = 30.0 if form == "window" else 45.0
+        outside = np.abs(np.abs(e_deg) - 90.0) >= width
+        np.testing.assert_array_equal(jet[outside], total[outside])  # exactly the measured curve
+        for edge in (90.0 - width, 90.0 + width, -90.0 + width, -90.0 - width):  # C^1: no kink at the edges
+            w = np.asarray(drag_weight(np.deg2rad(edge + np.array([-0.01, 0.0, 0.01])), form))
+            assert np.max(np.abs(np.diff(w))) / np.deg2rad(0.01) < 0.05  # a kink would have a slope of order 1
+
+
+def test_drag_forms_in_the_inflow_and_the_ship_option(tmp_path):
+    """u_R with each form over the circle at the force map's V_ref (KCS defaults, delta = 10 deg): within
+    2e-4 of V_ref of the measured curve's u_R at |eps| < 20 deg; continuous through n = 0, where the
+    limit (4.14) u_R = (1 - w_R) u holds, except with "none", where u_R jumps."""
+    kcs = rj.load_ship("kcs")
+    c = kcs.coefficients[1.0].lateral
+    w_T_table = kcs.coefficients[1.0].w_T
+    D = float(kcs.propeller.D_P)
+    V = float(np.hypot(kcs.u_ref, 0.7 * np.pi * kcs.n_ref * D))
+    es = np.deg2rad(np.concatenate([np.linspace(-180.0, 180.0, 3601), [90 - 1e-6, 90 + 1e-6, -90 + 1e-6, -90 - 1e-6]]))
+    u, n = V * np.sin(es), V * np.cos(es) / (0.7 * np.pi * D)
+    w_T = np.asarray(w_T_table(es))
+    eps = np.arctan2((1 - w_T) * u, 0.7 * np.pi * n * D)
+    common = dict(D_P=D, w_T=w_T, zeta=np.asarray(c.zeta(es)), K_m=float(c.K_m(np.deg2rad(10.0))), eta=float(c.eta))
+    u_R = {f: np.asarray(longitudinal_inflow(u, n, C_T=np.asarray(_kp505(f)(eps)), uplift=np.asarray(c.uplift(es)), **common))
+           for f in ("none", "sin8", "window")}  # fmt: skip
+    working = np.abs(np.rad2deg(eps[:3601])) < 20.0
+    for f in ("sin8", "window"):
+        change = np.abs(u_R[f] - u_R["none"])[:3601]
+        assert np.max(change[working]) < 2e-4 * V
+        a, b, c_, d = u_R[f][3601:]
+        assert abs(a - b) < 1e-5 * V and abs(c_ - d) < 1e-5 * V  # continuous through n = 0 at +-90 deg
+        np.testing.assert_allclose([a, d], common["zeta"][3601:][[0, 3]] * (1 - w_T[3601:][[0, 3]]) * u[3601:][[0, 3]], rtol=1e-4)
+    assert np.max(np.abs(u_R["window"] - u_R["none"])[:3601][working]) == 0.0
+    a, b, c_, d = u_R["none"][3601:]
+    assert abs(a - b) > 0.05 * V and abs(c_ - d) > 0.05 * V  # the measured curve's jump at n = 0
+    text = (resources.files("rudderjax") / "data" / "ships" / "kcs.toml").read_text()
+    proxy = 'C_T_proxy = "wageningen:B5-75:1.0"'
+    p = tmp_path / "ship.toml"
+    for form in ("window", "window:45", "none", "sin8"):
+        p.write_text(text.replace(proxy, f'{proxy}\ndrag_correction = "{form}"'))
+        assert rj.load_ship(p).propeller.C_T.drag == form
+    for bad in ("sin9", "window:120", "window:x"):
+        p.write_text(text.replace(proxy, f'{proxy}\ndrag_correction = "{bad}"'))
+        with pytest.raises(InputError, match="propeller.drag_correction"):
+            rj.load_ship(p)

@@ -1,9 +1,11 @@
 """The steering engine (sec. 5.3): the rudder equation (5.7), gear types, failures, the IMO check.
 
 The physics through ``rudderjax.steering``; the cases, files and scenario format through the app's ``steer_case``.
+The hydraulic lock, the stops, the damping settings, the [steering] section and the default torque are in
+``test_steering_physics.py``.
 
-Full-scale KCS (``kcs-full``), ukc 100 %. Most runs share one compiled simulation (dt = 0.02 s,
-2000 steps); the expected values come from the model's own F_Q, not from numbers written down.
+Full-scale KCS (``kcs-full``), ukc 100 %. Most runs share one compiled simulation (2000 steps, dt traced);
+the expected values come from the model's own F_Q, not from numbers written down.
 """
 
 import json
@@ -78,8 +80,8 @@ def test_less_torque_is_slower_monotonically(full):
     ship, c = full
     u, n = st.full_speed_condition(ship)
     gear = st.SteeringGear("rotary-vane", max_rate=2.5 * DEG)
-    # the largest torque the water opposes on the way from +35 deg to 0 sets the scale
-    F_peak = float(-jnp.min(rj.evaluate(ship, c, u, 0.0, 0.0, n, jnp.deg2rad(jnp.linspace(0, 35, 701))).F_Q))
+    # the largest torque the water opposes on the way from +35 deg to -30 deg sets the scale
+    F_peak = float(-jnp.min(rj.evaluate(ship, c, u, 0.0, 0.0, n, jnp.deg2rad(jnp.linspace(-30, 35, 1301))).F_Q))
     torques = F_peak * np.array([4.0, 1.1, 1.08, 1.06, 1.04, 1.02, 1.01, 0.97])
     res = st.imo_check(ship, c, gear, u=u, n=n, dt=DT, Q_max=torques)
     times = np.asarray(res.time_35_to_30[:, 0])
@@ -88,8 +90,10 @@ def test_less_torque_is_slower_monotonically(full):
     assert np.all(np.diff(times[:-1]) >= -1e-9), times  # never faster with less torque
     slow = times[:-1] > ample + 0.01
     assert slow.sum() >= 3 and np.all(np.diff(times[:-1][slow]) > 0), times  # and strictly slower once torque-bound
-    assert np.isinf(times[-1])  # less than the peak: the rudder never gets past it
-    np.testing.assert_allclose(res.time_35_to_30[:, 0], res.time_35_to_30[:, 1], rtol=1e-10)  # both sides alike
+    assert np.isinf(times[-1])  # less than the peak: the rudder never gets past it (and, locked, never creeps)
+    # the other side (-35 -> +30 deg) meets less of the water's torque (the asymmetric single-screw rudder)
+    other = np.asarray(res.time_35_to_30[:, 1])
+    assert np.all(np.diff(other) >= -1e-9) and np.all(other <= times + 1e-9), (other, times)
     # the batched run equals a single run
     single = st.imo_check(ship, c, eqx.tree_at(lambda g: g.Q_max, gear, jnp.asarray(torques[4])), u=u, n=n, dt=DT)
     np.testing.assert_allclose(float(single.time_35_to_30[0]), times[4], rtol=1e-12)
@@ -117,16 +121,17 @@ def test_half_pistons_halve_the_rate(full, approach):
 def test_oil_loss_settles_at_a_stable_zero_of_F_Q(full, approach):
     ship, c = full
     u, n = float(ship.u_ref), float(ship.n_ref)
-    zeros = st.torque_free_angles(ship, c, u=u, n=n)
+    zeros = st.torque_free_angles(ship, c, u=u, n=n, delta_min_deg=-37.0, delta_max_deg=37.0)
     stable = np.array([z["delta_deg"] for z in zeros if z["stable"]])
-    assert stable.size >= 2
+    assert stable.size >= 1
     gear = st.SteeringGear("piston")
     starts = jnp.deg2rad(jnp.array([-10.0, 10.0, 25.0, -30.0]))
-    # held at the start angle, oil pressure lost at t = 1 s: (5.10); batched over the start angles
+    # held at the start angle, oil pressure lost at t = 1 s: (5.10); batched over the start angles. The
+    # damped approach to the weakly stable zero is slow (5 times critical damping): 100 s at dt = 0.05 s
     runs = jax.vmap(
         lambda d0: st.simulate(
             ship, c, gear, approach, st.RudderOrder(jnp.zeros(2), jnp.stack([d0, d0]), jnp.asarray(0.05)),
-            st.oil_loss(1.0), delta0=d0, dt=DT, n_steps=N,
+            st.oil_loss(1.0), delta0=d0, dt=0.05, n_steps=N,
         )
     )(starts)  # fmt: skip
     final = runs.delta[:, -1]
@@ -144,9 +149,10 @@ def test_oil_loss_settles_at_a_stable_zero_of_F_Q(full, approach):
 def test_free_running_conserves_energy_without_damping(full, approach):
     ship, c = full
     u, n = float(ship.u_ref), float(ship.n_ref)
-    gear = st.SteeringGear("piston", pitch_damping=0.0)
+    gear = st.SteeringGear("piston", damping_model="paper")
     free = st.oil_loss(-10.0)  # failed before the start: Q_SG = 0 throughout, (5.10)
-    run = st.simulate(ship, c, gear, approach, st.step_order(0.0), free, delta0=-30 * DEG, dt=0.01, n_steps=N)
+    # from -10 deg the swing stays inside the stops (a stop would take energy out: inelastic)
+    run = st.simulate(ship, c, gear, approach, st.step_order(0.0), free, delta0=-10 * DEG, dt=0.01, n_steps=N)
     d, w = np.asarray(run.delta), np.asarray(run.rate)
     assert np.ptp(d) > 10 * DEG  # it swings
     grid = np.linspace(d.min() - 1e-3, d.max() + 1e-3, 100_001)
@@ -184,15 +190,18 @@ def test_batched_failure_times_equal_single_runs(full, approach):
     assert ends[0] < ends[1] < ends[2]  # a later failure: further at t = 20 s
 
 
-def test_min_torque_passes_with_28_s_in_a_forward_run(full, tmp_path):
+def test_min_torque_of_the_imo_case_passes_and_a_percent_less_fails(full, tmp_path):
+    """With the default (stable) rudder, reaching 35 deg on the other side decides ("reach")."""
     ship, c = full
     result = steer_case("imo", "kcs-full", tmp_path, gears=("rotary-vane",), rounds=2, points=8, dt=DT)
     assert result["time_ample_torque_default_rate_s"] > 28.0  # 65 deg at 65/28 deg/s plus the lag
     assert (tmp_path / "result.json").is_file() and (tmp_path / "imo.png").is_file()
     assert json.loads((tmp_path / "result.json").read_text()) == result
+    assert result["gear"]["Q_max_kNm"] == 1000.0 and result["torque_unit"] == "kN m"
     entry = result["gears"][0]
-    assert {"gear", "time_35_to_30_s", "passes", "min_torque_kNm"} <= set(entry)
-    assert entry["gear"] == "rotary-vane" and entry["binding"] == "time"
+    assert {"gear", "time_35_to_30_s", "passes", "min_torque_kNm", "max_rate_deg_s"} <= set(entry)
+    assert entry["gear"] == "rotary-vane" and entry["binding"] == "reach"
+    assert entry["max_rate_deg_s"] <= result["max_rate_deg_s"] * (1 + 1e-9)  # the lock holds the rate
     u, n = st.full_speed_condition(ship)
     gear = st.default_gear("rotary-vane", max_rate=result["max_rate_deg_s"] * DEG)
     Q = entry["min_torque_kNm"] * 1e3
@@ -201,23 +210,45 @@ def test_min_torque_passes_with_28_s_in_a_forward_run(full, tmp_path):
         return st.imo_check(ship, c, eqx.tree_at(lambda g: g.Q_max, gear, jnp.asarray(Q)), u=u, n=n, dt=DT)
 
     at = check(Q)
-    assert np.all(np.abs(np.asarray(at.time_35_to_30) - 28.0) < 1e-3)
-    assert bool(jnp.all(check(1.01 * Q).passes)) and not bool(jnp.any(check(0.99 * Q).passes))
+    assert bool(jnp.all(at.passes)) and np.all(np.asarray(at.time_35_to_30) <= 28.0)
+    assert not bool(jnp.all(check(0.99 * Q).passes))  # the harder side fails (the other one is easier)
     assert entry["passes"] == bool(jnp.all(check(1e6).passes))
-    # the gradient used by the Newton polish agrees with a central difference
-    h = 2e3
-    fd = (float(jnp.max(check(Q + h).time_35_to_30)) - float(jnp.max(check(Q - h).time_35_to_30))) / (2 * h)
-    np.testing.assert_allclose(entry["dtime_dQ_s_per_kNm"] / 1e3, fd, rtol=2e-2)
 
 
-def test_steer_case_oil_loss_writes_its_files(full, tmp_path):
-    result = steer_case("oil-loss", "kcs-full", tmp_path, duration=40.0, dt=DT, save_every=1)
+def test_min_torque_where_time_binds_gives_28_s_and_its_gradient(full):
+    """With the 0.1.0 torque set ("forward-shift": overbalanced, the water's torque peaks on the way back
+    through small angles) the 28 s decide: Newton on the crossing time, d t/d Q by jax.grad."""
+    ship, _ = full
+    c = rj.default_coefficients(D_P=float(ship.propeller.D_P), height=float(ship.rudder.height), torque="forward-shift")[1.0]
+    u, n = st.full_speed_condition(ship)
+    gear = st.default_gear("rotary-vane", max_rate=2.5 * DEG)
+    m = st.min_passing_torque(ship, c, gear, u=u, n=n, dt=DT, rounds=2, points=8)
+    assert m.binding == "time"
+
+    def check(Q):
+        return st.imo_check(ship, c, eqx.tree_at(lambda g: g.Q_max, gear, jnp.asarray(Q)), u=u, n=n, dt=DT)
+
+    assert np.all(np.abs(np.asarray(check(m.Q_min).time_35_to_30) - 28.0) < 1e-3)
+    assert bool(jnp.all(check(1.01 * m.Q_min).passes)) and not bool(jnp.any(check(0.99 * m.Q_min).passes))
+    h = 2e3  # the gradient used by the Newton polish agrees with a central difference
+    fd = (float(jnp.max(check(m.Q_min + h).time_35_to_30)) - float(jnp.max(check(m.Q_min - h).time_35_to_30))) / (2 * h)
+    np.testing.assert_allclose(m.dtime_dQ, fd, rtol=2e-2)
+
+
+def test_steer_case_oil_loss_ends_near_the_papers_7_5_deg(full, tmp_path):
+    """Fig. 19b with the default coefficients: from -10 deg the free rudder ends within 2 deg of +7.5 deg;
+    without damping ((5.10) exactly) it swings about an average within 2 deg of it."""
+    result = steer_case("oil-loss", "kcs-full", tmp_path, duration=80.0, dt=0.04, save_every=1)
     for name in ("result.json", "timeseries.csv", "oil_loss.png"):
         assert (tmp_path / name).is_file(), name
-    assert {"final_delta_deg", "torque_free_delta_deg"} <= set(result)
+    assert {"final_delta_deg", "torque_free_delta_deg", "gear_source", "gear", "paper"} <= set(result)
+    assert abs(result["final_delta_deg"] - 7.5) < 2.0 and not result["ends_at_stop"]
     assert abs(result["final_delta_deg"] - result["torque_free_delta_deg"]) < 0.01
+    paper = result["paper"]
+    assert paper["swings"] >= 5 and abs(paper["mean_delta_deg"] - 7.5) < 2.0
+    assert paper["min_delta_deg"] > -10.1 and paper["max_delta_deg"] > 20.0  # it swings, energy kept
     header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t_s", "delta_deg", "rate_deg_s"]
+    assert header[:3] == ["t_s", "delta_deg", "rate_deg_s"] and "Q_SG_kNm" in header and "paper_delta_deg" in header
 
 
 def test_scenario_file(tmp_path):

@@ -72,7 +72,7 @@ def test_chunked_equals_unchunked_and_streaming(kcs, grid, tmp_path):
         np.testing.assert_array_equal(streamed[k].values, grid[k].values)
     attrs = streamed.attrs
     assert attrs["ship"] == "kcs" and attrs["rudderjax_version"] == rj.__version__ and "coefficients_json" in attrs
-    assert streamed.F_Y.attrs["units"] == "N" and streamed.delta.attrs["units"] == "deg"
+    assert streamed.F_Y.attrs["units"] == "N" and streamed.delta.attrs["units"] == "degree"
     streamed.close()
 
 
@@ -168,9 +168,9 @@ def test_resume_after_interruption(kcs, grid, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, progress=interrupt)
     assert seen[-1][1] == grid.F_Y.size and [d for d, _ in seen] == sorted(d for d, _ in seen)
-    with xr.open_dataset(path) as partial:
-        done = partial.chunk_done.values
-        assert done.sum() == 5 and np.isnan(partial.F_Y.values).any()
+    with xr.open_dataset(path) as partial, xr.open_dataset(path, group="resume") as book:
+        assert "chunk_done" not in partial.variables  # the bookkeeping is kept apart from the data
+        assert book.chunk_done.values.sum() == 5 and np.isnan(partial.F_Y.values).any()
     resumed = force_map(kcs, **AXES, ukc=[1.0, 0.5], chunk_points=100, out=path, resume=True, progress=False)
     np.testing.assert_array_equal(resumed.F_Y.values, grid.F_Y.values)
     resumed.close()
@@ -330,7 +330,12 @@ def test_sweep_files_run_end_to_end(tmp_path):
         ('kind = "fig7"\nship = "kcs"\nukc = [1.0, 0.5]\n[fig7]\neps_star = [10.0]\n', "one ukc"),
         ('kind = "fig7"\nship = "kcs"\n[run]\nresume = true\n[fig7]\neps_star = [10.0]\n', "do not apply"),
         ('kind = "forcemap"\nship = "kcs"\ncoefficients = 3\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "coefficients"),
-        ('kind = "forcemap"\nship = "kcs"\nukc = 0.3\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "ukc"),
+        ('kind = "forcemap"\nship = "kcs"\nukc = -0.3\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "ukc"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = [0.0, 5.0, 0.0]\neps_star = [0.0]\n', "axes.delta"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = [1e308, -1e308]\neps_star = [0.0]\n', "axes.delta"),
+        ('kind = "forcemap"\nship = "kcs"\nV_ref = inf\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n', "V_ref"),
+        ('kind = "forcemap"\nship = "kcs"\n[axes]\ndelta = [0.0]\neps_star = [0.0]\n[run]\nformat = "hdf"\n', "run.format"),
+        ('kind = "km_bollard"\nship = "kcs"\n[km_bollard]\ndelta = [0.0]\nn = [0.0]\n', "km_bollard.n"),
     ],
 )
 def test_malformed_sweep_file_names_file_and_key(tmp_path, text, needle):

@@ -29,7 +29,9 @@ from ..kinematics import apparent_loading_angle, drift_angle
 from ..model import select_coefficients
 from ..parameters import parameters, relayout
 
-__all__ = ["write_fit_report", "ukc_key", "report_dict", "fit_scatter", "fit_tables", "fit_residuals"]
+REPORT_FILES = ("coefficients.json", "report.json", "report.md", "scatter.png", "tables.png", "residuals.png")
+
+__all__ = ["REPORT_FILES", "marked", "write_fit_report", "ukc_key", "report_dict", "fit_scatter", "fit_tables", "fit_residuals"]
 
 _UNITS = {"F_X": "N", "F_Y": "N", "F_Q": "N m"}
 
@@ -56,10 +58,23 @@ def _clean(x):
     return x
 
 
+def marked(stats: dict) -> dict:
+    """Per component, its statistics, or ``{"measured": false, "n": ...}`` where it was not measured
+    (fewer than two finite values): never NaN in a report."""
+    out = {}
+    for k in FORCES:
+        s = stats.get(k)
+        if s is None:
+            continue
+        ok = s.get("n", 0) >= 2 and all(np.isfinite(s[f]) for f in ("slope", "intercept", "r2", "rmse"))
+        out[k] = {**s, "measured": True} if ok else {"measured": False, "n": int(s.get("n", 0))}
+    return out
+
+
 def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
     """The content of ``report.json`` for a :class:`rudderjax.calibration.CampaignFit`."""
-    per_ukc = {ukc_key(u): r.stats_fit for u, r in fit.per_ukc.items()}
-    held = {ukc_key(u): r.stats_heldout for u, r in fit.per_ukc.items()}
+    per_ukc = {ukc_key(u): marked(r.stats_fit) for u, r in fit.per_ukc.items()}
+    held = {ukc_key(u): marked(r.stats_heldout) for u, r in fit.per_ukc.items()}
     details = {}
     for u, r in fit.per_ukc.items():
         wake = {k: v for k, v in r.wake.items() if k in ("source", "used", "excluded")}
@@ -77,13 +92,14 @@ def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
             "parameters": len(r.names),
             "not_identifiable": r.reasons,
             "seconds": r.seconds,
+            **({"model": r.model} if r.model is not None else {}),
         }
     return _clean(
         {
             "n_samples": fit.n_samples,
-            "components": fit.stats_fit,
+            "components": marked(fit.stats_fit),
             "per_ukc": per_ukc,
-            "heldout": fit.stats_heldout,
+            "heldout": marked(fit.stats_heldout),
             "heldout_per_ukc": held,
             "coefficients": coefficients_file,
             "fit": {"torque_model": fit.torque_model, "schedule": fit.schedule, "seconds": fit.seconds, "ukc": details},
@@ -102,6 +118,10 @@ def fit_scatter(fit, campaign: Campaign) -> Figure:
         for i, k in enumerate(FORCES):
             ax = axes[i, j]
             meas, mod = getattr(sub, k), r.predicted[i]
+            if np.isfinite(meas).sum() < 2:
+                ax.text(0.5, 0.5, f"{k} not measured", ha="center", va="center", transform=ax.transAxes)
+                ax.set_axis_off()
+                continue
             for sel, colour, label in ((~r.heldout, "0.6", "fitted"), (r.heldout, "C3", "held out")):
                 ax.plot(meas[sel], mod[sel], ".", ms=2, color=colour, label=label)
             lim = np.nanmax(np.abs(meas)) * 1.05 if np.isfinite(meas).any() else 1.0
@@ -171,9 +191,31 @@ def fit_residuals(fit, campaign: Campaign, ship) -> Figure:
     return fig
 
 
+def _model_section(m) -> list:
+    """The markdown lines of a grown model: each addition with its cross-validated gain, the result."""
+    r2 = ", ".join(f"{k} {v:.4f}" for k, v in m["cv_r2"].items())
+    r2_base = ", ".join(f"{k} {v:.4f}" for k, v in m["cv_base"]["r2"].items())
+    lines = [
+        f"Model (schedule `growth`, {m['folds']}-fold cross-validation by test): plain model + "
+        f"{', '.join(f'`{e}`' for e in m['effects']) or 'nothing'}; {m['fitted_values']} values fitted; "
+        f"smoothness {m['smoothness']:g}.",
+        "",
+        f"Cross-validated R^2: {r2} (plain model: {r2_base}).",
+        "",
+        "| step | effect | cross-validated error before | after |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {s['action']} | {s['effect']} | {s['cv_before']:.4g} | {s['cv_after']:.4g} |" for s in m["steps"]]
+    if m["rejected_last_step"]:
+        tried = ", ".join(f"{r['effect']} ({r['cv_after']:.4g})" for r in m["rejected_last_step"])
+        lines += ["", f"Tried last and not added (error after): {tried}."]
+    lines += ["", "Left at their null value for lack of evidence: " + (", ".join(m["left_at_null"]) or "none") + ".", ""]
+    return lines
+
+
 def _ukc_section(key, d) -> list:
-    """The markdown lines of one ukc: starts, w_T, samples, stages and what is not identifiable."""
-    lines = []
+    """The markdown lines of one ukc: the grown model, starts, w_T, samples, stages and what is not identifiable."""
+    lines = [] if "model" not in d else [f"### ukc {key}: the model", "", *_model_section(d["model"])]
     starts = ", ".join(f"{s['start']}: {s['loss']:.6g}" for s in d["starts"])
     verdict = (
         "both starts reached the same loss"
@@ -234,7 +276,9 @@ def _markdown(doc, fit, *, campaign_name, ship_name):
     def rows(ukc, split, stats):
         for k in FORCES:
             s = stats.get(k)
-            if s:
+            if s and not s.get("measured", True):
+                lines.append(f"| {ukc} | {split} | {k} | not measured | | | | {s['n']} |")
+            elif s:
                 cells = (
                     ukc,
                     split,

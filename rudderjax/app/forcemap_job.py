@@ -13,14 +13,17 @@ import numpy as np
 import xarray as xr
 
 from ..forcemap import force_map
+from ..forcemap import nondimensional as nondimensional_map
+from ..synthetic import with_null
 from .plots import plot_force_map, save_figure
 
 __all__ = ["force_map_2d", "write_force_map", "run_forcemap"]
 
 
 def force_map_2d(
-    ship, coefficients=None, *, delta=None, eps_star=None, ukc: float = 1.0, torque_model: str = "5.3", V_ref=None
-) -> xr.Dataset:
+    ship, coefficients=None, *, delta=None, eps_star=None, ukc: float = 1.0, torque_model: str = "5.3", V_ref=None,
+    history=None, max_points=None,
+) -> xr.Dataset:  # fmt: skip
     """The delta x eps* map at beta = gamma = 0: ``force_map`` with two axes, the other three selected.
 
     Args:
@@ -29,6 +32,7 @@ def force_map_2d(
         eps_star: apparent loading angles (4.3) [deg] (default -180..180 every 2 deg).
         ukc: under-keel clearance (fraction of draft) selecting the coefficient set.
         torque_model: "2.9", "5.3" or "5.12"; V_ref: reference speed [m/s] (default from the ship's reference point).
+        history, max_points: as :func:`rudderjax.forcemap.force_map`.
 
     Returns:
         Dataset on (delta, eps_star) with the outputs and u, n, eps_star_paper; attrs as the force map's
@@ -37,29 +41,58 @@ def force_map_2d(
     delta = np.arange(-35.0, 35.0 + 1e-9, 1.0) if delta is None else delta
     eps_star = np.arange(-180.0, 180.0 + 1e-9, 2.0) if eps_star is None else eps_star
     ds = force_map(
-        ship, coefficients, delta=delta, eps_star=eps_star, ukc=ukc, torque_model=torque_model, V_ref=V_ref, progress=False
-    )
+        ship, coefficients, delta=delta, eps_star=eps_star, ukc=ukc, torque_model=torque_model, V_ref=V_ref, progress=False,
+        history=history, max_points=max_points,
+    )  # fmt: skip
     ds = ds.isel(ukc=0, beta=0, gamma=0).drop_vars(["v", "r", "beta_paper", "gamma_paper"])
     ds.attrs.update(ukc=float(ukc), beta_deg=0.0, gamma_deg=0.0)
     return ds
 
 
-def write_force_map(ds: xr.Dataset, out_dir) -> tuple[Path, Path]:
-    """Write a :func:`force_map_2d` map as ``forcemap.nc`` and ``forcemap.png`` into ``out_dir``; returns both paths."""
+def write_force_map(ds: xr.Dataset, out_dir, *, fmt: str = "netcdf") -> tuple[Path, Path]:
+    """Write a :func:`force_map_2d` map as ``forcemap.nc`` (``fmt="zarr"``: ``forcemap.zarr``, a Zarr store)
+    and ``forcemap.png`` into ``out_dir``; returns both paths. With C_X, C_Y, C_Q in ``ds`` (from
+    :func:`rudderjax.forcemap.nondimensional`) the figure draws those."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    nc = out / "forcemap.nc"
-    ds.to_netcdf(nc)
-    return nc, save_figure(plot_force_map(ds), out / "forcemap.png", dpi=110)
+    if fmt == "zarr":
+        data = out / "forcemap.zarr"
+        ds.to_zarr(data, mode="w")
+    elif fmt == "netcdf":
+        data = out / "forcemap.nc"
+        ds.to_netcdf(data)
+    else:
+        raise ValueError(f"fmt must be 'netcdf' or 'zarr', got {fmt!r}")
+    names = ("C_X", "C_Y", "C_Q") if "C_Y" in ds else ("F_X", "F_Y", "F_Q")
+    return data, save_figure(plot_force_map(ds, names=names), out / "forcemap.png", dpi=110)
 
 
-def run_forcemap(ship, coefficients, *, delta, eps_star, ukc: float, torque_model: str, out_dir, echo=print) -> xr.Dataset:
-    """The ``rudderjax forcemap`` job: compute the map, write both files, report the ranges through ``echo``."""
-    echo(f"rudderjax forcemap: {ship.name}, {np.size(delta)} rudder angles x {np.size(eps_star)} loading angles, ukc {ukc}")
-    ds = force_map_2d(ship, coefficients, delta=delta, eps_star=eps_star, ukc=ukc, torque_model=torque_model)
-    nc, png = write_force_map(ds, out_dir)
-    echo(f"wrote {nc}\nwrote {png}")
-    for name in ("F_X", "F_Y", "F_Q"):
+def run_forcemap(
+    ship, coefficients, *, delta, eps_star, ukc: float, torque_model: str, out_dir, echo=print, null=(),
+    nondimensional: bool = False, fmt: str = "netcdf", history=None,
+) -> tuple[xr.Dataset, list[Path]]:  # fmt: skip
+    """The ``rudderjax forcemap`` job: compute the map, write both files into ``out_dir``, report the ranges
+    through ``echo``.
+
+    Args:
+        ship, coefficients, delta, eps_star, ukc, torque_model: as :func:`force_map_2d`.
+        out_dir: the folder to write (the command line passes its staging folder).
+        echo: where the ranges are reported; null: coefficient names set to their null value
+            (:func:`rudderjax.synthetic.with_null`); nondimensional: add and draw C_X, C_Y, C_Q;
+        fmt: "netcdf" or "zarr"; history: the CF ``history`` attribute.
+
+    Returns:
+        The map and the files written.
+    """
+    if null:
+        coefficients = with_null(ship, ship.coefficients if coefficients is None else coefficients, null)
+    ds = force_map_2d(ship, coefficients, delta=delta, eps_star=eps_star, ukc=ukc, torque_model=torque_model, history=history)
+    if null:
+        ds.attrs["null_coefficients"] = " ".join(null)
+    if nondimensional:
+        ds = nondimensional_map(ds)
+    files = list(write_force_map(ds, out_dir, fmt=fmt))
+    for name in ("C_X", "C_Y", "C_Q") if nondimensional else ("F_X", "F_Y", "F_Q"):
         v = ds[name].values
         echo(f"  {name}: {v.min():+.4g} .. {v.max():+.4g} {ds[name].attrs['units']}")
-    return ds
+    return ds, files

@@ -42,12 +42,26 @@ def save_figure(fig, path, dpi: float = 100) -> Path:
     return path
 
 
+def round_levels(z, *, bins: int = 24) -> np.ndarray:
+    """Contour levels at round numbers, symmetric about 0 and covering ``max |z|`` (e.g. -30, -27.5, ..., 30)."""
+    from matplotlib.ticker import MaxNLocator
+
+    finite = np.abs(np.asarray(z, float))
+    finite = finite[np.isfinite(finite)]
+    lim = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
+    return MaxNLocator(nbins=bins, symmetric=True, steps=[1, 2, 2.5, 5, 10]).tick_values(-lim, lim)
+
+
 def _contour(fig, ax, x, y, z, label, *, quadrants=True):
+    from matplotlib.ticker import MaxNLocator
+
     x, y, z = np.asarray(x), np.asarray(y), np.asarray(z)
-    lim = float(np.nanmax(np.abs(z))) or 1.0
-    cs = ax.contourf(x, y, z, levels=np.linspace(-lim, lim, 25), cmap="RdBu_r")
-    ax.contour(x, y, z, levels=[0.0], colors="k", linewidths=0.8)
-    fig.colorbar(cs, ax=ax, label=label)
+    cs = ax.contourf(x, y, z, levels=round_levels(z), cmap="RdBu_r", extend="neither")
+    if np.nanmin(z) < 0 < np.nanmax(z):
+        ax.contour(x, y, z, levels=[0.0], colors="k", linewidths=0.8)
+    bar = fig.colorbar(cs, ax=ax, label=label)
+    bar.locator = MaxNLocator(nbins=8, symmetric=True, steps=[1, 2, 2.5, 5, 10])  # ticks at round numbers
+    bar.update_ticks()
     if quadrants:
         for xv in (-90, 0, 90):
             ax.axvline(xv, color="0.2", lw=1.0, ls="--")
@@ -67,14 +81,18 @@ def _contour(fig, ax, x, y, z, label, *, quadrants=True):
     ax.set_xlabel(r"apparent loading angle $\varepsilon^*$ [deg]")
 
 
-def plot_force_map(ds):
-    """Three contour panels (F_X, F_Y, F_Q) over eps* (x) and delta (y), quadrant boundaries marked.
+def plot_force_map(ds, *, names=("F_X", "F_Y", "F_Q")):
+    """Three contour panels (F_X, F_Y, F_Q, or C_X, C_Y, C_Q) over eps* (x) and delta (y), quadrant boundaries marked.
 
     Args:
-        ds: a delta x eps* map at beta = gamma = 0, with attrs ship, ukc, V_ref_m_s, torque_model.
+        ds: a delta x eps* map at beta = gamma = 0, with attrs ship, ukc, V_ref_m_s, torque_model;
+            at least two values on each axis.
+        names: the three variables to draw.
     """
+    if ds.delta.size < 2 or ds.eps_star.size < 2:
+        raise ValueError(f"a contour map needs two values on each axis, got {ds.delta.size} delta x {ds.eps_star.size} eps*")
     fig, axes = new_figure(1, 3, figsize=(16, 4.8), sharey=True, constrained_layout=True)
-    for ax, name in zip(axes, ("F_X", "F_Y", "F_Q")):
+    for ax, name in zip(axes, names):
         _contour(fig, ax, ds.eps_star, ds.delta, ds[name].values, f"{name} [{ds[name].attrs['units']}]")
         ax.set_title(ds[name].attrs["long_name"], fontsize=9)
     axes[0].set_ylabel(r"rudder angle $\delta$ [deg]")

@@ -2,10 +2,11 @@
 
 Every section is optional; copy this and edit it (see ``docs/steering.md``)::
 
-    [gear]                 # any SteeringGear field (SI), or these edge units; Froude-scaled defaults
-    type = "ram"           # piston, rotary-vane, ram
-    Q_max_kNm = 800.0      # also max_rate_deg_s, delta_band_deg, friction_rate_deg_s
+    [gear]                 # any SteeringGear field (SI), or these edge units; defaults: the ship's gear
+    type = "ram"           # piston, rotary-vane, ram (default: the ship's)
+    Q_max_kNm = 800.0      # also max_rate_deg_s, delta_band_deg, friction_rate_deg_s, stops_deg
     max_rate_deg_s = 2.5
+    damping_model = "paper"  # or "thin-aerofoil" (default: the ship's)
     [motion]               # constant (default: the ship's reference point) or a history
     u = 4.63
     n = 0.71667            # or t = [...], u = [...], n = [...], v, r
@@ -35,12 +36,12 @@ import numpy as np
 
 from ..io import InputError
 from ..ship import Ship
-from ..steering import Failure, RudderOrder, ShipMotion, SteeringGear, default_gear, failure, table_order, zigzag_order
+from ..steering import Failure, RudderOrder, ShipMotion, SteeringGear, failure, ship_gear, table_order, zigzag_order
 
 __all__ = ["Scenario", "read_scenario", "build_scenario"]
 
 SCENARIO_KEYS = {
-    "gear": None,  # any SteeringGear field (checked by default_gear), plus the unit-suffixed forms
+    "gear": None,  # any SteeringGear field (checked by ship_gear), plus the unit-suffixed forms
     "motion": {"t", "u", "n", "v", "r"},
     "order": {"t", "delta_deg", "zigzag_deg", "half_period", "n_orders", "t_first"},
     "failure": {"kind", "t_fail"},
@@ -48,7 +49,10 @@ SCENARIO_KEYS = {
 }
 
 # [gear] keys in degrees or kNm and the SteeringGear fields they set
-_DEG_KEYS = {"max_rate_deg_s": "max_rate", "delta_band_deg": "delta_band", "friction_rate_deg_s": "friction_rate"}
+_DEG_KEYS = {
+    "max_rate_deg_s": "max_rate", "delta_band_deg": "delta_band", "friction_rate_deg_s": "friction_rate", "stops_deg": "stop",
+}  # fmt: skip
+_HARD_OVER_DEG = 35.0  # the largest order the stops are set beyond when neither ship nor scenario sets them
 
 
 class Scenario(NamedTuple):
@@ -101,9 +105,9 @@ def build_scenario(ship: Ship, doc: dict) -> Scenario:
     Raises:
         ValueError, TypeError, KeyError: a malformed value (the caller names the file).
     """
-    gear_type, gear = _scenario_gear(ship, doc.get("gear", {}))
-    motion = _scenario_motion(ship, doc.get("motion", {}))
     order = _scenario_order(doc.get("order", {"t": [0.0], "delta_deg": [0.0]}))
+    gear_type, gear = _scenario_gear(ship, doc.get("gear", {}), float(np.max(np.abs(np.rad2deg(np.asarray(order.delta))))))
+    motion = _scenario_motion(ship, doc.get("motion", {}))
     fd = doc.get("failure", {})
     fail = failure(fd.get("kind", "none"), fd.get("t_fail", 0.0))
     rd = doc.get("run", {})
@@ -112,9 +116,12 @@ def build_scenario(ship: Ship, doc: dict) -> Scenario:
     return Scenario(gear_type, gear, motion, order, fd.get("kind", "none"), fail, delta0, dt, int(round(duration / dt)))
 
 
-def _scenario_gear(ship: Ship, section: dict) -> tuple[str, SteeringGear]:
+def _scenario_gear(ship: Ship, section: dict, max_order_deg: float) -> tuple[str, SteeringGear]:
+    """The ship's gear with the scenario's [gear] on top. The stops: the scenario's, else the ship's, else
+    2 deg beyond the largest order (hard over, 35 deg, or the scenario's largest if that is beyond)."""
     gd = dict(section)
-    gear_type = gd.pop("type", "piston")
+    gear_type = gd.pop("type", None)
+    damping_model = gd.pop("damping_model", None)
     overrides = {}
     for k, v in gd.items():
         if k == "Q_max_kNm":
@@ -123,7 +130,10 @@ def _scenario_gear(ship: Ship, section: dict) -> tuple[str, SteeringGear]:
             overrides[_DEG_KEYS[k]] = math.radians(float(v))
         else:
             overrides[k] = float(v)
-    return gear_type, default_gear(gear_type, ship=ship, **overrides)
+    if "stop" not in overrides and "stops_deg" not in dict(ship.steering) and max_order_deg > _HARD_OVER_DEG:
+        overrides["stop"] = math.radians(max_order_deg + 2.0)
+    gear = ship_gear(ship, gear_type, damping_model=damping_model, **overrides)
+    return gear.gear, gear
 
 
 def _scenario_motion(ship: Ship, md: dict) -> ShipMotion:

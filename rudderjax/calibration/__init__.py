@@ -13,24 +13,30 @@ The modules, in the order the data flow through them:
 - :mod:`.fit`: :func:`fit_ukc` and :func:`fit_campaign`.
 
 Constraints by reparameterisation (:mod:`rudderjax.parameters`): K_m and eta in (0, 1) by a sigmoid;
-zeta, k_Hv, k_Hr > 0 by a softplus; w_T < 1 as 1 - softplus; uplift, delta0 and the torque tables
-free. Residuals are (model - measured) / sd(measured) per component; a smoothness penalty on second
+zeta, k_Hv, k_Hr and the uplift > 0 by a softplus; w_T < 1 as 1 - softplus; delta0, the torque tables
+and the swirl free. Residuals are (model - measured) / sd(measured) per component; a smoothness penalty on second
 differences of every periodic table, and an optional Huber loss against outliers.
 """
 
 from .arrays import bucket as bucket
 from .arrays import campaign_arrays as campaign_arrays
 from .arrays import component_scales as component_scales
+from .fit import GROWTH as GROWTH
 from .fit import CampaignFit as CampaignFit
 from .fit import FitResult as FitResult
 from .fit import fit_campaign as fit_campaign
 from .fit import fit_ukc as fit_ukc
 from .fit import start_coefficients as start_coefficients
+from .growth import Growth as Growth
+from .growth import fold_ids as fold_ids
+from .growth import grow as grow
 from .probes import ProbePattern as ProbePattern
 from .problem import Problem as Problem
 from .schedule import SCHEDULES as SCHEDULES
 from .schedule import Stage as Stage
 from .schedule import torque_tables_used as torque_tables_used
+from .score import directions_matrix as directions_matrix
+from .score import score_tests as score_tests
 from .solver import levenberg_marquardt as levenberg_marquardt
 from .solver import stage_directions as stage_directions
 from .statistics import heldout_mask as heldout_mask

@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -34,15 +35,17 @@ from ..model import select_coefficients
 from ..parameters import parameters, refine_tables, relayout
 from ..ship import Ship
 from .arrays import campaign_arrays, component_scales
+from .growth import grow
 from .problem import Problem
 from .schedule import SCHEDULES, stage_mask, torque_tables_used
 from .solver import levenberg_marquardt, stage_directions
 from .statistics import heldout_mask, regression_stats
-from .uncertainty import identifiability, standard_errors
+from .uncertainty import direction_errors, identifiability, standard_errors
 from .wake import wake_from_thrust
 
-__all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign"]
+__all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign", "GROWTH"]
 
+GROWTH = "growth"
 _TORQUE = ("torque.c_P_eps", "torque.c_P_alpha", "torque.F_Q_beta", "torque.F_Q_gamma", "torque.F_Q_eps")
 
 
@@ -66,6 +69,7 @@ class FitResult:
         mask: the samples of this ukc in the campaign; heldout: which of those are held out.
         seconds: wall time of the fit.
         traces: per start, per stage: (seconds since the stage's first residual, loss) per accepted step.
+        model: for the "growth" schedule, the chosen model (:func:`growth_summary`); None otherwise.
     """
 
     coefficients: Coefficients
@@ -91,6 +95,7 @@ class FitResult:
     heldout: np.ndarray
     seconds: float
     traces: list = dataclasses.field(default_factory=list, repr=False)
+    model: dict | None = None
 
 
 def start_coefficients(ship: Ship, start=None, *, ukc: float = 1.0, knot_step_deg: float = 15.0) -> Coefficients:
@@ -168,11 +173,12 @@ def fit_ukc(
     huber: float | None = None,
     heldout: np.ndarray | None = None,
     torque_model: str = "5.3",
-    schedule: str = "graduated",
+    schedule: str = "growth",
     wake: str = "auto",
     max_iter: int = 60,
     tol: float = 1e-10,
     pad_to: int | None = None,
+    progress=None,
 ) -> FitResult:
     """Fit all coefficients at one ukc (see the module docstring).
 
@@ -186,7 +192,11 @@ def fit_ukc(
         smoothness: weight of the second-difference penalty; huber: Huber threshold (None = least squares).
         heldout: boolean mask over the campaign of held-out samples (not fitted; reported apart).
         torque_model: "2.9", "5.3", "5.12" or "combined".
-        schedule: a key of :data:`SCHEDULES`: "graduated" (default), "paper" or "joint".
+        schedule: "growth" (default: the plain model grown by cross-validated effects,
+            :mod:`rudderjax.calibration.growth`; ``start``, ``second_start``, ``huber``, ``wake`` and
+            ``pad_to`` do not apply), or a key of :data:`SCHEDULES` for every table value: "graduated",
+            "paper" or "joint".
+        progress: a callable given a line per growth step (e.g. ``print``).
         wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
         max_iter, tol: per Levenberg-Marquardt run, the iteration limit and the relative loss improvement that stops it.
         pad_to: pad the fitting samples to this length with zero weight (at least their count), so that
@@ -194,13 +204,16 @@ def fit_ukc(
             ukc to the largest); None: no padding (padding costs time in every residual).
     """
     t0 = time.perf_counter()
-    if schedule not in SCHEDULES:
-        raise ValueError(f"schedule must be one of {list(SCHEDULES)}, got {schedule!r}")
+    if schedule not in (GROWTH, *SCHEDULES):
+        raise ValueError(f"schedule must be one of {[GROWTH, *SCHEDULES]}, got {schedule!r}")
     sel = np.isclose(campaign.ukc, ukc)
     if not sel.any():
         raise ValueError(f"the campaign has no samples at ukc = {ukc}")
     held = np.zeros(len(campaign), bool) if heldout is None else np.asarray(heldout, bool)
     fit_mask = sel & ~held
+    if schedule == GROWTH:
+        options = dict(knot_step_deg=knot_step_deg, smoothness=smoothness, torque_model=torque_model, max_iter=max_iter)
+        return _fit_grown(ship, campaign, sel, held, ukc=ukc, t0=t0, progress=progress, **options)
 
     # the problem: layout, compiled residuals, the fitting samples and their scales
     c_start = start_coefficients(ship, start, ukc=ukc, knot_step_deg=knot_step_deg)
@@ -211,7 +224,10 @@ def fit_ukc(
     pts, meas, w, sub = campaign_arrays(campaign, fit_mask, n_fit if pad_to is None else int(pad_to))
     scale = component_scales(sub)
     unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
-    base_free = ~unused
+    # the full-table schedules fit the paper's model: the jet swirl (beyond the paper) is held at its
+    # start value (the growth schedule adds it where cross-validation supports it)
+    held_swirl = problem.index.matches(["swirl"])
+    base_free = ~unused & ~held_swirl
     wT_table, wake_info = _wake(ship, sub, problem, c_start, wake, smoothness, base_free)
 
     # the starts through the stages
@@ -228,6 +244,8 @@ def fit_ukc(
 
     theta = problem.forward(z)
     stderr, identifiable, reasons = _uncertainty(problem, z, base_free, stage_args[-1], wake_info, unused, torque_model)
+    for i in np.flatnonzero(held_swirl):
+        reasons[problem.names[i]] = "held at its start value: the full-table schedules fit the paper's model (growth adds it)"
     pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
     return FitResult(
         coefficients=problem.coefficients(z),
@@ -282,7 +300,7 @@ def _statistics(problem, z, campaign, sel, held):
 
 
 def _with_w_T(c: Coefficients, table) -> Coefficients:
-    return Coefficients(w_T=table, longitudinal=c.longitudinal, lateral=c.lateral, torque=c.torque)
+    return eqx.tree_at(lambda x: x.w_T, c, table)
 
 
 @dataclasses.dataclass
@@ -296,7 +314,7 @@ class CampaignFit:
     n_samples: int
     torque_model: str
     seconds: float
-    schedule: str = "graduated"
+    schedule: str = GROWTH
 
 
 def fit_campaign(
@@ -321,12 +339,17 @@ def fit_campaign(
     )
     held = heldout_mask(campaign, heldout_fraction, seed) if heldout_fraction else np.zeros(len(campaign), bool)
     pad_to = max(int((np.isclose(campaign.ukc, u) & ~held).sum()) for u in levels)  # one compilation for every ukc
+    if options.get("schedule", GROWTH) == GROWTH:
+        pad_to = None  # the growth pads its folds itself
     per = {}
     for u in levels:
         res = per[u] = fit_ukc(ship, campaign, ukc=u, heldout=held, pad_to=pad_to, **options)
         if progress is not None:
-            r2 = ", ".join(f"{k} {res.stats_heldout.get(k, {}).get('r2', float('nan')):.4f}" for k in FORCES)
-            progress(f"ukc {u:g}: loss {res.loss:.5g} after {res.iterations} iterations, held-out R2 {r2} ({res.seconds:.1f} s)")
+            r2 = ", ".join(
+                f"{k} {s['r2']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in res.stats_heldout.items()
+            ) or "(nothing held out)"
+            how = f"after {res.iterations} iterations" if res.model is None else f"plain + {res.model['effects'] or 'nothing'}"
+            progress(f"ukc {u:g}: loss {res.loss:.5g} {how}, held-out R2 {r2} ({res.seconds:.1f} s)")
     # pooled statistics over all ukc
     pred = np.full((3, len(campaign)), np.nan)
     in_fit = np.zeros(len(campaign), bool)
@@ -347,5 +370,66 @@ def fit_campaign(
         n_samples=int(in_fit.sum()),
         torque_model=options.get("torque_model", "5.3"),
         seconds=time.perf_counter() - t0,
-        schedule=options.get("schedule", "graduated"),
+        schedule=options.get("schedule", GROWTH),
     )
+
+
+def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, smoothness, torque_model, max_iter):
+    """fit_ukc with the "growth" schedule: :func:`grow`, a second start, the uncertainty, the statistics."""
+    fit_mask = sel & ~held
+    layout = start_coefficients(ship, "null", ukc=ukc, knot_step_deg=knot_step_deg)
+    g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model=torque_model, smoothness=smoothness,
+             max_iter=max_iter, progress=progress)  # fmt: skip
+    problem, z = g.problem, g.z
+    pts, meas, w, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
+    args = tuple(jnp.asarray(a) for a in (pts, meas, w, component_scales(sub), g.smoothness / smoothness))
+    # a second start: the final model from a perturbed point of its own directions
+    rng = np.random.default_rng(1)
+    z2 = problem.inverse(problem.forward(z)) + g.P @ (0.3 * rng.standard_normal(g.P.shape[1]))
+    loss2 = float("nan")
+    for f in (100.0, 10.0, 1.0):
+        z2, loss2, _, _ = levenberg_marquardt(problem, z2, g.P, args[:4] + (f * args[4],), max_iter=max_iter, tol=1e-10)
+    losses = [g.loss, loss2]
+    same = bool(abs(loss2 - g.loss) <= 1e-3 * max(min(losses), 1e-12))
+    if loss2 < g.loss:
+        z = z2
+    stderr, no_gradient = direction_errors(problem, z, g.P, args, 3 * pts.shape[1])
+    moved = np.any(g.P != 0, axis=1)
+    theta = problem.forward(z)
+    unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
+    identifiable, reasons = identifiability(problem.index, theta, stderr, no_gradient & moved, unused, torque_model)
+    for i, nm in enumerate(problem.names):
+        if not moved[i] and not unused[i]:
+            reasons[nm] = "held at the plain model's value: not in the grown model (no cross-validated evidence for it)"
+    pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
+    return FitResult(
+        coefficients=problem.coefficients(z), index=problem.index, names=problem.names, theta=theta, stderr=stderr,
+        identifiable=identifiable, reasons=reasons, loss=min(losses), iterations=0, converged=True,
+        stages=[{"start": "plain model", "loss": g.loss, "stages": [{"stage": "growth", "loss": g.loss, "iterations": 0,
+                                                                     "free": g.fitted_values}]}],
+        starts=[{"start": "plain model", "loss": g.loss}, {"start": "perturbed", "loss": loss2}], same_loss=same,
+        stats_fit=stats_fit, stats_heldout=stats_heldout, counts=campaign.select(fit_mask).counts(),
+        excluded={"held out (whole tests)": int((sel & held).sum())},
+        wake={"source": "thrust identity (4.1)" if sub.T_P is not None and np.isfinite(sub.T_P).any() else "fitted"},
+        predicted=pred, mask=sel, heldout=held[sel], seconds=time.perf_counter() - t0, model=growth_summary(g, problem),
+    )  # fmt: skip
+
+
+def growth_summary(g, problem) -> dict:
+    """The chosen model of a growth fit, JSON-ready: effects added with their cross-validated errors,
+    the cross-validated R^2, the smoothness, the values the data fix, the coefficients left at their null."""
+    moved = np.any(g.P != 0, axis=1)
+    left = [c for c, idx in problem.index.groups.items() if not moved[idx].any()]
+    return {
+        "schedule": GROWTH,
+        "effects": list(g.final),
+        "steps": g.steps,
+        "rejected_last_step": g.rejected,
+        "cv_error": g.cv_error,
+        "cv_r2": g.cv_r2,
+        "cv_base": g.cv_base,
+        "folds": g.folds,
+        "smoothness": g.smoothness,
+        "fitted_values": g.fitted_values,
+        "left_at_null": left,
+    }

@@ -11,12 +11,13 @@ among the probes before the model's cut at the inflow velocities and among those
 passes for the full model (11 with torque model 5.3), where a colouring of single knot values
 needed 30.
 
-The model is differentiated in two parts, cut at the inflow velocities (u_R, v_R of each set,
-:func:`rudderjax.model.model_inflow` and :func:`rudderjax.model.model_forces`): the passes of the
-probes before the cut (w_T, K_m, zeta, uplift, eta, k_Hv, k_Hr) give the velocities' tangents and go
-on through the rest of the model (flow angles, open water, forces, torque) as two passes only, the
-rows' derivatives along u_R and v_R (chain rule, per sample); the probes after the cut (delta0, the
-torque tables) have passes of the second part alone.
+The model is differentiated in two parts, cut at the inflow velocities (u_R, v_R of each set, and
+the longitudinal set's jet pressure q_jet of the swirl term; :func:`rudderjax.model.model_inflow` and
+:func:`rudderjax.model.model_forces`): the passes of the probes before the cut (w_T, K_m, zeta,
+uplift, eta, k_Hv, k_Hr) give the velocities' tangents and go on through the rest of the model (flow
+angles, open water, forces, torque) as three passes only, the rows' derivatives along u_R, v_R and
+q_jet (chain rule, per sample); the probes after the cut (delta0, the torque tables, the jet swirl)
+have passes of the second part alone.
 
 The arguments (delta, eps*, beta, gamma) are data, so the hat weights and the matrix positions are
 computed once per pattern; c_P(alpha) is looked up at the model's alpha, returned by each pass. The
@@ -45,7 +46,7 @@ __all__ = ["ProbePattern", "probe_pass", "hat_weights", "sparsity"]
 # the argument each table is looked up at: delta (row 4 of the points), eps*, beta, gamma; None: the model's alpha
 _TABLE_ARGUMENT = {"K_m": 4, "zeta": "eps", "uplift": "eps", "w_T": "eps", "c_P_eps": "eps", "F_Q_eps": "eps"}
 _TABLE_ARGUMENT.update({"k_Hv": "beta", "F_Q_beta": "beta", "k_Hr": "gamma", "F_Q_gamma": "gamma", "c_P_alpha": None})
-_COMPONENT_ROWS = {"w_T": (0, 1, 2), "longitudinal": (0,), "lateral": (1, 2), "torque": (2,)}
+_COMPONENT_ROWS = {"w_T": (0, 1, 2), "longitudinal": (0,), "lateral": (1, 2), "torque": (2,), "swirl": (0,)}
 
 
 def _components(coefficient: str) -> tuple:
@@ -55,8 +56,8 @@ def _components(coefficient: str) -> tuple:
 
 def _before_inflow_cut(coefficient: str) -> bool:
     """Whether a coefficient enters the model before its inflow velocities (w_T and the inflow tables,
-    eta) or after them (delta0, the torque tables)."""
-    return not (coefficient.startswith("torque.") or coefficient.endswith(".delta0"))
+    eta) or after them (delta0, the torque tables, the jet swirl)."""
+    return not (coefficient.startswith("torque.") or coefficient.endswith(".delta0") or coefficient == "swirl")
 
 
 def _table_arguments(pts, ship):
@@ -264,19 +265,21 @@ def probe_pass(ship, z, kind, seeds, fixed, pts, meas, w, scale, *, rebuild, tor
         out = model_forces(ship, _shifted(c, groups, s), p, vel, torque_model)
         return normalised_rows(jnp.stack([out.F_X, out.F_Y, out.F_Q]), meas, w, scale, huber), out.flow_y.alpha
 
-    (ux, vx), (uy, vy) = jax.vmap(lambda t: jax.jvp(inflow, (s0,), (t,))[1])(seeds_in.T)
-    # the passes of the second part: along u_R (both sets), along v_R (both sets), then one per column
-    # of seeds_out (velocities held)
+    (ux, vx), (uy, vy), qx = jax.vmap(lambda t: jax.jvp(inflow, (s0,), (t,))[1])(seeds_in.T)
+    # the passes of the second part: along u_R (both sets), along v_R (both sets), along the
+    # longitudinal set's jet pressure q_jet (the swirl term), then one per column of seeds_out
+    # (velocities held)
     n_out = seeds_out.shape[1]
-    unit = jnp.zeros((2 + n_out, 2)).at[0, 0].set(1.0).at[1, 1].set(1.0)
-    t_u, t_v = (jnp.broadcast_to(unit[:, j : j + 1], (2 + n_out, p.u.size)) for j in (0, 1))
-    t_vel = ((t_u, t_v), (t_u, t_v))
-    t_s = jnp.concatenate([jnp.zeros((2, len(groups))), seeds_out.T])
+    unit = jnp.zeros((3 + n_out, 3)).at[0, 0].set(1.0).at[1, 1].set(1.0).at[2, 2].set(1.0)
+    t_u, t_v, t_q = (jnp.broadcast_to(unit[:, j : j + 1], (3 + n_out, p.u.size)) for j in (0, 1, 2))
+    t_vel = ((t_u, t_v), (t_u, t_v), t_q)
+    t_s = jnp.concatenate([jnp.zeros((3, len(groups))), seeds_out.T])
     outward = jax.vmap(lambda tv, ts: jax.jvp(rows, (vel, s0), (tv, ts)), out_axes=((None, None), (0, 0)))
     (_, alpha), (d, _) = outward(t_vel, t_s)
-    # rows 0 (F_X) come from the longitudinal set's velocities, rows 1-2 (F_Y, F_Q) from the lateral set's
-    du, dv = jnp.stack([ux, uy, uy], axis=1), jnp.stack([vx, vy, vy], axis=1)
-    g = jnp.concatenate([d[0] * du + d[1] * dv, d[2:]])
+    # rows 0 (F_X) come from the longitudinal set's velocities and q_jet, rows 1-2 (F_Y, F_Q) from the
+    # lateral set's (d[2] is zero on rows 1-2)
+    du, dv, dq = jnp.stack([ux, uy, uy], axis=1), jnp.stack([vx, vy, vy], axis=1), jnp.stack([qx, qx, qx], axis=1)
+    g = jnp.concatenate([d[0] * du + d[1] * dv + d[2] * dq, d[3:]])
     dtheta_dz = jax.vmap(jax.grad(constrain))(z, kind)
     # the CSC data of the entries whose weights are fixed (data arguments), in one gather
     gi, wgt, col = fixed

@@ -1,7 +1,7 @@
 """The discrepancy workflow: find where model and measurement disagree, name the missing effect, add
 it, refit, and show the gap shrink (the paper's own method, made systematic).
 
-1. **Fit the base model** (default: the plain model of :mod:`rudderjax.discovery.effects`, plus any
+1. **Fit the base model** (default: the plain model of :mod:`rudderjax.effects`, plus any
    ``base`` effects) on the fitting split, by Levenberg-Marquardt along the model's parameter
    directions with graduated smoothing (x100, x10, x1), the calibration's residuals and sparse Jacobians.
 2. **Localise** the disagreement: the normalised residuals (model - measured)/sd of F_X, F_Y, F_Q
@@ -29,16 +29,24 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from ..calibration import Problem, campaign_arrays, heldout_mask, levenberg_marquardt, start_coefficients, wake_from_thrust
+from ..calibration import (
+    Problem,
+    campaign_arrays,
+    directions_matrix,
+    heldout_mask,
+    levenberg_marquardt,
+    score_tests,
+    start_coefficients,
+    wake_from_thrust,
+)
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, null_coefficients
+from ..effects import EFFECTS, base_directions, effect_directions
 from ..model import select_coefficients
 from ..parameters import parameters
 from ..ship import Ship
-from .effects import EFFECTS, base_directions, effect_directions
 from .localise import gap, localise, noise_gap, unexplained
 from .report import DiscoveryReport
-from .score import directions_matrix, score_tests
 
 __all__ = ["discover", "plain_coefficients"]
 
@@ -50,7 +58,7 @@ def plain_coefficients(ship: Ship, ukc: float = 1.0, *, K_m: float = 0.605, zeta
     delta0 = 0, no uplift, no torque terms, and the ship's w_T(eps*) (the thrust measures it)."""
     p = null_coefficients(eta=float(ship.propeller.D_P / ship.rudder.height), K_m=K_m, zeta=zeta, k_H=k_H)
     w_T = select_coefficients(ship.coefficients, ukc).w_T
-    return Coefficients(w_T=w_T, longitudinal=p.longitudinal, lateral=p.lateral, torque=p.torque)
+    return Coefficients(w_T=w_T, longitudinal=p.longitudinal, lateral=p.lateral, torque=p.torque, swirl=p.swirl)
 
 
 class _Workflow:

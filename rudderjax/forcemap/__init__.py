@@ -30,13 +30,14 @@ How a map is evaluated
 - :mod:`~rudderjax.forcemap.executor`: one thread per CPU core, results in grid order, a progress bar,
   cancel on error;
 - :mod:`~rudderjax.forcemap.sinks`: in memory (an xarray Dataset) or a netCDF file written chunk by
-  chunk as it is computed, so that an interrupted run resumes with ``resume=True``;
+  chunk as it is computed, so that an interrupted run resumes with ``resume=True``, or a Zarr store;
 - :mod:`~rudderjax.forcemap.engine`: :func:`force_map`, the phases in order.
 """
 
 from .engine import force_map as force_map
 from .grid import OUTPUTS as OUTPUTS
+from .grid import nondimensional as nondimensional
 from .grid import operating_points as operating_points
 from .plan import CHUNK_POINTS as CHUNK_POINTS
 
-__all__ = ["force_map", "OUTPUTS", "CHUNK_POINTS", "operating_points"]
+__all__ = ["force_map", "OUTPUTS", "CHUNK_POINTS", "operating_points", "nondimensional"]

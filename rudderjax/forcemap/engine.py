@@ -6,6 +6,8 @@ validate the axes -> plan the chunks -> the operating points of the grid -> a si
 
 from __future__ import annotations
 
+import math
+
 import jax
 import xarray as xr
 
@@ -15,9 +17,9 @@ from ..kinematics import reference_speed
 from ..model import select_coefficients
 from ..ship import Ship
 from .executor import Progress, cores, run_chunks
-from .grid import OUTPUTS, check_outputs, grid_axes, grid_kinematics
+from .grid import OUTPUTS, check_outputs, grid_axes, grid_kinematics, grid_size
 from .plan import CHUNK_POINTS, plan_chunks, slab_evaluator
-from .sinks import MemorySink, NetCDFSink, dataset_attrs
+from .sinks import MemorySink, dataset_attrs, open_sink
 
 __all__ = ["force_map"]
 
@@ -39,6 +41,8 @@ def force_map(
     resume: bool = False,
     progress=None,
     outputs=tuple(OUTPUTS),
+    max_points: int | None = None,
+    history: str | None = None,
 ) -> xr.Dataset:
     """Evaluate the model on the Cartesian product of the given axes (angles in degrees).
 
@@ -54,12 +58,16 @@ def force_map(
         workers: chunks evaluated at the same time, each in its own thread (default: the CPU cores
             this process may use, with one JAX device; 1 when the chunks are sharded over several devices);
             results are written in grid order and do not depend on it.
-        out: a netCDF path: chunks are streamed there and the returned Dataset reads from it.
+        out: a netCDF path, or a Zarr store (a path ending in ``.zarr``; needs ``rudderjax[zarr]``):
+            chunks are streamed there and the returned Dataset reads from it (lazily; dask arrays for Zarr).
         resume: continue an interrupted run into ``out`` (the grid, model and chunk size must be the same).
         progress: True for a progress bar, False for none, or a callable ``progress(points_done, total)``
             called after every chunk (an exception it raises stops the map; default: a bar when the grid
             has more than one chunk).
         outputs: which of :data:`OUTPUTS` to keep.
+        max_points: refuse a grid of more points than this (a ValueError before anything is built or
+            written; None: no limit).
+        history: the CF ``history`` attribute (default: the time and the rudderjax version).
 
     Returns:
         Dataset with dims (ukc, delta, eps_star, beta, gamma), the outputs, and the kinematic u, v, r,
@@ -69,14 +77,22 @@ def force_map(
     outputs = check_outputs(outputs)
     coeffs = ship.coefficients if coefficients is None else coefficients
     axes = grid_axes(ukc=ukc, delta=delta, eps_star=eps_star, beta=beta, gamma=gamma)
+    points = grid_size(axes)
+    if max_points is not None and points > max_points:
+        shape = " x ".join(str(a.size) for a in axes.values())
+        raise ValueError(f"the grid has {shape} = {points:,} points, more than max_points = {max_points:,}")
     sets = [select_coefficients(coeffs, u if isinstance(coeffs, CoefficientsByUKC) else None) for u in axes["ukc"]]
     V = reference_speed(ship) if V_ref is None else float(V_ref)
+    if not (math.isfinite(V) and V > 0):
+        raise ValueError(f"V_ref must be a finite speed > 0 [m/s], got {V!r} (a map at V_ref = 0 is zero everywhere)")
     plan = plan_chunks(tuple(a.size for a in axes.values()), int(chunk_points), jax.devices())
     attrs = dataset_attrs(ship, torque_model, V, axes, [coefficients_to_json(s) for s in sets], outputs, plan)
+    if history is not None:
+        attrs["history"] = history
 
     kinematics = grid_kinematics(ship, axes, V)
     if out is not None:
-        sink = NetCDFSink(out, axes, outputs, attrs, kinematics, plan.n_chunks, resume)
+        sink = open_sink(out, axes, outputs, attrs, kinematics, plan.n_chunks, resume)
     else:
         sink = MemorySink(axes, outputs, attrs, kinematics)
     evaluate = slab_evaluator(ship, sets, kinematics, axes["delta"], plan, torque_model, outputs)

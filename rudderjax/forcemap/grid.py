@@ -14,7 +14,18 @@ import numpy as np
 from ..kinematics import apparent_loading_angle, drift_angle, grid_points, reference_speed, yaw_angle
 from ..ship import Ship
 
-__all__ = ["OUTPUTS", "AXES", "AXIS_ATTRS", "grid_axes", "check_outputs", "grid_kinematics", "operating_points"]
+__all__ = [
+    "OUTPUTS",
+    "AXES",
+    "AXIS_ATTRS",
+    "NONDIMENSIONAL",
+    "grid_axes",
+    "grid_size",
+    "check_outputs",
+    "grid_kinematics",
+    "operating_points",
+    "nondimensional",
+]
 
 OUTPUTS = {
     "F_X": ("N", "longitudinal rudder force (x forward)"),
@@ -22,16 +33,25 @@ OUTPUTS = {
     "F_Q": ("N m", "rudder torque about the stock (positive reduces delta)"),
     "u_R": ("m/s", "longitudinal inflow to the rudder (lateral-force coefficient set)"),
     "v_R": ("m/s", "lateral inflow to the rudder (lateral-force coefficient set)"),
-    "alpha": ("deg", "inflow angle, eq. (2.3), wrapped to [-180, 180)"),
-    "beta_R": ("deg", "drift angle at the rudder, eq. (2.5)"),
+    "alpha": ("degree", "inflow angle, eq. (2.3), wrapped to [-180, 180)"),
+    "beta_R": ("degree", "drift angle at the rudder, eq. (2.5)"),
+}
+# The force coefficients of a map: name -> (force, extra length in the scale, long name); eq. (2.7)-(2.9) scaled
+# by the dynamic pressure of the reference speed, 1/2 rho A_R V_ref^2 (times the mean chord for the torque).
+NONDIMENSIONAL = {
+    "C_X": ("F_X", False, "longitudinal force coefficient F_X / (1/2 rho A_R V_ref^2)"),
+    "C_Y": ("F_Y", False, "lateral force coefficient F_Y / (1/2 rho A_R V_ref^2)"),
+    "C_Q": ("F_Q", True, "torque coefficient F_Q / (1/2 rho A_R c V_ref^2)"),
 }
 AXES = ("ukc", "delta", "eps_star", "beta", "gamma")
+# the range of each angle axis [deg] (the arctan of the paper covers [-180, 180]); gamma is open at +-90
+_ANGLE_RANGE = {"delta": 180.0, "eps_star": 180.0, "beta": 180.0}
 AXIS_ATTRS = {
     "ukc": ("1", "under-keel clearance, fraction of draft"),
-    "delta": ("deg", "rudder angle (positive: trailing edge to port)"),
-    "eps_star": ("deg", "loading angle of the grid: U_s = V_ref sin, 0.7 pi n D_P = V_ref cos (eq. (4.3) at beta = 0)"),
-    "beta": ("deg", "drift angle of the grid: u = U_s cos, v = -U_s sin (eq. (2.1) for U_s > 0)"),
-    "gamma": ("deg", "yaw angle of the grid: r = 2 u tan / L_pp (eq. (2.2) for u > 0)"),
+    "delta": ("degree", "rudder angle (positive: trailing edge to port)"),
+    "eps_star": ("degree", "loading angle of the grid: U_s = V_ref sin, 0.7 pi n D_P = V_ref cos (eq. (4.3) at beta = 0)"),
+    "beta": ("degree", "drift angle of the grid: u = U_s cos, v = -U_s sin (eq. (2.1) for U_s > 0)"),
+    "gamma": ("degree", "yaw angle of the grid: r = 2 u tan / L_pp (eq. (2.2) for u > 0)"),
 }
 
 
@@ -63,9 +83,22 @@ def grid_axes(*, ukc, delta, eps_star, beta, gamma) -> dict[str, np.ndarray]:
     for name, a in axes.items():
         if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
             raise ValueError(f"axis {name!r} must be a finite scalar or 1-D array")
+        values, counts = np.unique(a, return_counts=True)
+        if np.any(counts > 1):
+            raise ValueError(f"axis {name!r} has repeated values {values[counts > 1].tolist()}; each value once")
+        limit = _ANGLE_RANGE.get(name)
+        if limit is not None and np.any(np.abs(a) > limit + 1e-9):
+            raise ValueError(f"axis {name!r} must lie in [-{limit:g}, {limit:g}] deg, got {a.min():g}..{a.max():g}")
+    if np.any(axes["ukc"] <= 0):
+        raise ValueError(f"axis 'ukc' must be > 0 (a fraction of the draft), got {axes['ukc'].tolist()}")
     if np.any(np.abs(axes["gamma"]) >= 90.0):
         raise ValueError("gamma must lie in (-90, 90) deg (r = 2 u tan(gamma) / L_pp)")
     return axes
+
+
+def grid_size(axes: dict) -> int:
+    """Points of the grid (the product of the axis lengths)."""
+    return int(np.prod([np.asarray(a).size for a in axes.values()], dtype=object))
 
 
 @jax.jit
@@ -95,9 +128,9 @@ def grid_kinematics(ship: Ship, axes: dict, V_ref: float) -> dict:
         "v": (dims, v, {"units": "m/s", "long_name": "sway velocity (positive to starboard)"}),
         "r": (dims, r, {"units": "rad/s", "long_name": "yaw rate (positive bow to starboard)"}),
         "n": (dims, n, {"units": "1/s", "long_name": "propeller rate"}),
-        "eps_star_paper": (dims, es, {"units": "deg", "long_name": "apparent loading angle, eq. (4.3)"}),
-        "beta_paper": (dims, be, {"units": "deg", "long_name": "drift angle, eq. (2.1)"}),
-        "gamma_paper": (dims, ga, {"units": "deg", "long_name": "yaw angle, eq. (2.2)"}),
+        "eps_star_paper": (dims, es, {"units": "degree", "long_name": "apparent loading angle, eq. (4.3)"}),
+        "beta_paper": (dims, be, {"units": "degree", "long_name": "drift angle, eq. (2.1)"}),
+        "gamma_paper": (dims, ga, {"units": "degree", "long_name": "yaw angle, eq. (2.2)"}),
     }
 
 
@@ -110,3 +143,25 @@ def operating_points(ship: Ship, eps_star_rad, V_ref=None):
     """
     u, _, _, n = grid_points(ship, eps_star_rad, 0.0, 0.0, reference_speed(ship) if V_ref is None else V_ref)
     return u, n
+
+
+def nondimensional(ds):
+    """The map with the force coefficients C_X, C_Y, C_Q of :data:`NONDIMENSIONAL` added.
+
+    C_X = F_X / (1/2 rho A_R V_ref^2), C_Y likewise, C_Q = F_Q / (1/2 rho A_R c V_ref^2), with the
+    particulars and V_ref recorded in the map's attributes (``ship_rho_kg_m3``, ``ship_A_R_m2``,
+    ``ship_chord_m``, ``V_ref_m_s``), so that a map read back from its file can be scaled too.
+
+    Args:
+        ds: a force map (from :func:`rudderjax.forcemap.force_map`) holding the forces to scale.
+    """
+    a = ds.attrs
+    q = 0.5 * float(a["ship_rho_kg_m3"]) * float(a["ship_A_R_m2"]) * float(a["V_ref_m_s"]) ** 2
+    if not q > 0:
+        raise ValueError(f"cannot scale the map: 1/2 rho A_R V_ref^2 = {q:g} (V_ref = {a['V_ref_m_s']} m/s)")
+    out = ds.copy()
+    for name, (force, with_chord, long_name) in NONDIMENSIONAL.items():
+        if force in ds:
+            scale = q * float(a["ship_chord_m"]) if with_chord else q
+            out[name] = (ds[force] / scale).assign_attrs(units="1", long_name=long_name)
+    return out

@@ -1,17 +1,23 @@
 """Where the chunks of a force map go: into memory (an xarray Dataset) or into a netCDF file.
 
-Both sinks have one interface: ``done(chunk) -> bool`` (already held: skip it), ``write(chunk, block)``
+All sinks have one interface: ``done(chunk) -> bool`` (already held: skip it), ``write(chunk, block)``
 (``block``: {output: (D, M) array} of the chunk's rudder angles x operating points), ``close()`` and
 ``dataset() -> xarray.Dataset``; both return the same Dataset (dims ukc, delta, eps_star, beta, gamma;
 the outputs; u, v, r, n and the paper's angles as coordinates; the provenance of :func:`dataset_attrs`).
 
-:class:`NetCDFSink` is the one place outside ``rudderjax.app`` that writes a file: a map larger than
-memory has to be written chunk by chunk as it is computed, with a record of the finished chunks so
-that an interrupted run resumes (the force map's data product, not a report).
+:class:`NetCDFSink` and :class:`ZarrSink` are the one place outside ``rudderjax.app`` that writes a
+file: a map larger than memory has to be written chunk by chunk as it is computed, with a record of
+the finished chunks so that an interrupted run resumes (the force map's data product, not a report).
+The record is kept apart from the data (the netCDF group ``resume``, the Zarr group ``resume``), so
+that xarray, ncview or Panoply show the map only. The files follow the CF conventions 1.10: the
+global attributes ``Conventions``, ``title``, ``history``, ``source``, ``references`` (``institution``
+is left for the user to add), angles in ``degree``, the operating point (u, v, r, n) as auxiliary
+coordinates of every output, and the ship's particulars as attributes.
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
 from importlib.metadata import PackageNotFoundError, version
@@ -23,7 +29,13 @@ import xarray as xr
 from .grid import AXES, AXIS_ATTRS, OUTPUTS
 from .plan import ChunkPlan, grid_hash
 
-__all__ = ["package_version", "dataset_attrs", "MemorySink", "NetCDFSink"]
+__all__ = ["package_version", "dataset_attrs", "cf_attributes", "MemorySink", "NetCDFSink", "ZarrSink", "open_sink"]
+
+REFERENCES = (
+    "Delefortrie, G., Eloot, K., Van Hoydonck, W., Van Zwijnsvoorde, T.: "
+    "Forces and Torque acting on a Rudder while Manoeuvring (Flanders Hydraulics Research)"
+)
+_RESUME_GROUP = "resume"  # where the finished-chunk record lives, apart from the data
 
 
 def package_version() -> str:
@@ -34,8 +46,47 @@ def package_version() -> str:
         return "0+unknown"
 
 
+def cf_attributes(history: str | None = None) -> dict:
+    """The CF-1.10 global attributes of a rudderjax data file (``institution`` is left to the user).
+
+    Args:
+        history: the ``history`` line (default: the time and ``rudderjax <version>``); the command line
+            passes the command it ran.
+    """
+    if history is None:
+        now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+        history = f"{now}: rudderjax {package_version()}"
+    return {
+        "Conventions": "CF-1.10",
+        "history": history,
+        "source": f"rudderjax {package_version()}, the four-quadrant rudder force and torque model",
+        "references": REFERENCES,
+    }
+
+
+def _particulars(ship) -> dict:
+    """The ship's particulars as numeric attributes (SI; the unit in the name), so the file stands alone."""
+    values = {
+        "ship_rho_kg_m3": ship.rho,
+        "ship_L_pp_m": ship.L_pp,
+        "ship_B_m": ship.B,
+        "ship_T_m": ship.T,
+        "ship_D_P_m": ship.propeller.D_P,
+        "ship_A_R_m2": ship.rudder.A_R,
+        "ship_rudder_height_m": ship.rudder.height,
+        "ship_chord_m": ship.rudder.chord,
+        "ship_u_ref_m_s": ship.u_ref,
+        "ship_n_ref_1_s": ship.n_ref,
+    }
+    out = {k: float(np.asarray(v)) for k, v in values.items()}
+    out["ship_propeller_curve"] = ship.propeller.C_T.name
+    out["ship_open_water"] = ship.rudder.open_water.name
+    return out
+
+
 def dataset_attrs(ship, torque_model: str, V_ref: float, axes: dict, set_json: list, outputs, plan: ChunkPlan) -> dict:
-    """The Dataset's attributes: ship, coefficients (JSON, per ukc), torque model, version, and a hash of the grid.
+    """The Dataset's attributes: CF globals, ship and its particulars, coefficients (JSON, per ukc), torque
+    model, version, and a hash of the grid.
 
     Args:
         ship: the ship; torque_model: "2.9", "5.3" or "5.12"; V_ref: reference speed [m/s];
@@ -56,8 +107,10 @@ def dataset_attrs(ship, torque_model: str, V_ref: float, axes: dict, set_json: l
     }
     return {
         "title": f"rudderjax force map, {ship.name}",
+        **cf_attributes(),
         "ship": ship.name,
         "ship_source": ship.source,
+        **_particulars(ship),
         "torque_model": torque_model,
         "V_ref_m_s": V_ref,
         "kinematics": "U_s = V_ref sin eps*, n = V_ref cos eps*/(0.7 pi D_P), u = U_s cos beta, v = -U_s sin beta, "
@@ -98,7 +151,7 @@ class MemorySink:
 
 
 class NetCDFSink:
-    """Streams chunks into a netCDF4 file; records finished chunks (``chunk_done``) so that a run can resume.
+    """Streams chunks into a netCDF4 file; records finished chunks (group ``resume``) so that a run can resume.
 
     Args:
         path: the file; axes, outputs, attrs, kinematics: as :class:`MemorySink`;
@@ -112,10 +165,15 @@ class NetCDFSink:
         self.kinematics = kinematics
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if resume and self.path.exists():
-            self.nc = netCDF4.Dataset(self.path, "a")
-            if getattr(self.nc, "grid_hash", None) != attrs["grid_hash"]:
+            try:
+                self.nc = netCDF4.Dataset(self.path, "a")
+            except OSError as e:
+                raise ValueError(f"{self.path}: cannot resume: not a readable netCDF file ({e}); delete it") from None
+            problem = _resume_problem(self.nc, attrs["grid_hash"], outputs, n_chunks)
+            if problem:
                 self.nc.close()
-                raise ValueError(f"{self.path}: cannot resume: it holds a different grid or model (grid_hash differs)")
+                raise ValueError(f"{self.path}: cannot resume: {problem}")
+            self._done = self.nc.groups[_RESUME_GROUP]["chunk_done"] if _RESUME_GROUP in self.nc.groups else self.nc["chunk_done"]
             return
         self.nc = netCDF4.Dataset(self.path, "w", format="NETCDF4")
         self._create(axes, outputs, attrs, kinematics, n_chunks)
@@ -130,38 +188,117 @@ class NetCDFSink:
             chunks = _nc_chunks([axes[a].size for a in AXES])
             var = self.nc.createVariable(k, "f8", AXES, zlib=False, chunksizes=chunks, fill_value=np.nan)
             var.units, var.long_name = OUTPUTS[k]
+            var.coordinates = " ".join(kinematics)  # CF auxiliary coordinates: the operating point of each value
         for k, (dims, value, var_attrs) in kinematics.items():
             var = self.nc.createVariable(k, "f8", dims)
             var[:] = value
             for a, text in var_attrs.items():
                 setattr(var, a, text)
-        self.nc.createDimension("chunk", n_chunks)
-        done = self.nc.createVariable("chunk_done", "i1", ("chunk",))
-        done[:] = 0
-        done.long_name = "1 where the chunk of the sweep has been written (for resume)"
+        book = self.nc.createGroup(_RESUME_GROUP)
+        book.createDimension("chunk", n_chunks)
+        self._done = book.createVariable("chunk_done", "i1", ("chunk",))
+        self._done[:] = 0
+        self._done.long_name = "1 where the chunk of the sweep has been written (for resume)"
         for key, value in attrs.items():
             setattr(self.nc, key, value)
         self.nc.sync()
 
     def done(self, chunk) -> bool:
-        return bool(self.nc["chunk_done"][chunk.index])
+        return bool(self._done[chunk.index])
 
     def write(self, chunk, block: dict) -> None:
         iu = chunk.set_index
         for k, v in block.items():
             self.nc[k][(slice(iu, iu + 1), *chunk.slab)] = v.reshape(chunk.shape)[None]
-        self.nc["chunk_done"][chunk.index] = 1
+        self._done[chunk.index] = 1
         self.nc.sync()
 
     def close(self) -> None:
-        self.nc.close()
+        if self.nc.isopen():
+            self.nc.close()
 
     def dataset(self) -> xr.Dataset:
         """The file as a Dataset (lazily read); closing the Dataset releases the file."""
         on_disk = xr.open_dataset(self.path)
-        ds = on_disk.set_coords(list(self.kinematics))
+        ds = on_disk.set_coords([k for k in self.kinematics if k in on_disk.data_vars])
         ds.set_close(on_disk.close)
         return ds
+
+
+def _resume_problem(nc, grid_hash_: str, outputs, n_chunks: int) -> str | None:
+    """Why an existing netCDF file cannot be resumed into, or None."""
+    if getattr(nc, "grid_hash", None) != grid_hash_:
+        return "it holds a different grid or model (grid_hash differs); delete it or set resume = false"
+    done = nc.groups[_RESUME_GROUP].variables if _RESUME_GROUP in nc.groups else nc.variables
+    if "chunk_done" not in done or done["chunk_done"].shape != (n_chunks,):
+        return "it has no record of its finished chunks (chunk_done); delete it or set resume = false"
+    missing = [k for k in outputs if k not in nc.variables]
+    if missing:
+        return f"it lacks the output(s) {missing}; delete it or set resume = false"
+    return None
+
+
+class ZarrSink:
+    """Streams chunks into a Zarr store (a folder), readable chunk by chunk with dask (``xarray.open_zarr``).
+
+    Needs the ``zarr`` and ``dask`` packages (``pip install "rudderjax[zarr]"``). Arguments as :class:`NetCDFSink`.
+    """
+
+    def __init__(self, path, axes: dict, outputs, attrs: dict, kinematics: dict, n_chunks: int, resume: bool):
+        try:
+            import dask.array as da
+            import zarr
+        except ImportError as e:
+            raise ValueError(f"{path}: Zarr needs the zarr and dask packages (pip install 'rudderjax[zarr]'): {e}") from None
+        self.path = Path(path)
+        self.kinematics = kinematics
+        if resume and self.path.exists():
+            try:
+                root = zarr.open_group(str(self.path), mode="r+")
+                problem = None if root.attrs.get("grid_hash") == attrs["grid_hash"] else "it holds a different grid or model"
+                self._done = root[_RESUME_GROUP]["chunk_done"] if problem is None else None
+                self._arrays = {k: root[k] for k in outputs}
+            except (KeyError, OSError, ValueError, zarr.errors.BaseZarrError) as e:
+                problem = f"not a readable Zarr store of a force map ({type(e).__name__}: {e})"
+            if problem:
+                raise ValueError(f"{self.path}: cannot resume: {problem}; delete it or set resume = false")
+            return
+        shape = tuple(axes[k].size for k in AXES)
+        chunks = tuple(_nc_chunks(list(shape)))
+        coords = {k: (k, axes[k], {"units": AXIS_ATTRS[k][0], "long_name": AXIS_ATTRS[k][1]}) for k in AXES}
+        data = {
+            k: (AXES, da.full(shape, np.nan, chunks=chunks), {"units": OUTPUTS[k][0], "long_name": OUTPUTS[k][1]})
+            for k in outputs
+        }
+        template = xr.Dataset(data, coords={**coords, **kinematics}, attrs=attrs)
+        template.to_zarr(str(self.path), mode="w", compute=False, consolidated=False)
+        root = zarr.open_group(str(self.path), mode="r+")
+        self._done = root.create_group(_RESUME_GROUP).create_array("chunk_done", shape=(n_chunks,), dtype="i1", fill_value=0)
+        self._arrays = {k: root[k] for k in outputs}
+
+    def done(self, chunk) -> bool:
+        return bool(self._done[chunk.index])
+
+    def write(self, chunk, block: dict) -> None:
+        iu = chunk.set_index
+        for k, v in block.items():
+            self._arrays[k][(slice(iu, iu + 1), *chunk.slab)] = v.reshape(chunk.shape)[None]
+        self._done[chunk.index] = 1
+
+    def close(self) -> None:
+        import zarr
+
+        zarr.consolidate_metadata(str(self.path))  # so that xarray.open_zarr reads the layout in one go
+
+    def dataset(self) -> xr.Dataset:
+        """The store as a Dataset of dask arrays (one dask chunk per stored chunk)."""
+        return xr.open_zarr(str(self.path))
+
+
+def open_sink(out, axes: dict, outputs, attrs: dict, kinematics: dict, n_chunks: int, resume: bool):
+    """The sink for ``out``: a :class:`ZarrSink` for a path ending in ``.zarr``, else a :class:`NetCDFSink`."""
+    sink = ZarrSink if str(out).rstrip("/").endswith(".zarr") else NetCDFSink
+    return sink(out, axes, outputs, attrs, kinematics, n_chunks, resume)
 
 
 def _nc_chunks(shape):

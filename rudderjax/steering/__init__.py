@@ -4,11 +4,14 @@ Physics only (no files, no plots); the KCS cases, scenario files and their outpu
 :mod:`rudderjax.app.steering_cases`. Modules, one per concept:
 
 * :mod:`~rudderjax.steering.gear`: the gear's parameters, its available torque (5.4), (5.8), (5.9),
-  the rate servo with a torque limit and the torques on the stock (the right-hand side of (5.7)).
+  the rate servo with a torque limit and a hydraulic lock, the damping settings and the torques on the
+  stock (the right-hand side of (5.7)).
+* :mod:`~rudderjax.steering.equipment`: a ship's gear from its ship file's ``[steering]`` section (or the
+  Froude-scaled KCS gear, said so), and the record of every parameter a run uses.
 * :mod:`~rudderjax.steering.inputs`: what drives a run: the ship motion, the rudder order, the failures
   of sec. 5.3.2.
-* :mod:`~rudderjax.steering.dynamics`: (5.7) integrated by RK4 in ``jax.lax.scan``, crossing times, the
-  resting angles of the free-running rudder (5.10).
+* :mod:`~rudderjax.steering.dynamics`: (5.7) integrated by RK4 in ``jax.lax.scan`` with inelastic rudder
+  stops, crossing times, the resting angles of the free-running rudder (5.10).
 * :mod:`~rudderjax.steering.imo`: the 35 -> 30 deg check at full speed and the least passing torque.
 
 Radians and SI inside; the ``*_deg`` arguments are the edges.
@@ -18,6 +21,10 @@ from .dynamics import SteeringRun as SteeringRun
 from .dynamics import crossing_time as crossing_time
 from .dynamics import simulate as simulate
 from .dynamics import torque_free_angles as torque_free_angles
+from .equipment import gear_record as gear_record
+from .equipment import gear_source as gear_source
+from .equipment import ship_gear as ship_gear
+from .gear import DAMPING_MODELS as DAMPING_MODELS
 from .gear import GEAR_TYPES as GEAR_TYPES
 from .gear import GearTorques as GearTorques
 from .gear import SteeringGear as SteeringGear
@@ -42,8 +49,12 @@ from .inputs import zigzag_order as zigzag_order
 
 __all__ = [
     "GEAR_TYPES",
+    "DAMPING_MODELS",
     "SteeringGear",
     "default_gear",
+    "ship_gear",
+    "gear_source",
+    "gear_record",
     "ShipMotion",
     "RudderOrder",
     "step_order",

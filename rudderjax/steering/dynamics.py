@@ -9,6 +9,10 @@ The rudder angle obeys (5.7), written as the first-order system of sec. 5.3.2 (a
 F_Q is the model's own torque (:func:`rudderjax.evaluate`, positive when it acts to reduce delta); the
 gear torque Q_SG, the damping and the friction are those of :func:`rudderjax.steering.gear_torques`.
 The integrator is a fixed-step classical Runge-Kutta (RK4) in ``jax.lax.scan``: see :func:`simulate`.
+
+Rudder stops at +-``gear.stop``: the contact is inelastic (restitution 0). After each step a rudder
+beyond a stop is put on it, and its rate, if it points outwards, set to 0; the stop then takes whatever
+torque pushes the rudder into it, and the rudder leaves it as soon as the net torque points inwards.
 """
 
 from __future__ import annotations
@@ -67,8 +71,9 @@ def simulate(
     Jitted, pure: ``jax.vmap`` over any leaf (torques, failure times, start angles, motions) and
     ``jax.grad`` with respect to every parameter go through it. RK4 is used because the right-hand
     side is smooth by construction (tanh, softplus, sigmoid) apart from the kinks of the tabulated
-    coefficients; its error at the default ``dt`` is measured in ``docs/steering.md``. Keep
-    ``dt`` below about ``2 tau`` (the servo's own time scale) for stability.
+    coefficients and the gear's drive at zero rate command; its error at the default ``dt`` is measured
+    in ``docs/guides/steering.md``. Keep ``dt`` below about ``2 tau`` (the servo's own time scale) for
+    stability. The rudder stops at +-``gear.stop`` are inelastic (module docstring).
 
     Args:
         ship: a :class:`rudderjax.Ship`; coefficients: one coefficient set (or a per-ukc collection:
@@ -88,6 +93,14 @@ def simulate(
         _real(delta0), _real(rate0), _real(t0), _real(dt), n_steps=int(n_steps), save_every=int(save_every),
         torque_model=torque_model,
     )  # fmt: skip
+
+
+def _on_stops(y, stop):
+    """The state (delta, rate) after an inelastic contact with the stops at +-stop [rad]."""
+    delta, rate = y[0], y[1]
+    beyond = jnp.abs(delta) > stop
+    rate = jnp.where(beyond & (delta * rate > 0), 0.0, rate)
+    return jnp.stack([jnp.clip(delta, -stop, stop), rate])
 
 
 @functools.partial(jax.jit, static_argnames=("n_steps", "save_every", "torque_model"))
@@ -117,13 +130,13 @@ def _simulate(
             return (k_i, acc + bi * k_i), None
 
         (_, acc), _ = jax.lax.scan(stage, (jnp.zeros_like(y), jnp.zeros_like(y)), (c_stage, b_stage))
-        return y + dt * acc, None
+        return _on_stops(y + dt * acc, gear.stop), None
 
     def block(y, j):
         y, _ = jax.lax.scan(rk4, y, j * save_every + jnp.arange(save_every))
         return y, y
 
-    y0 = jnp.stack([delta0, rate0])
+    y0 = _on_stops(jnp.stack([delta0, rate0]), gear.stop)
     n_saved = n_steps // save_every
     _, ys = jax.lax.scan(block, y0, jnp.arange(n_saved))
     ys = jnp.concatenate([y0[None], ys])
@@ -158,10 +171,11 @@ def torque_free_angles(
 ) -> list[dict]:  # fmt: skip
     """The zeros of the model's F_Q(delta) at one ship motion: where the free-running rudder (5.10) can rest.
 
-    Scans [delta_min_deg, delta_max_deg] at ``step_deg`` (the whole circle by default: the package models
-    no rudder stops) and interpolates each sign change. A zero is stable when dF_Q/d delta > 0 (F_Q > 0
-    reduces delta, so a larger angle is pushed back). Where F_Q is exactly 0 over a band (a null c_P
-    around 0 deg, say) the zero is reported at the band's middle, with the band's edges.
+    Scans [delta_min_deg, delta_max_deg] at ``step_deg`` (the whole circle by default; pass the stops,
+    +-``gear.stop``, for where a rudder can actually rest) and interpolates each sign change. A zero is
+    stable when dF_Q/d delta > 0 (F_Q > 0 reduces delta, so a larger angle is pushed back). Where F_Q is
+    exactly 0 over a band (a null c_P around 0 deg, say) the zero is reported at the band's middle, with
+    the band's edges.
 
     Args:
         ship: a :class:`rudderjax.Ship`; coefficients: one coefficient set (or a per-ukc collection).

@@ -1,28 +1,41 @@
 """The steering gear (sec. 5.3): its parameters, its available torque and the torques on the rudder stock.
 
-The gear cannot give more than its available torque
+The gear cannot push with more than its available torque
 
     Q_avail(delta) = Q_SG,max cos^p(delta),  p = 1 piston (5.8), 0 rotary vane (5.9), 2 ram (5.4)
 
-and the rudder moves no faster than the maximum rudder rate. The gear is modelled as what a
-positive-displacement hydraulic drive is, a **rate servo with a torque limit** (smooth, so that
+and the rudder moves no faster than the maximum rudder rate ("the rudder velocity is limited by the
+maximally available rudder speed", sec. 5.3.2). The gear is modelled as what a positive-displacement
+hydraulic drive is, a **rate servo with a torque limit and a hydraulic lock** (smooth, so that
 ``jax.grad`` goes through every run):
 
-    rate_cmd = f_rate(t) max_rate tanh((delta_order - delta) / delta_band)     smooth rate limit
-    Q_need   = F_Q + Q_damp + Q_fric + I (rate_cmd - rate) / tau                torque for that rate
-    Q_SG     = smooth_clip(Q_need, +-f_torque(t) Q_avail(delta))               relief-valve limit
+    rate_cmd = f_rate(t) max_rate tanh((delta_order - delta) / delta_band)     the pumps' rate
+    Q_hold   = F_Q + Q_damp + Q_fric - I rate / tau                             the lock: rudder to rest in tau
+    P        = I rate_cmd / tau                                                 drive to rate_cmd
+    h+-      = relu(Q_avail(delta) -+ Q_hold)                                   headroom in each direction
+    Q_SG     = f_torque(t) (Q_hold + drive(P; h+, h-))                          drive: P capped at h+ or -h-
 
-Where the gear has torque to spare the rudder follows ``rate_cmd`` with the lag ``tau`` (so a large
-order is executed at exactly ``max_rate``, and the order is approached with the time constant
-``delta_band / max_rate``); where it has not, Q_SG = +-Q_avail and (5.7) decides (a slower rudder, a
-rudder held off or driven back by the water). ``smooth_clip`` differs from a hard clip by less than
-``torque_width * Q_max * exp(-distance / width)``. f_rate and f_torque are the failure factors
-(:class:`rudderjax.steering.Failure`).
+The oil in the cylinders is locked: whatever the water's torque, the gear holds the rudder and never
+lets it move faster than rate_cmd, nor against it (Q_hold is not limited). What the torque limit caps
+is the push: the part of Q_SG that moves the rudder against the water, the headroom between Q_avail
+and what holding already takes. So (5.7) gives d rate/dt = (drive tau / I - rate)/tau with drive
+between 0 and P: the rate relaxes towards a value between 0 and rate_cmd, at rate_cmd where the gear
+has torque to spare (a large order is executed at exactly max_rate), slower where it has not, and 0
+(a stalled but locked gear, which does not creep) where the water's torque exceeds Q_avail. ``drive``
+is the soft minimum P h / (|P|^8 + h^8)^(1/8) of P and the headroom h in its direction: exactly 0 at
+P = 0 (a frozen gear holds exactly) and at h = 0, never beyond either; relu is exact below 0 and
+rounded (C^1) over [0, w], w = torque_width Q_SG,max.
+f_rate and f_torque are the failure factors (:class:`rudderjax.steering.Failure`); with the oil
+pressure lost (f_torque = 0) there is no lock either: Q_SG = 0, the free-running rudder (5.10).
 
 Water and bearings add, as documented parameters of :class:`SteeringGear`:
 
     Q_damp = (damping + pitch_damping 1/2 rho A_R c^2 V_R) rate      rotational damping in water
     Q_fric = friction_arm |F_R| tanh(rate / friction_rate)            bearing friction (smooth Coulomb)
+
+The damping is not in the paper; ``damping_model="paper"`` switches all of it off ((5.7)/(5.10)
+exactly, see :data:`DAMPING_MODELS`). The rudder stops at +-``stop`` are applied by the integrator
+(:func:`rudderjax.steering.simulate`).
 """
 
 from __future__ import annotations
@@ -39,15 +52,21 @@ from ..model import evaluate
 from ..ship import Ship
 from .inputs import Failure, RudderOrder, ShipMotion, _real
 
-__all__ = ["GEAR_TYPES", "SteeringGear", "default_gear", "GearTorques", "gear_torques"]
+__all__ = ["GEAR_TYPES", "DAMPING_MODELS", "SteeringGear", "default_gear", "GearTorques", "gear_torques"]
 
 #: Exponent p of cos(delta) in the available torque, per gear type: (5.9), (5.8), (5.4).
 GEAR_TYPES = {"rotary-vane": 0, "piston": 1, "ram": 2}
+
+#: The damping settings: the pitch damping C_q of each ("thin-aerofoil": C_L,alpha / 8, the default;
+#: "paper": none, and no linear damping or friction either: (5.7) and (5.10) exactly).
+DAMPING_MODELS = {"thin-aerofoil": 0.3725, "paper": 0.0}
 
 # The KCS example of sec. 5.3.3 (full scale, L_pp = 230 m, sea water).
 _DEFAULT_MAX_RATE = math.radians(65.0 / 28.0)  # rad/s
 _DEFAULT_FRICTION_RATE = math.radians(0.25)  # rad/s
 _DEFAULT_DELTA_BAND = math.radians(1.0)  # rad
+_HARD_OVER = math.radians(35.0)  # rad, the largest order (SOLAS)
+_DEFAULT_STOP = _HARD_OVER + math.radians(2.0)  # rad, the mechanical stops 2 deg beyond hard over
 _KCS_L_PP = 230.0
 _KCS_RHO = 1025.0
 
@@ -55,13 +74,14 @@ _KCS_RHO = 1025.0
 _SCALED_FIELDS = (
     "Q_max max_rate m_rudder r_stock added_inertia damping pitch_damping friction_arm friction_rate tau delta_band torque_width"
 ).split()
+_FIELDS = (*_SCALED_FIELDS, "stop")
 
 
 class SteeringGear(eqx.Module):
     """Steering gear and rudder-stock parameters (SI, radians). Every numeric field is a traced leaf.
 
-    Defaults are the KCS example of sec. 5.3.3 at full scale; see ``docs/steering.md`` for where each
-    comes from.
+    Defaults are the KCS example of sec. 5.3.3 at full scale; see ``docs/guides/steering.md`` for where
+    each comes from.
 
     Attributes:
         cos_power: the gear type as the power p of cos(delta) in the available torque: 1 piston (5.8),
@@ -75,13 +95,16 @@ class SteeringGear(eqx.Module):
         added_inertia: hydrodynamic added moment of inertia [kg m^2] (default 0, as the paper).
         damping: constant linear rotational damping [N m s/rad] (default 0).
         pitch_damping: dimensionless pitch-rate damping C_q in C_q 1/2 rho A_R c^2 V_R rate [-]
-            (default 0.37 = C_L,alpha / 8: quasi-steady thin-aerofoil theory about a quarter-chord stock,
-            scaled by the lift slope 2.98 /rad of the aspect-ratio-1.8 rudder).
+            (``damping_model``: "thin-aerofoil" 0.3725 = C_L,alpha / 8, quasi-steady thin-aerofoil theory
+            about a quarter-chord stock scaled by the lift slope 2.98 /rad of the aspect-ratio-1.8 rudder;
+            "paper" 0).
         friction_arm: bearing friction torque per unit rudder force, mu r_bearing [m] (default 0).
         friction_rate: rate [rad/s] over which the Coulomb friction is smoothed (tanh) (0.25 deg/s).
         tau: time constant of the rate servo [s] (default 0.05 s).
         delta_band: proportional band of the angle error [rad] (default 1 deg).
         torque_width: width of the smooth torque saturation, as a fraction of Q_max [-] (0.01).
+        stop: the rudder stops at +-stop [rad] (default 37 deg: hard over 35 deg plus 2 deg); the contact
+            is inelastic (:func:`rudderjax.steering.simulate`).
     """
 
     Q_max: jax.Array
@@ -97,6 +120,7 @@ class SteeringGear(eqx.Module):
     delta_band: jax.Array
     torque_width: jax.Array
     cos_power: jax.Array
+    stop: jax.Array
 
     def __init__(
         self,
@@ -108,15 +132,26 @@ class SteeringGear(eqx.Module):
         r_stock=1.625,
         added_inertia=0.0,
         damping=0.0,
-        pitch_damping=0.3725,
+        pitch_damping=None,
         friction_arm=0.0,
         friction_rate=_DEFAULT_FRICTION_RATE,
         tau=0.05,
         delta_band=_DEFAULT_DELTA_BAND,
         torque_width=0.01,
+        stop=_DEFAULT_STOP,
+        damping_model: str = "thin-aerofoil",
     ):
         if gear not in GEAR_TYPES:
             raise ValueError(f"gear must be one of {sorted(GEAR_TYPES)}, got {gear!r}")
+        if damping_model not in DAMPING_MODELS:
+            raise ValueError(f"damping_model must be one of {sorted(DAMPING_MODELS)}, got {damping_model!r}")
+        if pitch_damping is None:
+            pitch_damping = DAMPING_MODELS[damping_model]
+        if damping_model == "paper":
+            extra = {k: v for k, v in (("pitch_damping", pitch_damping), ("damping", damping), ("friction_arm", friction_arm))
+                     if not isinstance(v, jax.core.Tracer) and float(v) != 0.0}  # fmt: skip
+            if extra:
+                raise ValueError(f"damping_model 'paper' has no damping or friction; got {sorted(extra)} != 0")
         self.cos_power = _real(GEAR_TYPES[gear])
         self.Q_max = _real(Q_max)
         self.max_rate = _real(max_rate)
@@ -130,6 +165,7 @@ class SteeringGear(eqx.Module):
         self.tau = _real(tau)
         self.delta_band = _real(delta_band)
         self.torque_width = _real(torque_width)
+        self.stop = _real(stop)
 
     @property
     def inertia(self):
@@ -142,6 +178,14 @@ class SteeringGear(eqx.Module):
         p = float(self.cos_power)
         return next(name for name, q in GEAR_TYPES.items() if q == p)
 
+    @property
+    def damping_model(self) -> str:
+        """The damping setting: "paper" (no damping or friction), "thin-aerofoil" (its C_q alone) or "custom"."""
+        c_q, c_0, mu = float(self.pitch_damping), float(self.damping), float(self.friction_arm)
+        if c_q == c_0 == mu == 0.0:
+            return "paper"
+        return "thin-aerofoil" if c_q == DAMPING_MODELS["thin-aerofoil"] and c_0 == 0.0 else "custom"
+
     def available_torque(self, delta):
         """Q_SG,max cos^p(delta) [N m]: piston (5.8), rotary vane (5.9), ram (5.4).
 
@@ -153,41 +197,38 @@ class SteeringGear(eqx.Module):
         w0, w1, w2 = 0.5 * (p - 1.0) * (p - 2.0), -p * (p - 2.0), 0.5 * p * (p - 1.0)
         return self.Q_max * (w0 + w1 * c + w2 * c * c)
 
+    def fields(self) -> dict:
+        """Every numeric field but the gear type, as floats (SI, radians): what :func:`default_gear` takes."""
+        return {name: float(getattr(self, name)) for name in _FIELDS}
 
-def default_gear(gear: str = "piston", *, ship: Ship | None = None, **overrides) -> SteeringGear:
+
+def default_gear(
+    gear: str = "piston", *, ship: Ship | None = None, damping_model: str = "thin-aerofoil", **overrides
+) -> SteeringGear:
     """The KCS gear of sec. 5.3.3, Froude-scaled to ``ship`` (default: full scale, L_pp = 230 m).
 
     With lambda = 230 m / L_pp and k = rho / 1025 kg/m^3: torques scale with k lambda^-4, inertia with
-    k lambda^-5, lengths with 1/lambda, rates with sqrt(lambda), times with 1/sqrt(lambda). ``overrides``
-    (SI, at the ship's scale) replace fields after scaling, e.g. ``Q_max=1e5``.
+    k lambda^-5, lengths with 1/lambda, rates with sqrt(lambda), times with 1/sqrt(lambda); angles (the
+    stops, the band) do not scale. ``damping_model`` is "thin-aerofoil" or "paper" (:data:`DAMPING_MODELS`).
+    ``overrides`` (SI, at the ship's scale) replace fields after scaling, e.g. ``Q_max=1e5``. For a ship's
+    own ``[steering]`` section use :func:`rudderjax.steering.ship_gear`.
     """
-    base = SteeringGear(gear)
+    unknown = set(overrides) - set(_FIELDS)
+    if unknown:
+        raise ValueError(f"unknown SteeringGear field(s) {sorted(unknown)}")
+    base = SteeringGear(gear, damping_model=damping_model)
+    fields = base.fields()
     if ship is not None:
         lam = _KCS_L_PP / float(ship.L_pp)
         k = float(ship.rho) / _KCS_RHO
-        base = SteeringGear(
-            gear,
-            Q_max=float(base.Q_max) * k * lam**-4,
-            max_rate=float(base.max_rate) * lam**0.5,
-            m_rudder=float(base.m_rudder) * k * lam**-3,
-            r_stock=float(base.r_stock) / lam,
-            added_inertia=float(base.added_inertia) * k * lam**-5,
-            damping=float(base.damping) * k * lam**-4.5,
-            pitch_damping=float(base.pitch_damping),
-            friction_arm=float(base.friction_arm) / lam,
-            friction_rate=float(base.friction_rate) * lam**0.5,
-            tau=float(base.tau) / lam**0.5,
-            delta_band=float(base.delta_band),
-            torque_width=float(base.torque_width),
-        )
-    if not overrides:
-        return base
-    fields = {name: getattr(base, name) for name in _SCALED_FIELDS}
-    unknown = set(overrides) - set(fields)
-    if unknown:
-        raise ValueError(f"unknown SteeringGear field(s) {sorted(unknown)}")
+        scale = {
+            "Q_max": k * lam**-4, "max_rate": lam**0.5, "m_rudder": k * lam**-3, "r_stock": 1 / lam,
+            "added_inertia": k * lam**-5, "damping": k * lam**-4.5, "friction_arm": 1 / lam, "friction_rate": lam**0.5,
+            "tau": lam**-0.5,
+        }  # fmt: skip
+        fields = {name: v * scale.get(name, 1.0) for name, v in fields.items()}
     fields.update(overrides)
-    return SteeringGear(gear, **fields)
+    return SteeringGear(gear, damping_model=damping_model, **fields)
 
 
 class GearTorques(NamedTuple):
@@ -210,9 +251,25 @@ class GearTorques(NamedTuple):
     rate_cmd: jax.Array
 
 
-def _smooth_clip(x, limit, width):
-    """clip(x, -limit, limit) with softplus corners of ``width``; exactly 0 when limit = 0."""
-    return x - width * jax.nn.softplus((x - limit) / width) + width * jax.nn.softplus((-limit - x) / width)
+_DRIVE_POWER = 8  # k of the soft minimum P h / (|P|^k + h^k)^(1/k)
+
+
+def _relu(x, width):
+    """max(x, 0) with its corner rounded over [0, width] (C^1): exactly 0 for x <= 0, x - width/2 beyond width."""
+    return jnp.where(x <= 0.0, 0.0, jnp.where(x < width, 0.5 * x * x / width, x - 0.5 * width))
+
+
+def _drive(P, head_up, head_down):
+    """The drive torque [N m]: P capped at the headroom h (head_up for P >= 0, head_down for P < 0) by the soft
+    minimum P h / (|P|^k + h^k)^(1/k): exactly 0 at P = 0 or h = 0, never beyond P or h, within (P/h)^k / k of P
+    with ample headroom and within (h/P)^k / k of h when torque-bound (k = 8)."""
+    h = jnp.where(P >= 0, head_up, head_down)
+    a = jnp.abs(P)
+    big, small = jnp.maximum(a, h), jnp.minimum(a, h)
+    some = big > 0
+    big_safe = jnp.where(some, big, 1.0)  # double where: finite value and gradient at P = h = 0
+    norm = big_safe * (1.0 + (small / big_safe) ** _DRIVE_POWER) ** (1.0 / _DRIVE_POWER)  # (|P|^k + h^k)^(1/k)
+    return jnp.where(some, P * h / norm, 0.0)
 
 
 def gear_torques(
@@ -221,8 +278,8 @@ def gear_torques(
 ) -> GearTorques:  # fmt: skip
     """The right-hand side of (5.7) at time t [s], rudder angle delta [rad] and rate [rad/s].
 
-    See the module docstring for the servo, the torque limit (5.4), (5.8), (5.9), the failures and
-    the damping and friction torques. ``coefficients`` is one :class:`rudderjax.Coefficients` set.
+    See the module docstring for the servo, the hydraulic lock, the torque limit (5.4), (5.8), (5.9), the
+    failures and the damping and friction torques. ``coefficients`` is one :class:`rudderjax.Coefficients` set.
     """
     u, v, r, n = motion.at(t)
     f = evaluate(ship, coefficients, u, v, r, n, delta, torque_model=torque_model)
@@ -233,9 +290,10 @@ def gear_torques(
     rate_factor, torque_factor = fail.factors(t)
     delta_order = order.at(t)
     rate_cmd = rate_factor * gear.max_rate * jnp.tanh((delta_order - delta) / gear.delta_band)
-    Q_need = f.F_Q + Q_damp + Q_fric + I * (rate_cmd - rate) / gear.tau
     Q_avail = gear.available_torque(delta)
     width = jnp.maximum(gear.torque_width * gear.Q_max, 1e-6)  # N m; keeps Q_max = 0 finite
-    Q_SG = _smooth_clip(Q_need, torque_factor * Q_avail, width)
+    Q_hold = f.F_Q + Q_damp + Q_fric - I * rate / gear.tau  # the lock: holds against any torque
+    drive = _drive(I * rate_cmd / gear.tau, _relu(Q_avail - Q_hold, width), _relu(Q_avail + Q_hold, width))
+    Q_SG = torque_factor * (Q_hold + drive)
     accel = (Q_SG - f.F_Q - Q_damp - Q_fric) / I
     return GearTorques(accel, Q_SG, f.F_Q, Q_damp, Q_fric, Q_avail, delta_order, rate_cmd)

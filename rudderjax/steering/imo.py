@@ -53,7 +53,7 @@ class IMOResult(NamedTuple):
         reaches_35: whether the rudder reaches 35 deg on the other side (within ``tol_deg``) and rests.
         passes: time <= 28 s and reaches_35.
         final_delta: rudder angle at the end of the run [rad].
-        t, delta: the run itself, time [s] and rudder angle [rad] (last axis: time).
+        t, delta, rate: the run itself, time [s], rudder angle [rad] and rate [rad/s] (last axis: time).
     """
 
     time_35_to_30: jax.Array
@@ -62,6 +62,7 @@ class IMOResult(NamedTuple):
     final_delta: jax.Array
     t: jax.Array
     delta: jax.Array
+    rate: jax.Array
 
 
 class _IMOSetup(NamedTuple):
@@ -86,7 +87,7 @@ def _imo_one(ship, c, gear, side, p: _IMOSetup, n_steps, torque_model) -> IMORes
     )  # fmt: skip
     t30 = crossing_time(run.t, run.delta, -side * p.target)
     reaches = (jnp.abs(run.delta[-1] + start) < p.tol) & (jnp.abs(run.rate[-1]) < 0.1 * gear.max_rate)
-    return IMOResult(t30, reaches, (t30 <= p.limit) & reaches, run.delta[-1], run.t, run.delta)
+    return IMOResult(t30, reaches, (t30 <= p.limit) & reaches, run.delta[-1], run.t, run.delta, run.rate)
 
 
 _IMO_STATIC = ("n_steps", "torque_model")
@@ -275,8 +276,8 @@ def min_passing_torque(
     through the simulation; a step that leaves the bracket is replaced by a bisection step. The result
     is the root of time(Q) = 28 s, taken on its passing side: time = 28 s - ``time_tol`` / 2 (``binding``
     "time"). Where pass/fail changes without the time going through 28 s
-    (reaching 35 deg decides: "reach"; or the time jumps from "never" to below 28 s where the rudder
-    only just gets past the peak of the water's torque, as without damping: "threshold"), a plain
+    (reaching 35 deg decides: "reach"; or the time jumps from "never" to below 28 s: "threshold", which
+    the hydraulic lock makes rare, since the rudder cannot coast past the peak of the water's torque), a plain
     bisection on pass/fail narrows the bracket to ``rel_tol`` and returns its passing end. The other
     arguments are those of :func:`imo_check`.
     """

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .effects import effect_directions
+from ..effects import effect_directions
 
 __all__ = ["score_tests", "directions_matrix"]
 

@@ -28,7 +28,7 @@ import dataclasses
 import equinox as eqx
 import numpy as np
 
-from ..tables import Table
+from .tables import Table
 
 __all__ = ["Effect", "EFFECTS", "Shapes", "register", "base_directions", "effect_directions", "effect_names", "with_effect"]
 
@@ -216,6 +216,12 @@ def _ex_fq_prop(c, A, S):
     )
 
 
+def _ex_swirl(c, A, S):
+    # nominal: swirl = 0.1 A, about the forward force at delta = 0 of the HMRI KVLCC2 runs (a fraction of a
+    # newton on a model rudder behind a loaded propeller); a random size is 0.7-1.3 times it, positive
+    return eqx.tree_at(lambda x: x.swirl, c, np.asarray(0.1 * A * abs(S.scalar())))
+
+
 def effect_names() -> list:
     return list(EFFECTS)
 
@@ -399,6 +405,22 @@ def _fq_prop(index, separate):
     for g in ("torque.c_P_alpha", "torque.F_Q_eps"):
         out += [(index(g)[j : j + 1], np.ones(1)) for j in range(index(g).size)]
     return out
+
+
+@register(
+    "jet_swirl",
+    "beyond the paper (docs/model.md, 'Jet swirl')",
+    "forward force of the propeller slipstream's swirl on the rudder, swirl x 1/2 rho A_R q_jet",
+    "F_X behind a working propeller, largest at delta = 0 relative to the drag",
+    example=_ex_swirl,
+)
+def _swirl(index, separate):
+    return _scalar_of(index, "swirl")
+
+
+def _scalar_of(index, coefficient):
+    idx = index(coefficient)
+    return [(idx, np.ones(idx.size))]
 
 
 def effect_directions(name, index, *, separate=False):

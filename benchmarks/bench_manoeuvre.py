@@ -1,0 +1,189 @@
+"""Manoeuvring benchmark: the targets of docs/guides/manoeuvring.md, measured.
+
+    python benchmarks/bench_manoeuvre.py            # everything (about 3-5 minutes on 2 cores)
+    python benchmarks/bench_manoeuvre.py --quick    # skip the MARIN comparison and the diffrax section
+
+Prints (full-scale KVLCC2 unless said):
+
+1. the steady straight run: largest relative change of u over 100 s;
+2. the MMG components against the independent NumPy transcription of tests/test_manoeuvring.py
+   (scipy RK45, rtol 1e-10): overshoots [deg] and turning figures [%], both sides;
+3. the four-quadrant and the MMG rudder against the MARIN free-running tests of SIMMAN 2008
+   (:data:`MARIN`, read from the records as documented in docs/guides/manoeuvring.md);
+4. times after compilation: a 600 s 35 deg turning circle (6000 RK4 steps), a batch of 100 zigzags in
+   one vmapped call (against 100 single calls), and, when diffrax is importable, the same turning circle
+   with diffrax (Tsit5, adaptive) for the integrator decision.
+
+Wall-clock times are measurements of this machine, never test assertions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+jax.config.update("jax_enable_x64", True)
+
+import rudderjax.manoeuvring as mv  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_manoeuvring import NumpyMMG  # noqa: E402
+
+# MARIN free-running model tests of the KVLCC2 (SIMMAN 2008; L_pp 7 m, full-scale values), read from the
+# records MARIN_FREE_KVLCC2_{tc_35,tc_-35,zz_10,zz_-10,zz_20,zz_-20}_m.dat: heading change relative to
+# the record's first heading; advance and transfer from the position at the rudder execute along and
+# across the original course; "port" = the records with a positive first rudder angle (ISO sign: the
+# heading decreases). See docs/guides/manoeuvring.md, "What the model is compared against".
+MARIN = {
+    "port": {"advance_m": 967.0, "tactical_diameter_m": 981.0, "zz10": (9.4, 15.1), "zz20": (15.6, 12.8)},
+    "starboard": {"advance_m": 1009.0, "tactical_diameter_m": 1071.0, "zz10": (8.0, 22.1), "zz20": (12.8, 15.9)},
+}
+TARGETS = {"turning_pct": 5.0, "zz20_deg": 2.5, "zz10_first_deg": 3.0, "zz10_second_deg": 6.0}
+
+
+def _timed(f, repeat=3):
+    f()
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(f())
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def straight_run(ship):
+    r = mv.turning_circle(ship, 0.0, duration=100.0)
+    u = r.trajectory.u
+    print(f"1. straight run, 100 s: max |u/U0 - 1| = {np.max(np.abs(u / float(ship.U0) - 1)):.1e} (target 1e-6)")
+
+
+def against_numpy(ship):
+    ref = NumpyMMG(ship)
+    n = float(mv.approach_rate(ship, rudder="mmg", propeller="mmg"))
+    tau, U0 = ship.time_scale, float(ship.U0)
+    print("2. MMG components against the NumPy transcription (starboard first; target 0.2 deg, 1 %)")
+    for angle in (10.0, 20.0):
+        z = mv.zigzag(ship, angle, n=n, rudder="mmg", propeller="mmg").metrics["overshoot_deg"][:2]
+        r = ref.zigzag(angle, angle, n, U0, 15 * tau)
+        print(f"   {angle:g}/{angle:g}: model {np.round(z, 3)}, NumPy {np.round(r, 3)}, diff {np.round(np.subtract(z, r), 4)} deg")
+    t = mv.turning_circle(ship, 35.0, n=n, rudder="mmg", propeller="mmg").metrics
+    a, td = ref.turning(35.0, n, U0, 25 * tau)
+    print(f"   35 deg: advance {t['advance_m']:.2f} vs {a:.2f} m ({100 * (t['advance_m'] / a - 1):+.4f} %), "
+          f"tactical diameter {t['tactical_diameter_m']:.2f} vs {abs(td):.2f} m ({100 * (t['tactical_diameter_m'] / abs(td) - 1):+.4f} %)")  # fmt: skip
+
+
+def against_marin(ship):
+    print("3. against the MARIN free-running tests (SIMMAN 2008); targets: turning 5 %, 20/20 2.5 deg, 10/10 3 / 6 deg")
+    rows = {}
+    for rudder, prop in (("four-quadrant", "four-quadrant"), ("mmg", "mmg")):
+        n = float(mv.approach_rate(ship, rudder=rudder, propeller=prop))
+        for side, ref in MARIN.items():
+            t = mv.turning_circle(ship, 35.0, first=side, n=n, rudder=rudder, propeller=prop).metrics
+            z10 = mv.zigzag(ship, 10.0, first=side, n=n, rudder=rudder, propeller=prop).metrics["overshoot_deg"][:2]
+            z20 = mv.zigzag(ship, 20.0, first=side, n=n, rudder=rudder, propeller=prop).metrics["overshoot_deg"][:2]
+            e = {
+                "advance": 100 * (t["advance_m"] / ref["advance_m"] - 1),
+                "tactical": 100 * (t["tactical_diameter_m"] / ref["tactical_diameter_m"] - 1),
+                "zz10": np.subtract(z10, ref["zz10"]), "zz20": np.subtract(z20, ref["zz20"]),
+            }  # fmt: skip
+            rows[(rudder, side)] = e
+            ok = (abs(e["advance"]) <= 5 and abs(e["tactical"]) <= 5 and np.all(np.abs(e["zz20"]) <= 2.5)
+                  and abs(e["zz10"][0]) <= 3 and abs(e["zz10"][1]) <= 6)  # fmt: skip
+            print(f"   {rudder:13s} {side:9s} advance {t['advance_m']:.0f} m ({e['advance']:+.1f} %), TD {t['tactical_diameter_m']:.0f} m "
+                  f"({e['tactical']:+.1f} %), 10/10 {np.round(z10, 1)} ({np.round(e['zz10'], 1)}), 20/20 {np.round(z20, 1)} "
+                  f"({np.round(e['zz20'], 1)}) {'all within' if ok else 'NOT all within'}")  # fmt: skip
+    for side in MARIN:
+        a, b = rows[("four-quadrant", side)], rows[("mmg", side)]
+        worse = [abs(a[k]) - abs(b[k]) for k in ("advance", "tactical")], np.abs(np.r_[a["zz10"], a["zz20"]]) - np.abs(np.r_[b["zz10"], b["zz20"]])
+        print(f"   {side}: four-quadrant minus MMG |error|: turning {np.round(worse[0], 2)} %, overshoots {np.round(worse[1], 2)} deg")
+
+
+def timings(ship, *, with_diffrax=True):
+    n = float(mv.approach_rate(ship))
+    dt = 0.1
+    turn = mv.Manoeuvre.table([0.0, 1.0], [-math.radians(35.0)] * 2, [0.0, 1.0], [n, n])
+    run = lambda: mv.simulate(ship, turn, dt=dt, n_steps=6000, save_every=10).x  # noqa: E731
+    t0 = time.perf_counter()
+    jax.block_until_ready(run())
+    compile_s = time.perf_counter() - t0
+    print(f"4. 600 s 35 deg turning (6000 RK4 steps, four-quadrant rudder): {_timed(run):.3f} s after compiling ({compile_s:.1f} s)")
+    amplitudes = jnp.deg2rad(jnp.linspace(5.0, 35.0, 100))
+    batch = jax.vmap(lambda a: mv.Manoeuvre.make_zigzag(a, a, -1.0, n))(amplitudes)
+    vrun = jax.jit(jax.vmap(lambda m: mv.simulate(ship, m, dt=dt, n_steps=6000, save_every=10).psi))
+    t0 = time.perf_counter()
+    jax.block_until_ready(vrun(batch))
+    compile_s = time.perf_counter() - t0
+    t_batch = _timed(lambda: vrun(batch), repeat=2)
+    one = lambda: mv.simulate(ship, mv.Manoeuvre.make_zigzag(amplitudes[3], amplitudes[3], -1.0, n), dt=dt, n_steps=6000, save_every=10).psi  # noqa: E731
+    t_one = _timed(one)
+    print(f"   100 zigzags (5-35 deg, 600 s each) in one vmapped call: {t_batch:.2f} s after compiling ({compile_s:.1f} s); "
+          f"one zigzag {t_one:.3f} s, so 100 single calls ~{100 * t_one:.1f} s")  # fmt: skip
+    np.testing.assert_allclose(vrun(batch)[3], one(), rtol=1e-9, atol=1e-12)
+    if with_diffrax:
+        _diffrax(ship, n)
+
+
+def _diffrax(ship, n):
+    try:
+        import diffrax
+    except ImportError:
+        print("   diffrax not importable: integrator comparison skipped (pip install diffrax to run it)")
+        return
+    from rudderjax.manoeuvring.control import servo_rate
+    from rudderjax.manoeuvring.integrate import SERVO_BAND
+
+    order = -math.radians(35.0)
+
+    def field(t, y, ship):  # the ship is an argument (traced), as in mv.simulate, not constants folded in
+        f = mv.ship_forces(ship, y[3], y[4], y[5], n, y[6])
+        du, dv, dr = mv.accelerations(ship, f.X, f.Y, f.N, y[3], y[4], y[5])
+        c, s = jnp.cos(y[2]), jnp.sin(y[2])
+        return jnp.stack([y[3] * c - y[4] * s, y[3] * s + y[4] * c, y[5], du, dv, dr, servo_rate(order, y[6], ship.max_rate, SERVO_BAND)])
+
+    y0 = jnp.array([0.0, 0.0, 0.0, float(ship.U0), 0.0, 0.0, 0.0])
+    ts = jnp.linspace(0.0, 600.0, 601)
+
+    @jax.jit
+    def solve(ship, rtol):
+        sol = diffrax.diffeqsolve(diffrax.ODETerm(field), diffrax.Tsit5(), 0.0, 600.0, 0.5, y0, args=ship, saveat=diffrax.SaveAt(ts=ts),
+                                  stepsize_controller=diffrax.PIDController(rtol=rtol, atol=1e-9 * rtol / 1e-6), max_steps=100_000)  # fmt: skip
+        return sol.ys, sol.stats["num_steps"]
+
+    turn = mv.Manoeuvre.table([0.0, 1.0], [order] * 2, [0.0, 1.0], [n, n])
+    ref = mv.simulate(ship, turn, dt=0.01, n_steps=60000, save_every=100)
+    for rtol in (1e-4, 1e-6, 1e-8):
+        t0 = time.perf_counter()
+        ys, steps = solve(ship, rtol)
+        jax.block_until_ready(ys)
+        first = time.perf_counter() - t0
+        err = float(jnp.max(jnp.hypot(ys[:, 0] - ref.x, ys[:, 1] - ref.y)))
+        print(f"   diffrax Tsit5 rtol {rtol:g}: {int(steps)} steps, {_timed(lambda r=rtol: solve(ship, r)[0]):.3f} s after compiling "
+              f"({first:.1f} s), max position error {err:.3g} m")  # fmt: skip
+    for dt in (0.5, 0.1):
+        run = mv.simulate(ship, turn, dt=dt, n_steps=int(600 / dt), save_every=int(1 / dt))
+        err = float(jnp.max(jnp.hypot(run.x - ref.x, run.y - ref.y)))
+        t = _timed(lambda d=dt: mv.simulate(ship, turn, dt=d, n_steps=int(600 / d), save_every=int(1 / d)).x)
+        print(f"   RK4 scan dt {dt:g} s: {int(600 / dt)} steps, {t:.3f} s, max position error {err:.3g} m")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="skip the MARIN comparison and the diffrax section")
+    args = p.parse_args(argv)
+    ship = mv.load_manoeuvring_ship("kvlcc2")
+    straight_run(ship)
+    against_numpy(ship)
+    if not args.quick:
+        against_marin(ship)
+    timings(ship, with_diffrax=not args.quick)
+
+
+if __name__ == "__main__":
+    main()

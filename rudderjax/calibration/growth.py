@@ -1,0 +1,300 @@
+"""Model growth: from the plain model, add effects only where cross-validated evidence supports them.
+
+The default fit (schedule "growth"). A user's campaign is often small (29 runs at one propeller rate)
+and reaches only part of the four quadrants: fitting every table value (the "graduated" schedule,
+~400 values) to it overfits. Instead, at one ukc:
+
+1. **The plain model**: one constant K_m, one constant zeta, one k_H shared by k_Hv and k_Hr, the
+   longitudinal and lateral sets tied, eta = D_P/b, delta0 = 0, no uplift, no torque terms, no
+   swirl; w_T from the thrust identity where T_P is measured (:func:`wake_from_thrust`), its other
+   knots fitted. These are the directions of :func:`rudderjax.effects.base_directions`.
+2. **Candidates**: the effects of :data:`rudderjax.effects.EFFECTS` (each a block of parameter
+   directions with a null that is the model without it) whose force components are measured and
+   whose tables the torque model reads.
+3. **Forward selection by K-fold cross-validation** by test, stratified by test type
+   (:func:`fold_ids`). Per step the candidates are ranked by a score test at the current fit
+   (:func:`score_tests`, one Jacobian), the ``confirm_top`` leading ones are fitted in every fold, and
+   the one with the lowest cross-validated error is added if it lowers the error by at least
+   ``min_gain`` (relative). Where none does, the pairs of the leading candidates are tried:
+   effects that explain a disagreement together, neither enough alone (on the HMRI KVLCC2 runs,
+   the jet swirl and K_m(delta) together explain the forward force and its asymmetry in delta).
+   The error is the mean over the measured components of the held-out sum of squared residuals
+   over the sum of squares about the mean (1 - cross-validated R^2).
+4. **Backward elimination**: an added effect that no longer earns ``min_gain`` after later additions
+   is removed.
+5. **Smoothness by cross-validation**: when the chosen model has a table effect, its smoothness weight
+   is chosen from ``smoothness x SMOOTHNESS_FACTORS`` by the same error.
+6. **The final fit** on all samples, with Gauss-Newton standard errors in the chosen directions.
+
+Every fit is Levenberg-Marquardt along the model's directions with graduated smoothing (x100, x10, x1),
+the samples padded to one length so that every fold shares one compilation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..campaign import FORCES, Campaign
+from ..effects import EFFECTS, base_directions, effect_directions
+from ..parameters import parameters
+from .arrays import campaign_arrays, component_scales
+from .problem import Problem
+from .schedule import torque_tables_used
+from .score import directions_matrix, score_tests
+from .solver import levenberg_marquardt
+from .wake import wake_from_thrust
+
+__all__ = ["Growth", "fold_ids", "grow", "SMOOTHNESS_FACTORS"]
+
+_STEPS = (100.0, 10.0, 1.0)  # graduated smoothing of every fit
+SMOOTHNESS_FACTORS = (1.0, 10.0, 100.0)
+"""Multipliers of the smoothness weight tried by cross-validation when the model has a table effect."""
+# the coefficients whose tables or values each effect moves, to tell which components it reaches
+_TORQUE_EFFECTS = {
+    "cp_loading": ("c_P_eps",),
+    "torque_drift_yaw": ("F_Q_beta", "F_Q_gamma"),
+    "torque_propulsion": ("c_P_alpha", "F_Q_eps"),
+}
+
+
+def fold_ids(campaign: Campaign, folds: int = 5, seed: int = 0) -> np.ndarray:
+    """Per sample, its fold 0..folds-1: whole tests, stratified by test type and ukc (within each, the
+    tests in the order of a seeded hash of their id, dealt round-robin)."""
+    out = np.zeros(len(campaign), int)
+    groups: dict = {}
+    for tid, tt, u in zip(campaign.test_id, campaign.test_type, campaign.ukc):
+        groups.setdefault((tt, float(u)), set()).add(tid)
+    offset = 0
+    for key in sorted(groups, key=str):
+        tids = sorted(groups[key], key=lambda t: hashlib.sha256(f"{seed}:{t}".encode()).hexdigest())
+        for i, tid in enumerate(tids):
+            out[campaign.test_id == tid] = (offset + i) % folds
+        offset += len(tids)  # the next type starts where this one stopped: folds of even size
+    return out
+
+
+@dataclasses.dataclass
+class Growth:
+    """The model chosen by :func:`grow` and its final fit.
+
+    Attributes:
+        final: the effects added to the plain model, in order.
+        steps: per forward or backward step: action ("add" / "remove"), effect, cv_before, cv_after.
+        rejected: candidates tried and not added (effect, cv_before, cv_after) at the last step.
+        cv_error: cross-validated error of the final model; cv_r2: per measured component, 1 - its error.
+        cv_base: the plain model's cross-validated error and R^2 per component.
+        smoothness: the smoothness weight chosen; folds: the number of folds.
+        z, P: the final fit (unconstrained parameters) and its directions; fitted_values: the rank of
+            the data Jacobian along P (the values the data fix).
+        loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces.
+    """
+
+    final: list
+    steps: list
+    rejected: list
+    cv_error: float
+    cv_r2: dict
+    cv_base: dict
+    smoothness: float
+    folds: int
+    z: np.ndarray
+    P: np.ndarray
+    fitted_values: int
+    loss: float
+    problem: Problem = dataclasses.field(repr=False)
+    w_T_free: np.ndarray = dataclasses.field(repr=False)
+
+
+class _Data:
+    """Padded arrays of a subset of the samples (one length for every fold)."""
+
+    def __init__(self, campaign, mask, length, scale):
+        self.pts, self.meas, self.w, self.sub = campaign_arrays(campaign, mask, length)
+        self.scale = scale
+        self.n = int(mask.sum())
+
+    def args(self, factor):
+        return tuple(jnp.asarray(a) for a in (self.pts, self.meas, self.w, self.scale, factor))
+
+
+class _Grower:
+    """The problem on the plain model's layout, the folds and the fit of a list of effects."""
+
+    def __init__(self, ship, campaign, sel, layout, *, torque_model, smoothness, folds, seed, max_iter):
+        self.ship, self.max_iter, self.torque_model = ship, max_iter, torque_model
+        sub = campaign.select(sel)
+        self.sub, self.folds = sub, folds
+        fold = fold_ids(sub, folds, seed)
+        self.fold = fold
+        scale = component_scales(sub)
+        train_len = max(int((fold != k).sum()) for k in range(folds))
+        test_len = max(int((fold == k).sum()) for k in range(folds))
+        self.train = [_Data(sub, fold != k, train_len, scale) for k in range(folds)]
+        self.test = [_Data(sub, fold == k, test_len, scale) for k in range(folds)]
+        self.all = _Data(sub, np.ones(len(sub), bool), len(sub), scale)
+        self.problems = [Problem(ship, layout, torque_model=torque_model, smoothness=smoothness) for _ in range(folds + 1)]
+        self.index = self.problems[0].index
+        theta0 = np.array(parameters(layout)[0])
+        self.w_T_free = self._wake(theta0, layout, smoothness)
+        self.z0 = self.problems[0].inverse(theta0)
+        for p, d in zip(self.problems, [*self.train, self.all]):
+            p.set_pattern(d.pts, np.ones(self.index.n, bool))
+
+    def _wake(self, theta0, layout, smoothness):
+        """The w_T knots fitted with the forces (those the thrust does not fix); ``theta0`` takes the
+        thrust identity's values at the others (in place)."""
+        index, sub = self.index, self.sub
+        if sub.T_P is None or not np.isfinite(sub.T_P).any():
+            return np.arange(index("w_T").size)
+        table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
+        wi, ok = index("w_T"), info["identified"]
+        theta0[wi[ok]] = np.asarray(table.values)[ok]
+        return np.flatnonzero(~ok)
+
+    def directions(self, active) -> np.ndarray:
+        separate = "separate_xy" in active
+        pairs = base_directions(self.index, separate=separate, w_T_knots=self.w_T_free)
+        for name in active:
+            pairs += effect_directions(name, self.index, separate=separate)
+        return directions_matrix(pairs, self.index.n)
+
+    def fit(self, problem, data, P, smooth=1.0):
+        z = self.z0
+        for f in _STEPS:
+            z, loss, _, _ = levenberg_marquardt(problem, z, P, data.args(f * smooth), max_iter=self.max_iter, tol=1e-10)
+        return z, loss
+
+    def cv(self, active, smooth=1.0) -> dict:
+        """Cross-validated error of the model with the ``active`` effects: held-out SS / SS about the
+        mean per measured component, their mean, and 1 - that per component."""
+        P = self.directions(active)
+        sse, n = np.zeros(3), np.zeros(3)
+        for k in range(self.folds):
+            z, _ = self.fit(self.problems[k], self.train[k], P, smooth)
+            te = self.test[k]
+            pred = np.asarray(self.problems[k].model(z, te.pts))
+            sse += np.sum(te.w * (pred - te.meas) ** 2, axis=1)
+            n += te.w.sum(axis=1)
+        meas = self.all.meas
+        ok = self.all.w > 0
+        sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
+        measured = sst > 0
+        err = {k: float(sse[i] / sst[i]) for i, k in enumerate(FORCES) if measured[i]}
+        return {"error": float(np.mean(list(err.values()))), "r2": {k: 1.0 - e for k, e in err.items()}}
+
+    def ranked(self, active, candidates) -> list:
+        """Candidates by their score test at the fit of ``active`` on all samples, best first (df > 0 only)."""
+        P = self.directions(active)
+        problem = self.problems[-1]
+        z, _ = self.fit(problem, self.all, P)
+        scores = score_tests(problem, z, P, candidates, self.index, self.all.args(1.0), separate="separate_xy" in active)
+        return sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"])
+
+
+def _candidates(campaign, torque_model, candidates):
+    """The effects worth trying: their components measured and their tables read by the torque model."""
+    has_torque = campaign.F_Q is not None and np.isfinite(campaign.F_Q).any()
+    used = {t.split(".")[1] for t in torque_tables_used(torque_model)}
+    out = []
+    for name in candidates or EFFECTS:
+        tables = _TORQUE_EFFECTS.get(name)
+        if tables is not None and (not has_torque or not set(tables) <= used):
+            continue
+        out.append(name)
+    return out
+
+
+def grow(
+    ship,
+    campaign: Campaign,
+    layout,
+    *,
+    ukc_mask,
+    torque_model: str = "5.3",
+    smoothness: float = 0.01,
+    candidates=None,
+    folds: int = 5,
+    seed: int = 0,
+    min_gain: float = 0.05,
+    confirm_top: int = 4,
+    max_steps: int = 8,
+    max_iter: int = 40,
+    progress=None,
+) -> Growth:
+    """Grow the model at one ukc (module docstring) on the samples ``ukc_mask`` of the campaign.
+
+    Args:
+        layout: the plain model on the fit's knot layout (:func:`start_coefficients` with "null").
+        min_gain: the relative drop of the cross-validated error an effect must bring to be added (and
+            keep, to stay).
+        confirm_top: per step, how many of the leading candidates (by the score test) are cross-validated.
+    """
+    say = progress or (lambda m: None)
+    g = _Grower(ship, campaign, ukc_mask, layout, torque_model=torque_model, smoothness=smoothness, folds=folds, seed=seed,
+                max_iter=max_iter)  # fmt: skip
+    pool = _candidates(g.sub, torque_model, candidates)
+    active, steps, rejected = [], [], []
+    current = base = g.cv(active)
+    say(f"plain model: cross-validated error {base['error']:.4g}")
+    for _ in range(max_steps):
+        remaining = [c for c in pool if c not in active]
+        leading = g.ranked(active, remaining)[:confirm_top] if remaining else []
+        tried = {(c,): g.cv([*active, c]) for c in leading}
+        if not _passes(tried, current, min_gain):
+            # effects that act together: a pair of the leading candidates, neither enough alone
+            tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(leading) for b in leading[i + 1 :]}
+        best = min(tried, key=lambda c: tried[c]["error"]) if tried else None
+        rejected = [
+            {"effect": "+".join(c), "cv_before": current["error"], "cv_after": r["error"]} for c, r in tried.items() if c != best
+        ]
+        if not _passes(tried, current, min_gain):
+            if best is not None:
+                rejected.append({"effect": "+".join(best), "cv_before": current["error"], "cv_after": tried[best]["error"]})
+            break
+        steps.append({"action": "add", "effect": "+".join(best), "cv_before": current["error"], "cv_after": tried[best]["error"]})
+        say(f"  added {' and '.join(best)}: cross-validated error {current['error']:.4g} -> {tried[best]['error']:.4g}")
+        active += list(best)
+        current = tried[best]
+        active, current = _backward(g, active, current, steps, min_gain, say, keep=best)
+    smooth, current = _smoothness(g, active, current)
+    P = g.directions(active)
+    z, loss = g.fit(g.problems[-1], g.all, P, smooth)
+    JP = g.problems[-1].jacobian(jnp.asarray(z), *g.all.args(smooth))[: 3 * g.all.pts.shape[1]] @ P
+    rank = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
+    return Growth(final=active, steps=steps, rejected=rejected, cv_error=current["error"], cv_r2=current["r2"],
+                  cv_base={"error": base["error"], "r2": base["r2"]}, smoothness=smoothness * smooth, folds=folds, z=z, P=P,
+                  fitted_values=rank, loss=loss, problem=g.problems[-1], w_T_free=g.w_T_free)  # fmt: skip
+
+
+def _passes(tried, current, min_gain) -> bool:
+    """Whether the best of the ``tried`` models lowers the cross-validated error by at least ``min_gain``."""
+    return bool(tried) and min(r["error"] for r in tried.values()) <= (1 - min_gain) * current["error"]
+
+
+def _backward(g, active, current, steps, min_gain, say, *, keep):
+    """Remove every effect (but those just added, ``keep``) whose removal costs less than ``min_gain``."""
+    for name in [a for a in active if a not in keep]:
+        without = g.cv([a for a in active if a != name])
+        if without["error"] <= current["error"] / (1 - min_gain):
+            steps.append({"action": "remove", "effect": name, "cv_before": current["error"], "cv_after": without["error"]})
+            say(f"  removed {name}: cross-validated error {current['error']:.4g} -> {without['error']:.4g}")
+            active = [a for a in active if a != name]
+            current = without
+    return active, current
+
+
+def _smoothness(g, active, current):
+    """The smoothness multiplier with the lowest cross-validated error, when a table effect is active."""
+    if not any(g.index.is_table(g.index.parameters[int(i)].coefficient) for e in active for i, _ in _pairs(g, e)):
+        return 1.0, current
+    trials = {1.0: current} | {f: g.cv(active, f) for f in SMOOTHNESS_FACTORS if f != 1.0}
+    best = min(trials, key=lambda f: trials[f]["error"])
+    return best, trials[best]
+
+
+def _pairs(g, name):
+    return [(idx[0], w) for idx, w in effect_directions(name, g.index, separate="separate_xy" in [name])]

@@ -1,0 +1,190 @@
+"""Integration of the manoeuvring model: classical RK4 with a fixed step in ``jax.lax.scan``, jitted,
+``vmap``-able over any leaf (ship coefficients, manoeuvres, start speeds) and differentiable (reverse
+mode) with respect to every coefficient.
+
+The state is (x_0, y_0, psi, u, v_m, r, delta, rate): position [m] north and east, heading [rad],
+velocities [m/s, m/s, rad/s], rudder angle [rad] (this package's sign) and rate [rad/s]. A zigzag's
+reversal times [s] and their count are carried next to it: when the heading crosses the check angle
+inside a step, the crossing time is interpolated linearly in the step and the step is taken again with
+the reversal in place (the order changes at its time inside the step, not at the end of it; the saved
+times of a zigzag are those of the steps taken, one step later after each reversal). Why RK4 in a scan and not diffrax: docs/guides/manoeuvring.md ("Integrator"), with the
+measurements.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ..steering import SteeringGear, no_failure, ship_gear
+from .control import STEERING_MODES, Manoeuvre, gear_rates, gear_stops, order_at, propeller_rate_at, servo_rate, zigzag_heading
+from .equations import accelerations, ship_forces, wake_coefficients
+from .ships import ManoeuvringShip
+
+__all__ = ["Trajectory", "simulate", "SERVO_BAND"]
+
+SERVO_BAND = jnp.deg2rad(1.0)  # rad: the angle error over which the servo's rate saturates
+
+
+def _real(x):
+    return jnp.asarray(x, dtype=jnp.result_type(float))
+
+
+class Trajectory(NamedTuple):
+    """A simulated manoeuvre (SI, radians; this package's rudder sign), one entry per saved step.
+
+    Attributes:
+        t: time [s]; x, y: position of midship, north and east of the start [m]; psi: heading [rad];
+        u, v, r: surge, sway [m/s] and yaw rate [rad/s]; delta: rudder angle [rad]; rate: rudder
+        rate [rad/s]; delta_order: ordered angle [rad]; n: propeller rate [1/s];
+        X_R, Y_R, N_R: rudder forces on the ship [N, N, N m]; T: thrust [N]; F_Q: stock torque [N m];
+        reversals: zigzag reversal times [s] (1e12 where none happened).
+    """
+
+    t: jax.Array
+    x: jax.Array
+    y: jax.Array
+    psi: jax.Array
+    u: jax.Array
+    v: jax.Array
+    r: jax.Array
+    delta: jax.Array
+    rate: jax.Array
+    delta_order: jax.Array
+    n: jax.Array
+    X_R: jax.Array
+    Y_R: jax.Array
+    N_R: jax.Array
+    T: jax.Array
+    F_Q: jax.Array
+    reversals: jax.Array
+
+
+def simulate(
+    mship: ManoeuvringShip, manoeuvre: Manoeuvre, *, u0=None, dt: float, n_steps: int, save_every: int = 1,
+    rudder: str = "four-quadrant", propeller: str = "four-quadrant", steering: str = "servo", gear: SteeringGear | None = None,
+    failure=None, x_form: str = "difference", torque_model: str = "5.3",
+) -> Trajectory:  # fmt: skip
+    """Integrate the manoeuvring model from a straight run at ``u0`` (default the approach speed ``mship.U0``).
+
+    Args:
+        mship: the ship; manoeuvre: its rudder order and propeller rate (:class:`Manoeuvre`).
+        u0: start speed [m/s] (the start is straight: v = r = 0, rudder at the order of t = 0).
+        dt: time step [s]; n_steps: number of steps (static); save_every: keep every k-th step (static).
+        rudder: "four-quadrant" (this package's rudder) or "mmg" (the MMG standard rudder).
+        propeller: "four-quadrant" (thrust (4.1)) or "mmg" (K_T polynomial).
+        steering: "servo", "gear" or "prescribed" (:mod:`~rudderjax.manoeuvring.control`).
+        gear: the :class:`rudderjax.steering.SteeringGear` of ``steering="gear"`` (default: the KCS gear
+            of :func:`rudderjax.steering.ship_gear`, at ``mship.max_rate``); failure: a steering failure.
+        x_form: "difference" or "direct" (:mod:`~rudderjax.manoeuvring.rudder`); torque_model: of F_Q.
+
+    Returns:
+        :class:`Trajectory` with ``n_steps // save_every + 1`` entries.
+    """
+    if steering not in STEERING_MODES:
+        raise ValueError(f"steering must be one of {STEERING_MODES}, got {steering!r}")
+    if gear is None:  # the ship's own gear, at the manoeuvre's rudder rate (needs a concrete ship: pass gear= under vmap)
+        gear = ship_gear(mship.ship, max_rate=mship.max_rate) if steering == "gear" else SteeringGear()
+    u0 = mship.U0 if u0 is None else u0
+    return _simulate(
+        mship, manoeuvre, _real(u0), _real(dt), gear, no_failure() if failure is None else failure, n_steps=int(n_steps),
+        save_every=int(save_every), rudder=rudder, propeller=propeller, steering=steering, x_form=x_form,
+        torque_model=torque_model,
+    )  # fmt: skip
+
+
+def _rhs_and_outputs(mship, man, gear, fail, options, t, y, reversals):
+    """dy/dt at time t and the quantities saved with the trajectory."""
+    rudder, propeller, steering, x_form, torque_model = options
+    _, _, psi, u, v, r, delta, rate = (y[i] for i in range(8))
+    n = propeller_rate_at(man, t)
+    delta_order = order_at(man, t, reversals)
+    delta_used = delta_order if steering == "prescribed" else delta
+    f = ship_forces(mship, u, v, r, n, delta_used, rudder=rudder, propeller=propeller, x_form=x_form, torque_model=torque_model)
+    du, dv, dr = accelerations(mship, f.X, f.Y, f.N, u, v, r)
+    F_Q = f.F_Q
+    if steering == "servo":
+        d_delta, d_rate = servo_rate(delta_order, delta, mship.max_rate, SERVO_BAND), jnp.zeros_like(rate)
+    elif steering == "gear":
+        c = wake_coefficients(mship, f.w_P)
+        d_delta, d_rate, F_Q, _ = gear_rates(mship, c, gear, fail, t, delta, rate, delta_order, u, v, r, n, torque_model=torque_model)
+    else:
+        d_delta, d_rate = jnp.zeros_like(delta), jnp.zeros_like(rate)
+    c, s = jnp.cos(psi), jnp.sin(psi)
+    dy = jnp.stack([u * c - v * s, u * s + v * c, r, du, dv, dr, d_delta, d_rate])
+    rate_used = rate if steering == "gear" else d_delta
+    out = (delta_used, rate_used, delta_order, n, f.X_R, f.Y_R, f.N_R, f.T, F_Q)
+    return dy, out
+
+
+@functools.partial(jax.jit, static_argnames=("n_steps", "save_every", "rudder", "propeller", "steering", "x_form", "torque_model"))
+def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, propeller, steering, x_form, torque_model):
+    options = (rudder, propeller, steering, x_form, torque_model)
+    c_stage = _real([0.0, 0.5, 0.5, 1.0])
+    b_stage = _real([1.0, 2.0, 2.0, 1.0]) / 6.0
+
+    def rk4(y, t, reversals):
+        """One RK4 step. The stages run in a scan of their own, so that the model appears once in the
+        compiled program (compile time)."""
+
+        def stage(carry, cb):
+            k_prev, acc = carry
+            ci, bi = cb
+            k_i, _ = _rhs_and_outputs(mship, man, gear, fail, options, t + ci * dt, y + ci * dt * k_prev, reversals)
+            return (k_i, acc + bi * k_i), None
+
+        (_, acc), _ = jax.lax.scan(stage, (jnp.zeros_like(y), jnp.zeros_like(y)), (c_stage, b_stage))
+        y1 = y + dt * acc
+        if steering == "gear":  # the rudder stops, inelastic, after each step
+            y1 = y1.at[6:8].set(jnp.stack(gear_stops(gear, y1[6], y1[7])))
+        return y1
+
+    def step(carry, _):
+        y, k, reversals, n_done = carry
+        t = k * dt
+        y1 = rk4(y, t, reversals)
+        if not man.n_reversals:
+            return (y1, k + 1, reversals, n_done), None
+        # A zigzag's heading check crossed inside this step: its time is interpolated linearly between the
+        # step's ends, and the step is taken again (by the next iteration, from the same state) with the
+        # reversal in place, so that the order reverses at its time inside the step and the trajectory is
+        # a continuous function of every coefficient.
+        h0, h1 = zigzag_heading(man, y[2], n_done), zigzag_heading(man, y1[2], n_done)
+        crossed = (h0 < man.check) & (h1 >= man.check) & (n_done < man.n_reversals) & (man.zigzag > 0.5)
+        frac = jnp.clip((man.check - h0) / jnp.where(crossed, h1 - h0, 1.0), 0.0, 1.0)
+        reversals = jnp.where(crossed & (jnp.arange(man.n_reversals) == n_done), t + frac * dt, reversals)
+        keep = crossed.astype(k.dtype)
+        y_next = jnp.where(crossed, y, y1)
+        return (y_next, k + 1 - keep, reversals, n_done + keep), None
+
+    def block(carry, _):
+        y, k, _, n_done = carry
+        carry, _ = jax.lax.scan(step, carry, None, length=save_every)
+        return carry, (y, k * dt, n_done)  # the state at the block's start
+
+    zero = jnp.zeros_like(u0)
+    reversals0 = man.initial_reversals()
+    delta0 = order_at(man, zero, reversals0) if steering == "prescribed" else zero
+    y0 = jnp.stack([zero, zero, zero, u0, zero, zero, delta0, zero])
+    n_saved = n_steps // save_every
+    # n_saved + 1 blocks, each saving its first state; a zigzag adds one iteration per reversal (a step
+    # taken again), so its saved times are those of the steps
+    carry0 = (y0, jnp.asarray(0), reversals0, jnp.asarray(0))
+    (_, _, reversals, _), (ys, t, n_done) = jax.lax.scan(block, carry0, None, length=n_saved + 1)
+
+    # The saved quantities, from the saved states after the integration (the loop computes only dy/dt, so
+    # that what it does not need, e.g. the stock torque of a servo-driven rudder, is not computed in it),
+    # each with the reversals that had happened by its time.
+    def outputs(t_i, y_i, n_i):
+        happened = jnp.where(jnp.arange(man.n_reversals) < n_i, reversals, reversals0)
+        return _rhs_and_outputs(mship, man, gear, fail, options, t_i, y_i, happened)[1]
+
+    out = jax.vmap(outputs)(t, ys, n_done)
+    delta_used, rate, delta_order, n, X_R, Y_R, N_R, T, F_Q = out
+    return Trajectory(
+        t=t, x=ys[:, 0], y=ys[:, 1], psi=ys[:, 2], u=ys[:, 3], v=ys[:, 4], r=ys[:, 5], delta=delta_used, rate=rate,
+        delta_order=delta_order, n=n, X_R=X_R, Y_R=Y_R, N_R=N_R, T=T, F_Q=F_Q, reversals=reversals,
+    )  # fmt: skip

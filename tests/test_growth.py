@@ -1,0 +1,138 @@
+"""Calibration on real data: the KVLCC2 example (HMRI, SIMMAN 2014), any depth, the jet-swirl term,
+missing components, the model-growth default, ``predict`` and bad settings."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rudderjax as rj
+from rudderjax.app.cli import main
+from rudderjax.calibration import fold_ids
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = "builtin:examples/kvlcc2_hmri_rudder_angle.csv"
+
+
+@pytest.fixture(scope="module")
+def kvlcc2():
+    return rj.load_ship("kvlcc2-hmri")
+
+
+@pytest.fixture(scope="module")
+def hmri():
+    return rj.load_campaign(EXAMPLE)
+
+
+def test_conversion_script_reproduces_the_example(tmp_path, hmri):
+    spec = importlib.util.spec_from_file_location("convert_hmri", ROOT / "scripts" / "convert_hmri.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "c.csv"
+    assert mod.main([str(mod.SRC), str(out)]) == 0
+    assert out.read_text() == Path(str(hmri.source)).read_text()
+    # F' = F / (1/2 rho U^2 L_pp^2): run 319 (25 deg, 1.1702 m/s) has RY' = 1.1082e-3 and TX' = 1.2349e-3
+    i = int(np.flatnonzero(hmri.test_id == "hmri-319")[0])
+    q = 0.5 * 1000.0 * 1.1702**2 * 6.8279**2
+    assert hmri.F_Y[i] == pytest.approx(1.1082e-3 * q, rel=1e-9) and hmri.T_P[i] == pytest.approx(1.2349e-3 * q, rel=1e-9)
+    assert 35 < hmri.F_Y[i] < 36 and 39 < hmri.T_P[i] < 40  # newtons, the plausibility PROVENANCE.md cites
+    assert len(hmri) == 29 and np.all(np.isnan(hmri.F_Q)) and np.all(hmri.ukc == 10.0)
+
+
+def test_any_depth_selects_interpolates_or_takes_the_nearest_set(kcs):
+    c = kcs.coefficients
+    assert c.at(10.0) is c[1.0] and c.at(0.05) is c[0.1]  # outside the sets: the nearest
+    import jax
+
+    doubled = jax.tree_util.tree_map(lambda x: 2.0 * np.asarray(x), c[1.0])
+    mixed = rj.CoefficientsByUKC(ukc=(1.0, 0.2), sets=(c[1.0], doubled))
+    mid = mixed.at(0.6)  # half way: every value the mean of the two sets'
+    np.testing.assert_allclose(mid.lateral.k_Hv.values, 1.5 * np.asarray(c[1.0].lateral.k_Hv.values), rtol=1e-15)
+    assert float(mixed.at(0.8).lateral.eta) == pytest.approx(1.25 * float(c[1.0].lateral.eta), rel=1e-15)
+    assert "interpolated" in mixed.how(0.6) and "nearest" in mixed.how(3.0)
+    f = rj.rudder_forces(kcs, u=0.6, v=0.0, r=0.0, n=5.0, delta=10.0, ukc=10.0)
+    assert float(f.F_Y) == pytest.approx(float(rj.rudder_forces(kcs, u=0.6, v=0.0, r=0.0, n=5.0, delta=10.0).F_Y), rel=1e-15)
+    with pytest.raises(ValueError, match="ukc must be"):
+        c.at(0.0)
+
+
+def test_jet_swirl_is_a_forward_force_behind_a_working_propeller_only(kcs):
+    """The null reproduces the model exactly; swirl > 0 adds to F_X alone, in proportion, only for n > 0."""
+    import equinox as eqx
+
+    c0 = kcs.coefficients[1.0]
+    c1 = eqx.tree_at(lambda c: c.swirl, c0, np.asarray(0.1))
+    c2 = eqx.tree_at(lambda c: c.swirl, c0, np.asarray(0.2))
+    u, n, d = np.array([0.6, 0.6, 0.0, -0.3, 0.6]), np.array([5.0, 0.0, 5.0, 5.0, -5.0]), np.deg2rad([0.0, 0.0, 10.0, 0.0, 0.0])
+    f0, f1, f2 = (rj.evaluate(kcs, c, u, 0.0, 0.0, n, d) for c in (c0, c1, c2))
+    dx1, dx2 = np.asarray(f1.F_X - f0.F_X), np.asarray(f2.F_X - f0.F_X)
+    assert dx1[0] > 0 and dx1[2] > 0  # ahead and at bollard pull: forward
+    assert dx1[1] == 0 and dx1[4] == 0  # no propeller, or the propeller astern: nothing
+    np.testing.assert_allclose(dx2, 2 * dx1, rtol=1e-12, atol=1e-15)  # linear in the coefficient
+    np.testing.assert_array_equal(np.asarray(f1.F_Y), np.asarray(f0.F_Y))
+    np.testing.assert_array_equal(np.asarray(f1.F_Q), np.asarray(f0.F_Q))
+
+
+def test_folds_are_whole_tests_stratified_by_type(kcs):
+    c = rj.generate_campaign(kcs, size="small", noise=0.0, ukc=(1.0,))
+    f = fold_ids(c, 5, seed=2)
+    for tid in np.unique(c.test_id):
+        assert len(set(f[c.test_id == tid])) == 1
+    for t in set(c.test_type.tolist()):
+        tests = {tid: f[c.test_id == tid][0] for tid in set(c.test_id[c.test_type == t].tolist())}
+        counts = np.bincount(list(tests.values()), minlength=5)
+        assert counts.max() - counts.min() <= 1, (t, counts)  # dealt evenly within each type
+
+
+@pytest.fixture(scope="module")
+def kvlcc2_fit(tmp_path_factory):
+    out = tmp_path_factory.mktemp("kv") / "fit"
+    assert main(["fit", EXAMPLE, "--ship", "kvlcc2-hmri", "--out", str(out)]) == 0
+    return out
+
+
+def test_real_kvlcc2_runs_fit_with_a_handful_of_values_and_the_jet_swirl(kvlcc2_fit):
+    """The default (growth) on the 29 real runs: F_X at delta = 0 is forward; only the jet swirl can make
+    it, and the chosen model has it; cross-validated R^2 F_Y >= 0.95 and F_X >= 0.90 with < 10 values."""
+    doc = json.loads((kvlcc2_fit / "report.json").read_text())
+    model = doc["fit"]["ukc"]["10.0"]["model"]
+    assert "jet_swirl" in model["effects"], model
+    assert model["cv_r2"]["F_Y"] >= 0.95 and model["cv_r2"]["F_X"] >= 0.90, model["cv_r2"]
+    assert model["cv_base"]["r2"]["F_X"] < 0.5  # the plain model cannot
+    assert model["fitted_values"] < 10
+    assert doc["components"]["F_Q"] == {"measured": False, "n": 0}  # marked, never NaN
+    assert "NaN" not in (kvlcc2_fit / "report.json").read_text()
+    md = (kvlcc2_fit / "report.md").read_text()
+    assert "not measured" in md and "jet_swirl" in md
+
+
+def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
+    out = tmp_path / "p"
+    coefficients = str(kvlcc2_fit / "coefficients.json")
+    assert main(["predict", EXAMPLE, "--ship", "kvlcc2-hmri", "--coefficients", coefficients, "--out", str(out)]) == 0
+    doc = json.loads((out / "report.json").read_text())
+    assert doc["components"]["F_Q"] == {"measured": False, "n": 0}
+    assert doc["components"]["F_Y"]["r2"] > 0.97 and doc["components"]["F_Y"]["n"] == 29
+    lines = (out / "prediction.csv").read_text().splitlines()
+    assert len(lines) == 30 and lines[0].endswith("F_X_model,F_Y_model,F_Q_model")
+
+
+@pytest.mark.parametrize(
+    "bad, culprit",
+    [(["--heldout", "1.0"], "--heldout"), (["--heldout", "-0.1"], "--heldout"), (["--smoothness", "-1"], "--smoothness"),
+     (["--huber", "0"], "--huber"), (["--knot-step", "0"], "--knot-step"), (["--ukc", "0.3"], "--ukc")],
+)  # fmt: skip
+def test_bad_fit_settings_are_one_line_errors_before_any_work(tmp_path, capsys, bad, culprit):
+    out = tmp_path / "o"
+    assert main(["fit", EXAMPLE, "--ship", "kvlcc2-hmri", "--out", str(out), *bad]) == 2
+    assert culprit in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_fit_out_naming_an_existing_file_is_an_error(tmp_path, capsys):
+    f = tmp_path / "x.txt"
+    f.write_text("keep")
+    assert main(["fit", EXAMPLE, "--ship", "kvlcc2-hmri", "--out", str(f)]) == 2
+    assert "--out" in capsys.readouterr().err and f.read_text() == "keep"
