@@ -17,7 +17,7 @@
 # 4 the wake came out absurd until the vortex-ring uplift was added (sec. 4.4). Here the uplift is
 # hidden in a synthetic campaign (the plain model plus the uplift, 2 % noise), and the workflow starts
 # from the plain model: it fits it, localises the disagreement, ranks every effect of the library by a
-# score test, confirms the best by a refit, and shows the residual maps before and after.
+# score test, cross-validates the leading ones, and shows the residual maps before and after.
 #
 # On your own campaign (`rj.load_campaign`), the same call says which of the library's effects the
 # measurements ask for, and where in the four quadrants; `rudderjax discover` does it from the command
@@ -57,7 +57,8 @@ print(len(campaign), "samples; the library:", ", ".join(rj.EFFECTS))
 # ## Run the workflow from the plain model
 #
 # The held-out gap is the pooled rms of (modelled - measured) / sd over the held-out tests; an effect is
-# named only when its score test is significant and its refit closes a clear part of that gap.
+# named only when it lowers the cross-validated error consistently over the tests and closes a clear
+# part of that gap.
 
 # %%
 report = rj.discover(ship, campaign, progress=print)

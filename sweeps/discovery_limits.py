@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import jax
+from runlog import RunLog
 
 import rudderjax as rj
 from rudderjax.discovery import EFFECTS, discover, plain_coefficients, with_effect
@@ -63,9 +64,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    log = out / "runs.jsonl"
-    done = [json.loads(x) for x in log.read_text().splitlines()] if log.exists() else []
+    log = RunLog(out)
+    done = log.runs
     key = lambda r: (r["effect"], r["amplitude"], r["seed"])  # noqa: E731
     have = {key(r) for r in done}
     ship = rj.load_ship(SHIP)
@@ -76,9 +76,7 @@ def main(argv=None):
             continue
         t = time.perf_counter()
         r = run_one(ship, *job)
-        done.append(r)
-        with log.open("a") as fh:
-            fh.write(json.dumps(r) + "\n")
+        log.add(r)
         print(f"[{i}/{len(jobs)}] {job[0] or 'control'} A={job[1]:g} seed={job[2]}: first {r['first']}, "
               f"gap {r['gap_base']:.4f} -> {r['gap_after_first']:.4f} ({time.perf_counter() - t:.0f} s)", flush=True)  # fmt: skip
     controls = [r for r in done if r["effect"] is None]

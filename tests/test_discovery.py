@@ -132,3 +132,19 @@ def test_named_first_down_to_the_measured_detection_limit(kcs, name, amplitude):
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, amplitude), seed=11))
     assert rep.steps and rep.steps[0]["effect"] == name, rep.final
     assert rep.steps[0]["gap_after"] < rep.steps[0]["gap_before"]
+
+
+def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_x_unexplained():
+    """Issue 15 item 4: on the 29 real HMRI runs the forward force at delta ~ 0 is named (the jet swirl);
+    with the jet swirl taken out of the library nothing else is named for F_X and F_X is reported
+    unexplained as a component."""
+    ship = rj.load_ship("kvlcc2-hmri")
+    camp = rj.load_campaign("builtin:examples/kvlcc2_hmri_rudder_angle.csv")
+    rep = discover(ship, camp)
+    assert "jet_swirl" in rep.final, rep.final
+    assert rep.gap_final < 0.25 * rep.gap_base
+    assert not any(u["where"].startswith("F_X") for u in rep.unexplained), rep.unexplained
+    without = discover(ship, camp, candidates=[e for e in EFFECTS if e != "jet_swirl"])
+    assert "jet_swirl" not in without.final
+    f_x = [u for u in without.unexplained if u["where"].startswith("F_X")]
+    assert f_x and f_x[0]["cv_r2"] < 0.5, without.unexplained

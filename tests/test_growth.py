@@ -176,3 +176,23 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
     write_fit_report(fit, hmri, kvlcc2, tmp_path)
     md = (tmp_path / "report.md").read_text()
     assert "did NOT reach the same loss" in md and f"no two of the {fit_module.MAX_STARTS}" in md
+
+
+def test_an_addition_must_be_significant_test_by_test():
+    """The signed-rank score of per-test differences: every test better is a large z, a gain carried by
+    one test is not; a pair must beat each of its effects alone."""
+    from rudderjax.calibration.growth import _passes, paired_z
+
+    rng = np.random.default_rng(0)
+    a = {"error": 1.0, "per_test": np.full(30, 1 / 30)}
+    everywhere = {"error": 0.5, "per_test": a["per_test"] * rng.uniform(0.3, 0.7, 30)}
+    one_test = {"error": 0.5, "per_test": a["per_test"] + rng.normal(0, 1e-3, 30)}
+    one_test["per_test"][0] -= 0.5
+    assert paired_z(a, everywhere) > 4.7  # all 30 differences positive: the largest z of 30 tests, 4.78
+    assert paired_z(a, one_test) < 2.0
+    assert _passes({("x",): everywhere}, a, 0.05, 1.0)
+    assert not _passes({("x",): one_test}, a, 0.05, 1.0)
+    assert _passes({("x",): one_test}, a, 0.05, 0.0)  # the gain alone
+    assert not _passes({("x",): {"error": 0.97, "per_test": everywhere["per_test"]}}, a, 0.05, 1.0)  # < 5 %
+    alone = {"error": 0.51, "per_test": everywhere["per_test"] * 1.02}
+    assert not _passes({("x",): alone, ("y",): a, ("x", "y"): everywhere}, a, 0.05, 1.0)  # y adds nothing to x

@@ -267,7 +267,7 @@ def _discover(args) -> int:
     try:
         report = discover(
             ship, campaign, base=tuple(args.base), ukc=args.ukc, heldout_fraction=args.heldout, seed=args.seed,
-            alpha=args.alpha, progress=lambda m: print("  " + m, flush=True),
+            min_z=args.min_z, progress=lambda m: print("  " + m, flush=True),
         )  # fmt: skip
     except ValueError as e:
         raise InputError(str(e)) from None

@@ -93,30 +93,50 @@ def _markdown(report: dict) -> str:
     ]
     for x in report["localisation_base"][:12]:
         lines.append(f"| {x['component']} | {x['bin']} | {x['share']:.1%} | {x['mean_square']:.3g} | {x['n']} |")
+    cv = report.get("cv", {})
     lines += [
         "",
         "## Steps",
         "",
-        "| step | effect | score statistic (df) | normal score | gap before | gap after |",
-        "|---|---|---|---|---|---|",
+        "Forward selection by 5-fold cross-validation by test on the fitting tests (an addition must lower the "
+        "cross-validated error by 5 % and significantly, Bonferroni over the models tried); the held-out gap "
+        "is measured on the tests left out of the whole selection.",
+        "",
+        "| step | effect | score statistic (df) | normal score | cross-validated error | gap before | gap after |",
+        "|---|---|---|---|---|---|---|",
     ]
     for i, s in enumerate(report["steps"], 1):
         stat = f"{s['statistic']:.4g} ({s['df']})"
-        cells = (i, s["effect"], stat, f"{s['z']:.1f}", f"{s['gap_before']:.4f}", f"{s['gap_after']:.4f}")
+        cvs = f"{s['cv_before']:.4g} -> {s['cv_after']:.4g}"
+        cells = (i, s["effect"], stat, f"{s['z']:.1f}", cvs, f"{s['gap_before']:.4f}", f"{s['gap_after']:.4f}")
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     for s in report["steps"]:
         lines += ["", f"- **{s['effect']}** ({s['section']}): {s['where']}."]
+        if s.get("ambiguous_with"):
+            lines += [f"  Ambiguous between {s['effect']} and {', '.join(s['ambiguous_with'])}: both lower the "
+                      "cross-validated error and the data do not tell them apart (paired z < 2)."]  # fmt: skip
+    for kind in ("a partial explanation", "not confirmed by the held-out tests"):
+        part = [s for s in report.get("partial", []) if s.get("not_named") == kind]
+        names = ", ".join(s["effect"] for s in part)
+        if part and kind == "a partial explanation":
+            lines += ["", f"Not named: {names} lowered the cross-validated error {cv['base']:.4g} -> {cv['grown']:.4g} "
+                      f"but closed only {cv['closed']:.0%} of its excess over the noise floor ({cv['floor']:.4g}); "
+                      "a partial explanation of a disagreement no library effect describes."]  # fmt: skip
+        elif part:
+            gaps = ", ".join(f"{s['effect']} (gap {s['gap_before']:.4f} -> {s['gap_after']:.4f})" for s in part)
+            lines += ["", f"Not named, not confirmed by the held-out tests (the gap did not shrink by 5 %): {gaps}."]
     if report["rejected"]:
-        lines += ["", "Significant in the score test but not confirmed by the refit (not named):", ""]
-        lines += [
-            f"- {r['effect']}: gap {r['gap_before']:.4f} -> {r['gap_after']:.4f}, BIC change {r['bic_change']:+.1f}"
-            for r in report["rejected"]
-        ]
+        lines += ["", "Cross-validated at the last step, none earning its place:", ""]
+        for r in report["rejected"]:
+            lines.append(f"- {r['effect']}: cross-validated error {r['cv_before']:.4g} -> {r['cv_after']:.4g}")
     lines += ["", f"Final model: plain + {report['final'] or 'nothing'}; held-out gap {report['gap_final']:.4f}.", ""]
     if report["unexplained"]:
         lines += ["## Unexplained (no library effect helps)", ""]
         lines += [
-            f"- {u['where']}: {u['share']:.0%} of the residual, {u['mean_square_over_noise']:.1f} x the noise level"
+            f"- {u['where']}: the component as a whole is not explained (cross-validated R² {u['cv_r2']:.2f}); "
+            f"its residual's largest mean square in this bin ({u['share']:.0%} of it)"
+            if "cv_r2" in u
+            else f"- {u['where']}: {u['share']:.0%} of the residual, {u['mean_square_over_noise']:.1f} x the noise level"
             for u in report["unexplained"]
         ]
     else:

@@ -154,7 +154,14 @@ def _discover_options(sub, fmt) -> None:
     di.add_argument("--ukc", type=float, default=None, help="ukc to study (default: the largest in the campaign)")
     di.add_argument("--heldout", type=float, default=0.2, help="fraction of tests held out (by test_id)")
     di.add_argument("--seed", type=int, default=0, help="seed of the held-out split")
-    di.add_argument("--alpha", type=float, default=0.01, help="family-wise significance level of the score tests")
+    di.add_argument(
+        "--min-z",
+        type=float,
+        default=1.0,
+        dest="min_z",
+        help="signed-rank score over the tests an addition's cross-validated gain must reach "
+        "(default 1: the one-standard-error rule)",
+    )
     di.add_argument("--out", required=True, help="output folder (report.json, report.md, residual_maps.png)")
 
 

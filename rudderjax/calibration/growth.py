@@ -15,21 +15,27 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
    (:func:`fold_ids`). Per step the candidates are ranked by a score test at the current fit
    (:func:`score_tests`, one Jacobian), the ``confirm_top`` leading ones are fitted in every fold, and
    the one with the lowest cross-validated error is added if it lowers the error by at least
-   ``min_gain`` (relative). Where none does, the pairs of the leading candidates are tried:
-   effects that explain a disagreement together, neither enough alone (on the HMRI KVLCC2 runs,
-   the jet swirl and K_m(delta) together explain the forward force and its asymmetry in delta).
+   ``min_gain`` (relative) and consistently over the tests: the signed-rank normal score of the
+   per-test differences of held-out error (:func:`paired_z`) at least :data:`MIN_Z` (the
+   one-standard-error rule). Where none does, the pairs of the leading candidates are tried: effects
+   that explain a disagreement together, neither enough alone, a pair counting only if it also beats
+   each of its effects alone by ``min_gain`` (on the HMRI KVLCC2 runs the jet swirl and a free eta
+   together explain the forward force).
    The error is the mean over the measured components of the held-out sum of squared residuals
    over the sum of squares about the mean (1 - cross-validated R^2).
-4. **Backward elimination**: an added effect that no longer earns ``min_gain`` after later additions
-   is removed.
+4. **Backward elimination**, once forward selection stops: an added effect that no longer earns
+   ``min_gain`` after later additions is removed.
 5. **Smoothness by cross-validation**: when the chosen model has a table effect, its smoothness weight
    is chosen from ``smoothness x SMOOTHNESS_FACTORS`` by the same error.
 6. **The final fit** on all samples; :func:`rudderjax.fit_ukc` then refits it from further starts
    until two agree and gives the standard errors of
    :data:`rudderjax.calibration.uncertainty.DEFAULT_ESTIMATOR` in the chosen directions.
 
-Every fit is Levenberg-Marquardt along the model's directions with graduated smoothing (x100, x10, x1),
-the samples padded to one length so that every fold shares one compilation.
+Every fit is Levenberg-Marquardt along the model's directions, the samples padded to one length so that
+every fold shares one compilation. A model's fit on all samples is the better of a graduated fit
+(smoothness x100, x10, x1) from the plain model's null and a fit from the nearest model fitted before;
+its fold fits start from it (warm starts), and the fits of selection stop at a relative improvement
+of :data:`SELECTION_TOL` per iteration (docs/performance.md, "Model growth": the measured saving).
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ import hashlib
 
 import jax.numpy as jnp
 import numpy as np
+from scipy import stats
 
 from ..campaign import FORCES, Campaign
 from ..effects import EFFECTS, base_directions, effect_directions
@@ -50,9 +57,18 @@ from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
 from .wake import wake_from_thrust
 
-__all__ = ["Growth", "fold_ids", "grow", "graduated_fit", "SMOOTHNESS_FACTORS"]
+__all__ = ["MIN_Z", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z", "SMOOTHNESS_FACTORS", "SELECTION_TOL"]
 
 _STEPS = (100.0, 10.0, 1.0)  # graduated smoothing of every fit
+SELECTION_TOL = 1e-7
+"""Relative loss improvement per iteration that stops the fits of model selection (the final fit: 1e-10)."""
+MIN_Z = 1.0
+"""The signed-rank score (:func:`paired_z`) an addition's gain must reach besides ``min_gain``: the
+one-standard-error rule of cross-validation (Hastie, Tibshirani & Friedman, *The Elements of
+Statistical Learning*, sec. 7.10) test by test. On a small campaign a 5 % gain can be a few tests'
+noise: on the 23 fitting runs of the HMRI KVLCC2 campaign, w_T(eps*) gained 6.8 % at z = 0.8. A
+Bonferroni-corrected level (z >= 2.8 for four candidates at 0.01) missed effects of a quarter of
+their nominal size on the 22 fitting tests of the small KCS programme (eta: a 71 % gain at z = 1.5)."""
 SMOOTHNESS_FACTORS = (1.0, 10.0, 100.0)
 """Multipliers of the smoothness weight tried by cross-validation when the model has a table effect."""
 # the coefficients whose tables or values each effect moves, to tell which components it reaches
@@ -93,6 +109,13 @@ class Growth:
         z, P: the final fit (unconstrained parameters) and its directions; fitted_values: the rank of
             the data Jacobian along P (the values the data fix).
         loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces.
+        history: per forward step: the effects in the model ("active"), its cross-validation
+            ("current", :func:`_cv_summary`), every candidate's score test ("scores"), the models
+            cross-validated ("tried", by tuple of effects) and the one added (None at the last step).
+        cv_final: the final model's cross-validation; fits: z on all samples of every model fitted (by
+            frozenset of effects, base effects included), at the base smoothness; grower: the fits and
+            cross-validation of any other model on the same samples (``grower.full(effects)``,
+            ``grower.cv(effects)``).
     """
 
     final: list
@@ -109,6 +132,10 @@ class Growth:
     loss: float
     problem: Problem = dataclasses.field(repr=False)
     w_T_free: np.ndarray = dataclasses.field(repr=False)
+    history: list = dataclasses.field(default_factory=list, repr=False)
+    cv_final: dict = dataclasses.field(default_factory=dict, repr=False)
+    fits: dict = dataclasses.field(default_factory=dict, repr=False)
+    grower: object = dataclasses.field(default=None, repr=False)
 
 
 class _Data:
@@ -124,7 +151,15 @@ class _Data:
 
 
 class _Grower:
-    """The problem on the plain model's layout, the folds and the fit of a list of effects."""
+    """The problem on the plain model's layout, the folds and the fit of a list of effects.
+
+    Fits are cached by model (the set of effects and the smoothness multiplier). A model's fit on all
+    samples is the better of two: from the plain model's null with graduated smoothing, and from the
+    nearest model already fitted (fewest effects apart; one it contains first: the added effects at
+    their null make it that model exactly), projected onto its directions. Its fold fits start from
+    that fit, at its smoothness only. Selection fits stop at a relative
+    improvement of ``SELECTION_TOL`` per iteration, the final one at 1e-10.
+    """
 
     def __init__(self, ship, campaign, sel, layout, *, torque_model, smoothness, folds, seed, max_iter):
         self.ship, self.max_iter, self.torque_model = ship, max_iter, torque_model
@@ -145,6 +180,9 @@ class _Grower:
         self.z0 = self.problems[0].inverse(theta0)
         for p, d in zip(self.problems, [*self.train, self.all]):
             p.set_pattern(d.pts, np.ones(self.index.n, bool))
+        self.test_index = np.unique(sub.test_id, return_inverse=True)[1]  # per sample, its test's index
+        self._fits: dict = {}  # (frozenset of effects, smoothness multiplier) -> (z, loss) on all samples
+        self._cv: dict = {}
 
     def _wake(self, theta0, layout, smoothness):
         """The w_T knots fitted with the forces (those the thrust does not fix); ``theta0`` takes the
@@ -164,43 +202,85 @@ class _Grower:
             pairs += effect_directions(name, self.index, separate=separate)
         return directions_matrix(pairs, self.index.n)
 
-    def fit(self, problem, data, P, smooth=1.0):
-        return graduated_fit(problem, self.z0, P, lambda f: data.args(f * smooth), solve=levenberg_marquardt,
-                             max_iter=self.max_iter)  # fmt: skip
+    def _project(self, z, P):
+        """z moved onto the model's directions P through z0 (the least-squares projection)."""
+        return self.z0 + P @ np.linalg.lstsq(P, np.asarray(z) - self.z0, rcond=None)[0]
+
+    def full(self, active, smooth=1.0):
+        """(z, loss) of the model with the ``active`` effects on all samples (cached): from the plain
+        model's null with graduated smoothing and from the nearest model fitted before, the lower kept
+        (a warm start alone can stay at a kink of the model it came from: on the HMRI KVLCC2 runs the
+        jet swirl does not move from the plain model's fit)."""
+        key = (frozenset(active), smooth)
+        if key in self._fits:
+            return self._fits[key]
+        P = self.directions(active)
+        fits = [graduated_fit(self.problems[-1], self.z0, P, self.all.args, solve=levenberg_marquardt, max_iter=self.max_iter,
+                              steps=tuple(f * smooth for f in _STEPS), tol=SELECTION_TOL)]  # fmt: skip
+        if self._fits:  # the nearest: fewest effects apart, one inside this one first, then the smoothness
+            parent = min(self._fits, key=lambda k: (len(k[0] ^ key[0]), not k[0] <= key[0], abs(np.log(k[1] / smooth))))
+            z = self._project(self._fits[parent][0], P)
+            fits.append(graduated_fit(self.problems[-1], z, P, self.all.args, solve=levenberg_marquardt, max_iter=self.max_iter,
+                                      steps=(smooth,), tol=SELECTION_TOL))  # fmt: skip
+        self._fits[key] = min(fits, key=lambda f: f[1])
+        return self._fits[key]
 
     def cv(self, active, smooth=1.0) -> dict:
         """Cross-validated error of the model with the ``active`` effects: held-out SS / SS about the
-        mean per measured component, their mean, and 1 - that per component."""
+        mean per measured component, their mean, and 1 - that per component (cached)."""
+        key = (frozenset(active), smooth)
+        if key in self._cv:
+            return self._cv[key]
         P = self.directions(active)
-        sse, n = np.zeros(3), np.zeros(3)
+        z_all, _ = self.full(active, smooth)
+        sq = np.zeros((3, len(self.sub)))  # held-out squared residual of every sample, per component
         for k in range(self.folds):
-            z, _ = self.fit(self.problems[k], self.train[k], P, smooth)
+            z, _ = graduated_fit(self.problems[k], z_all, P, self.train[k].args, solve=levenberg_marquardt,
+                                 max_iter=self.max_iter, steps=(smooth,), tol=SELECTION_TOL)  # fmt: skip
             te = self.test[k]
             pred = np.asarray(self.problems[k].model(z, te.pts))
-            sse += np.sum(te.w * (pred - te.meas) ** 2, axis=1)
-            n += te.w.sum(axis=1)
-        meas = self.all.meas
-        ok = self.all.w > 0
-        sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
-        measured = sst > 0
-        err = {k: float(sse[i] / sst[i]) for i, k in enumerate(FORCES) if measured[i]}
-        return {"error": float(np.mean(list(err.values()))), "r2": {k: 1.0 - e for k, e in err.items()}}
+            sq[:, self.fold == k] = (te.w * (pred - te.meas) ** 2)[:, : te.n]
+        self._cv[key] = _cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index)
+        return self._cv[key]
 
-    def ranked(self, active, candidates) -> list:
-        """Candidates by their score test at the fit of ``active`` on all samples, best first (df > 0 only)."""
+    def ranked(self, active, candidates):
+        """(candidates by their score test at the fit of ``active`` on all samples, best first, df > 0
+        only; every candidate's score test)."""
         P = self.directions(active)
         problem = self.problems[-1]
-        z, _ = self.fit(problem, self.all, P)
+        z, _ = self.full(active)
         scores = score_tests(problem, z, P, candidates, self.index, self.all.args(1.0), separate="separate_xy" in active)
-        return sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"])
+        return sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"]), scores
 
 
-def graduated_fit(problem, z, P, args_at, *, solve, max_iter):
-    """Levenberg-Marquardt (``solve``) along P from z with graduated smoothing: the smoothness weight x100,
-    x10, then x1 (``args_at(factor)``: the residual arguments at that factor). Returns (z, loss)."""
+def _cv_summary(sq, meas, ok, test_index) -> dict:
+    """The cross-validated error of held-out squared residuals ``sq`` (3 x samples; 0 where not measured).
+
+    Per measured component the held-out SS over the SS about the mean; "error" their mean and "r2" 1 -
+    each. "per_test": each test's share of "error" (they sum to it), to compare two models test by test.
+    "floor": the error the noise alone would leave (per component the median over tests of the mean
+    squared held-out residual, times the samples, over the SS about the mean; then the mean)."""
+    sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
+    measured = np.flatnonzero(sst > 0)
+    tests = test_index.max() + 1
+    per_test, floor, err = np.zeros(tests), [], {}
+    for i in measured:
+        per_test += np.bincount(test_index, sq[i], tests) / sst[i] / measured.size
+        counts = np.bincount(test_index[ok[i]], minlength=tests)
+        ms = np.bincount(test_index, sq[i], tests)[counts > 0] / counts[counts > 0]
+        floor.append(float(np.median(ms)) * ok[i].sum() / sst[i])
+        err[FORCES[i]] = float(sq[i].sum() / sst[i])
+    return {"error": float(np.mean(list(err.values()))), "r2": {k: 1.0 - e for k, e in err.items()}, "per_test": per_test,
+            "floor": float(np.mean(floor))}  # fmt: skip
+
+
+def graduated_fit(problem, z, P, args_at, *, solve, max_iter, steps=_STEPS, tol=1e-10):
+    """Levenberg-Marquardt (``solve``) along P from z with graduated smoothing: the smoothness weight at
+    each factor of ``steps`` in turn (default x100, x10, then x1; ``args_at(factor)``: the residual
+    arguments at that factor), each run stopped at a relative improvement ``tol``. Returns (z, loss)."""
     loss = float("nan")
-    for f in _STEPS:
-        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=1e-10)
+    for f in steps:
+        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=tol)
     return z, loss
 
 
@@ -226,41 +306,53 @@ def grow(
     torque_model: str = "5.3",
     smoothness: float = 0.01,
     candidates=None,
+    base=(),
     folds: int = 5,
     seed: int = 0,
     min_gain: float = 0.05,
     confirm_top: int = 4,
-    max_steps: int = 8,
+    max_steps: int | None = None,
     max_iter: int = 40,
+    min_z: float = MIN_Z,
+    min_excess_share: float | None = None,
     progress=None,
 ) -> Growth:
     """Grow the model at one ukc (module docstring) on the samples ``ukc_mask`` of the campaign.
 
     Args:
         layout: the plain model on the fit's knot layout (:func:`start_coefficients` with "null").
+        candidates: the effects to try (default: the library); base: effects always in the model.
         min_gain: the relative drop of the cross-validated error an effect must bring to be added (and
             keep, to stay).
         confirm_top: per step, how many of the leading candidates (by the score test) are cross-validated.
+        max_steps: the most forward steps (None: until no candidate earns ``min_gain``).
+        min_z: the signed-rank score an addition's gain must also reach (:data:`MIN_Z`; 0 or less: the gain alone).
+        min_excess_share: None, or the share of the current error above its noise floor an addition must
+            close (:func:`_passes`; the discovery's rule for naming an effect).
     """
     say = progress or (lambda m: None)
     g = _Grower(ship, campaign, ukc_mask, layout, torque_model=torque_model, smoothness=smoothness, folds=folds, seed=seed,
                 max_iter=max_iter)  # fmt: skip
-    pool = _candidates(g.sub, torque_model, candidates)
-    active, steps, rejected = [], [], []
-    current = base = g.cv(active)
-    say(f"plain model: cross-validated error {base['error']:.4g}")
-    for _ in range(max_steps):
+    pool = [c for c in _candidates(g.sub, torque_model, candidates) if c not in base]
+    active, steps, rejected, history, last = list(base), [], [], [], ()
+    current = start = g.cv(active)
+    say(f"{'base ' + '+'.join(base) if base else 'plain model'}: cross-validated error {start['error']:.4g}")
+    for _ in range(len(pool) if max_steps is None else max_steps):
         remaining = [c for c in pool if c not in active]
-        leading = g.ranked(active, remaining)[:confirm_top] if remaining else []
+        order, scores = g.ranked(active, remaining) if remaining else ([], {})
+        leading = order[:confirm_top]
         tried = {(c,): g.cv([*active, c]) for c in leading}
-        if not _passes(tried, current, min_gain):
+        if not _passes(tried, current, min_gain, min_z, min_excess_share):
             # effects that act together: a pair of the leading candidates, neither enough alone
             tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(leading) for b in leading[i + 1 :]}
         best = min(tried, key=lambda c: tried[c]["error"]) if tried else None
+        passes = _passes(tried, current, min_gain, min_z, min_excess_share)
+        history.append({"active": list(active), "scores": scores, "current": current, "tried": tried,
+                        "added": best if passes else None})  # fmt: skip
         rejected = [
             {"effect": "+".join(c), "cv_before": current["error"], "cv_after": r["error"]} for c, r in tried.items() if c != best
         ]
-        if not _passes(tried, current, min_gain):
+        if not passes:
             if best is not None:
                 rejected.append({"effect": "+".join(best), "cv_before": current["error"], "cv_after": tried[best]["error"]})
             break
@@ -268,20 +360,57 @@ def grow(
         say(f"  added {' and '.join(best)}: cross-validated error {current['error']:.4g} -> {tried[best]['error']:.4g}")
         active += list(best)
         current = tried[best]
-        active, current = _backward(g, active, current, steps, min_gain, say, keep=best)
+        last = best
+    if len(active) > len(last) + len(base):
+        active, current = _backward(g, active, current, steps, min_gain, say, keep=(*last, *base))
     smooth, current = _smoothness(g, active, current)
     P = g.directions(active)
-    z, loss = g.fit(g.problems[-1], g.all, P, smooth)
+    z, _ = g.full(active, smooth)
+    z, loss = graduated_fit(g.problems[-1], z, P, g.all.args, solve=levenberg_marquardt, max_iter=g.max_iter,
+                            steps=(smooth,))  # fmt: skip
     JP = g.problems[-1].jacobian(jnp.asarray(z), *g.all.args(smooth))[: 3 * g.all.pts.shape[1]] @ P
     rank = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
-    return Growth(final=active, steps=steps, rejected=rejected, cv_error=current["error"], cv_r2=current["r2"],
-                  cv_base={"error": base["error"], "r2": base["r2"]}, smoothness=smoothness * smooth, folds=folds, z=z, P=P,
-                  fitted_values=rank, loss=loss, problem=g.problems[-1], w_T_free=g.w_T_free)  # fmt: skip
+    return Growth(final=[a for a in active if a not in base], steps=steps, rejected=rejected, cv_error=current["error"],
+                  cv_r2=current["r2"], cv_base={"error": start["error"], "r2": start["r2"]}, smoothness=smoothness * smooth,
+                  folds=folds, z=z, P=P, fitted_values=rank, loss=loss, problem=g.problems[-1], w_T_free=g.w_T_free,
+                  history=history, cv_final=current, fits={k[0]: v[0] for k, v in g._fits.items() if k[1] == 1.0},
+                  grower=g)  # fmt: skip
 
 
-def _passes(tried, current, min_gain) -> bool:
-    """Whether the best of the ``tried`` models lowers the cross-validated error by at least ``min_gain``."""
-    return bool(tried) and min(r["error"] for r in tried.values()) <= (1 - min_gain) * current["error"]
+def _passes(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None) -> bool:
+    """Whether the best of the ``tried`` models lowers the cross-validated error by at least ``min_gain``
+    (relative) with a test-by-test signed-rank score (:func:`paired_z`) of at least ``min_z``; a pair
+    must also lower it by ``min_gain`` below each of its effects alone, where those were tried (both
+    are needed). With ``min_excess_share`` (discovery) it must also close that share of the current
+    model's error above its noise floor (``current["floor"]``)."""
+    if not tried:
+        return False
+    key = min(tried, key=lambda c: tried[c]["error"])
+    best = tried[key]
+    if best["error"] > (1 - min_gain) * current["error"]:
+        return False
+    if any(best["error"] > (1 - min_gain) * tried[(c,)]["error"] for c in key if len(key) > 1 and (c,) in tried):
+        return False
+    if min_excess_share is not None:
+        if current["error"] - best["error"] < min_excess_share * (current["error"] - current["floor"]):
+            return False
+    return min_z <= 0 or paired_z(current, best) >= min_z
+
+
+def paired_z(a: dict, b: dict) -> float:
+    """How surely model b's held-out errors lie below model a's, test by test: the normal score of
+    Wilcoxon's signed-rank statistic of the per-test differences (a - b; zero differences left out, ties
+    corrected). Ranks, not sizes: an effect that acts in a few tests (quadrant 4, the bollard tests)
+    scores as surely as one that acts everywhere, and one large test does not decide it."""
+    d = np.asarray(a["per_test"]) - np.asarray(b["per_test"])
+    d = d[d != 0]
+    n = d.size
+    if n == 0:
+        return 0.0
+    ranks = stats.rankdata(np.abs(d))
+    _, counts = np.unique(ranks, return_counts=True)
+    var = n * (n + 1) * (2 * n + 1) / 24.0 - np.sum(counts**3 - counts) / 48.0
+    return float((ranks[d > 0].sum() - n * (n + 1) / 4.0) / np.sqrt(var)) if var > 0 else 0.0
 
 
 def _backward(g, active, current, steps, min_gain, say, *, keep):

@@ -21,10 +21,20 @@ class DiscoveryReport:
             F_Q) of the base and of the final model.
         localisation_base, localisation_final: bins carrying most of the residual (component, bin,
             share, mean_square, n), before and after.
-        steps: per effect added, in order: effect, description, section, where, statistic, df, z,
-            p_value, gap_before, gap_after and the score of every candidate at that step.
-        rejected: candidates significant in the score test but not confirmed by the refit.
-        final: the effects of the final model; unexplained: bins whose residual stays well above the noise.
+        steps: per effect named, in order: effect (a pair joined by "+"), description, section, where,
+            statistic, df, z, p_value (its score test), cv_before, cv_after (cross-validated error),
+            gap_before, gap_after (held-out gap), ambiguous_with (candidates the data do not tell from
+            it) and the score of every candidate at that step.
+        rejected: the models cross-validated at the last step, none of which earned its place (effect,
+            cv_before, cv_after, statistic).
+        final: the effects of the final model (base included); unexplained: bins whose residual stays
+            well above the noise.
+        cv: the cross-validated error of the base model ("base"), of the grown one ("grown") and of the
+            named one ("final"), the noise floor and the share of the base model's excess over the floor
+            the grown one closes ("closed").
+        partial: additions the selection made that are not named (records as in ``steps``, with
+            "not_named": "a partial explanation" when together they closed less than the required share,
+            or "not confirmed by the held-out tests").
         maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
         samples: the fitting samples.
     """
@@ -41,6 +51,8 @@ class DiscoveryReport:
     localisation_final: list
     maps: list = dataclasses.field(repr=False)
     samples: Campaign = dataclasses.field(repr=False)
+    cv: dict = dataclasses.field(default_factory=dict)
+    partial: list = dataclasses.field(default_factory=list)
 
     def to_json(self) -> dict:
         """The report as a JSON-ready dict (everything but the maps and the samples)."""

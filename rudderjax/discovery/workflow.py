@@ -1,56 +1,64 @@
-"""The discrepancy workflow: find where model and measurement disagree, name the missing effect, add
-it, refit, and show the gap shrink (the paper's own method, made systematic).
+"""The discrepancy workflow: find where model and measurement disagree, name the missing effect,
+add it, refit, and show the gap shrink (the paper's own method, made systematic).
 
-1. **Fit the base model** (default: the plain model of :mod:`rudderjax.effects`, plus any
-   ``base`` effects) on the fitting split, by Levenberg-Marquardt along the model's parameter
-   directions with graduated smoothing (x100, x10, x1), the calibration's residuals and sparse Jacobians.
+The selection is the calibration's model growth (:func:`rudderjax.calibration.growth.grow`) on the
+fitting split, with a significance level; the held-out split (20 % of the tests, stratified by test
+type) then measures the gap each addition closes.
+
+1. **The base model** (default: the plain model of :mod:`rudderjax.effects`, plus any ``base``
+   effects), fitted by Levenberg-Marquardt with graduated smoothing (x100, x10, x1).
 2. **Localise** the disagreement: the normalised residuals (model - measured)/sd of F_X, F_Y, F_Q
    binned by quadrant, test type, eps*, delta, beta and gamma; each bin's share of the residual sum of
    squares (:mod:`rudderjax.discovery.localise`).
 3. **Rank** every candidate effect by a score (Lagrange-multiplier) test of its directions at their
-   null value, computed from the Jacobian at the base fit, without fitting the effect
-   (:func:`rudderjax.discovery.score_tests`). Candidates are ranked by the Wilson-Hilferty normal
-   score of LM (comparable across df) and are significant when p < alpha / (number of candidates)
-   (Bonferroni). The score test asks of every candidate the same question -- would the data pull this
-   effect's parameters away from their null? -- at the cost of one Jacobian.
-4. **Confirm** by refitting: the leading significant candidates (``confirm_top``, by the score) are
-   each refitted; a candidate counts only if the Bayesian information criterion of the fit falls and
-   the held-out gap shrinks by at least ``min_gain`` (5 %) and by at least ``min_excess_share`` (half)
-   of its excess over the noise (:func:`noise_gap`). Of those, the one with the lowest BIC is added:
-   the refit decides between effects that can mimic each other (zeta(eps*) in quadrant 4 against
-   the uplift, c_P(alpha) against c_P(eps*)), and BIC prefers the one with fewer parameters.
-5. **Repeat** until no candidate is significant and confirmed. What is left is reported as
-   *unexplained* where a bin's mean squared residual is well above the noise level (5 x the median
-   over tests), never attributed to an effect that did not help.
+   null, from one Jacobian at the current fit (:func:`rudderjax.discovery.score_tests`).
+4. **Forward selection by cross-validation** (5 folds of whole tests, stratified by type): the
+   ``confirm_top`` leading candidates are each fitted in every fold; the one with the lowest
+   cross-validated error is added if it lowers that error by at least ``min_gain`` (5 %) *and*
+   consistently over the tests: the signed-rank score of the per-test differences of held-out error
+   at least ``min_z`` (the one-standard-error rule, :data:`rudderjax.calibration.growth.MIN_Z`).
+   Where no single candidate does, the pairs of the leading ones are tried (effects that explain a
+   gap together, neither enough alone; a pair must beat each of its effects alone by ``min_gain``).
+   Each addition must also close at least ``min_excess_share`` (half) of the current model's
+   cross-validated error above its noise floor (near the floor, a 5 % gain is the folds' noise).
+   Then backward elimination of any effect that no longer earns its place.
+5. **Joint sufficiency and confirmation.** The effects selected are *named* only if together they
+   close at least ``min_excess_share`` (half) of the base model's cross-validated error above the
+   noise floor (the median over tests of the held-out mean square): a partial explanation of a
+   disagreement that no library effect describes (an effect outside the library) is reported as
+   such, with what is left *unexplained* by component and bin, and nothing is named. Then each
+   addition, in order, must shrink the held-out gap (tests outside the whole selection) by
+   ``min_gain``; one that does not is reported, not named, and the named effects are refitted
+   without it.
+6. **Mimics.** A candidate that, at the step an effect was added, brings at least half its gain in
+   cross-validated error and whose held-out errors do not differ significantly from the added one's
+   (signed-rank z < 2, :func:`rudderjax.calibration.growth.paired_z`) is reported with it: "ambiguous
+   between A and B" (e.g. k_Hv(beta) and k_Hr(gamma) in a campaign of drift and yaw tests at one
+   speed).
 """
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 import numpy as np
 
-from ..calibration import (
-    Problem,
-    campaign_arrays,
-    directions_matrix,
-    heldout_mask,
-    levenberg_marquardt,
-    score_tests,
-    start_coefficients,
-    wake_from_thrust,
-)
+from ..calibration import campaign_arrays, heldout_mask, start_coefficients
+from ..calibration.growth import MIN_Z, grow, paired_z
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, null_coefficients
-from ..effects import EFFECTS, base_directions, effect_directions
+from ..effects import EFFECTS
 from ..model import select_coefficients
-from ..parameters import parameters
 from ..ship import Ship
 from .localise import gap, localise, noise_gap, unexplained
 from .report import DiscoveryReport
 
 __all__ = ["discover", "plain_coefficients"]
 
-_STEPS = (100.0, 10.0, 1.0)  # the graduated smoothing of every fit
+UNEXPLAINED_R2 = 0.5
+"""Cross-validated R^2 of the final model below which a measured component is reported unexplained as a
+whole (with one sample per test the per-bin test against the noise cannot see a misfit every test shares)."""
+AMBIGUOUS_Z = 2.0
+"""Paired z (:func:`rudderjax.calibration.growth.paired_z`) below which two candidates that both pass are
+not told apart by the data."""
 
 
 def plain_coefficients(ship: Ship, ukc: float = 1.0, *, K_m: float = 0.605, zeta: float = 0.956, k_H: float = 0.5):
@@ -61,113 +69,43 @@ def plain_coefficients(ship: Ship, ukc: float = 1.0, *, K_m: float = 0.605, zeta
     return Coefficients(w_T=w_T, longitudinal=p.longitudinal, lateral=p.lateral, torque=p.torque, swirl=p.swirl)
 
 
-class _Workflow:
-    """The fitting and held-out data of one ukc, the problem on the plain model's layout, and the fit
-    of the model with a list of active effects."""
-
-    def __init__(self, ship, campaign, fit_mask, held, *, ukc, smoothness, max_iter):
-        self.ship, self.max_iter = ship, max_iter
-        layout = start_coefficients(ship, "null", ukc=ukc)
-        self.problem = Problem(ship, layout, torque_model="combined", smoothness=smoothness, huber=None)
-        self.index = self.problem.index
-        self.pts, meas, self.w, self.sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
-        sub = self.sub
-        scale = np.asarray([float(np.nanstd(getattr(sub, k))) if np.isfinite(getattr(sub, k)).sum() > 1 else 1.0 for k in FORCES])
-        self.hpts, _, _, self.hsub = campaign_arrays(campaign, held, int(held.sum()))
-        self.hmeas = np.stack([getattr(self.hsub, k) for k in FORCES])
-        theta0 = np.array(parameters(layout)[0])
-        self.w_T_free = self._wake(theta0, layout, smoothness)
-        self.z0 = self.problem.inverse(theta0)
-        self.problem.set_pattern(self.pts, np.ones(self.index.n, bool))
-        self.args = [tuple(jnp.asarray(a) for a in (self.pts, meas, self.w, scale, f)) for f in _STEPS]
-
-    def _wake(self, theta0, layout, smoothness):
-        """The w_T knots fitted with the forces (those the thrust does not fix); ``theta0`` takes the
-        thrust identity's values at the others (in place)."""
-        index, sub = self.index, self.sub
-        if sub.T_P is None or not np.isfinite(sub.T_P).any():
-            return np.arange(index("w_T").size)
-        table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
-        # knots the thrust does not fix (e.g. eps* = +-90 deg, n = 0) by periodic interpolation between those it does
-        wi, ok = index("w_T"), info["stderr"] < 0.02  # an absolute band: w_T is near 0 astern
-        k = index.knots_deg("w_T")
-        if ok.any():
-            theta0[wi] = np.interp(k, k[ok], np.asarray(table.values)[ok], period=360.0)
-        return np.flatnonzero(~ok)
-
-    def directions(self, active) -> np.ndarray:
-        separate = "separate_xy" in active
-        pairs = base_directions(self.index, separate=separate, w_T_knots=self.w_T_free)
-        for name in active:
-            pairs += effect_directions(name, self.index, separate=separate)
-        return directions_matrix(pairs, self.index.n)
-
-    def fit(self, active) -> dict:
-        """Fit the model with the ``active`` effects: z, P, loss, BIC, held-out gap and predictions."""
-        problem, rows = self.problem, 3 * self.pts.shape[1]
-        P = self.directions(active)
-        z = self.z0
-        for a in self.args:
-            z, loss, _, _ = levenberg_marquardt(problem, z, P, a, max_iter=self.max_iter, tol=1e-10)
-        r = np.asarray(problem.residuals(jnp.asarray(z), *self.args[-1]))[:rows]
-        n = int(self.w.sum())
-        # BIC counts the parameters the data see: the rank of the data Jacobian along the directions
-        JP = problem.jacobian(jnp.asarray(z), *self.args[-1])[:rows] @ P
-        k = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
-        bic = n * np.log(max(float(r @ r), 1e-300) / n) + k * np.log(n)
-        pred_held = np.asarray(problem.model(z, self.hpts))
-        return {
-            "z": z,
-            "P": P,
-            "loss": loss,
-            "bic": float(bic),
-            "gap": gap(pred_held, self.hmeas),
-            "noise_gap": noise_gap(pred_held, self.hmeas, self.hsub.test_id),
-            "pred": np.asarray(problem.model(z, self.pts)),
-            "pred_held": pred_held,
-        }
-
-    def confirmed(self, current, active, significant, scores, rejected, say, *, min_gain, min_excess_share):
-        """Refit the leading significant candidates; those whose BIC falls and that shrink the held-out
-        gap enough (module docstring), by name. The others are appended to ``rejected``."""
-        trials = {}
-        for c in significant:
-            trial = self.fit([*active, c])
-            excess = max(current["gap"] - current["noise_gap"], 0.0)  # the part of the gap above the noise
-            helps = trial["gap"] < (1 - min_gain) * current["gap"] and current["gap"] - trial["gap"] >= min_excess_share * excess
-            if trial["bic"] < current["bic"] and helps:
-                trials[c] = trial
-                continue
-            rejected.append(
-                {
-                    "effect": c,
-                    "statistic": scores[c]["statistic"],
-                    "gap_before": current["gap"],
-                    "gap_after": trial["gap"],
-                    "bic_change": trial["bic"] - current["bic"],
-                }
-            )
-            say(f"  {c}: significant but not confirmed (gap {current['gap']:.4f} -> {trial['gap']:.4f})")
-        return trials
-
-
-def _step_record(name, scores, ranked, current, trial, sub, ship) -> dict:
-    e = EFFECTS[name]
+def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_before, cv_after) -> dict:
+    """One added effect (or pair, ``name`` joined by "+"): where, its score test, the gaps before and after."""
+    parts = name.split("+")
     before = localise(current["pred"], sub, ship, top=2)[:2]
+    first = scores.get(parts[0], {"statistic": float("nan"), "df": 0, "z": float("nan"), "p_value": float("nan")})
     return {
         "effect": name,
-        "description": e.description,
-        "section": e.section,
-        "where": f"{e.description} ({e.where}); largest residual share before: "
+        "description": "; ".join(EFFECTS[p].description for p in parts),
+        "section": "; ".join(EFFECTS[p].section for p in parts),
+        "where": "; ".join(f"{EFFECTS[p].description} ({EFFECTS[p].where})" for p in parts)
+        + "; largest residual share before: "
         + ", ".join(f"{x['component']} {x['bin']} ({x['share']:.0%})" for x in before),
-        "statistic": scores[name]["statistic"],
-        "df": scores[name]["df"],
-        "z": scores[name]["z"],
-        "p_value": scores[name]["p_value"],
+        "statistic": first["statistic"],
+        "df": first["df"],
+        "z": first["z"],
+        "p_value": first["p_value"],
+        "cv_before": cv_before,
+        "cv_after": cv_after,
         "gap_before": current["gap"],
         "gap_after": trial["gap"],
-        "candidates": {k: scores[k] for k in ranked},
+        "ambiguous_with": ambiguous,
+        "candidates": {k: v for k, v in scores.items()},
     }
+
+
+def _component_misfits(cv, pred, sub, ship) -> list:
+    """Components the final model does not explain (cross-validated R^2 below :data:`UNEXPLAINED_R2`),
+    each at the bin where its residual's mean square is largest (of the bins that are not every sample)."""
+    rows = []
+    for k, r2 in cv["r2"].items():
+        if r2 >= UNEXPLAINED_R2:
+            continue
+        bins = [x for x in localise(pred, sub, ship, top=50) if x["component"] == k]
+        part = [x for x in bins if x["share"] < 0.999] or bins
+        top = max(part, key=lambda x: x["mean_square"]) if part else {"bin": "everywhere", "share": 1.0, "mean_square": 0.0}
+        rows.append({"where": f"{k}, {top['bin']}", "share": top["share"], "cv_r2": r2})
+    return rows
 
 
 def _split(campaign, ukc, heldout_fraction, seed):
@@ -187,13 +125,14 @@ def discover(
     ukc: float | None = None,
     heldout_fraction: float = 0.2,
     seed: int = 0,
-    alpha: float = 0.01,
-    max_steps: int = 6,
+    min_z: float = MIN_Z,
+    max_steps: int | None = None,
     smoothness: float = 0.01,
     max_iter: int = 40,
-    confirm_top: int = 3,
+    confirm_top: int = 4,
     min_gain: float = 0.05,
     min_excess_share: float = 0.5,
+    folds: int = 5,
     progress=None,
 ) -> DiscoveryReport:
     """Run the workflow (module docstring) at one ukc (default: the largest in the campaign).
@@ -201,9 +140,12 @@ def discover(
     Args:
         base: effects already in the base model; candidates: the effects to try (default: the library).
         heldout_fraction, seed: the held-out split, by test and stratified by test type.
-        alpha: family-wise significance level of the score tests (Bonferroni over the candidates).
-        max_steps: the most effects added; confirm_top: the leading significant candidates refitted per step.
-        min_gain, min_excess_share: the held-out gain a candidate must bring (module docstring).
+        min_z: the signed-rank score an addition's gain must reach over the tests (module docstring).
+        max_steps: the most forward steps (None: until none passes); confirm_top: the leading candidates
+            (by the score test) cross-validated per step; folds: the cross-validation's folds.
+        min_gain: the relative drop of the cross-validated error an addition must bring.
+        min_excess_share: the share of the base model's cross-validated error above the noise floor the
+            selected effects must close together to be named.
         progress: a callable given a line per step (e.g. ``print``).
     """
     ukc = max(float(x) for x in campaign.ukc) if ukc is None else float(ukc)
@@ -213,42 +155,59 @@ def discover(
             raise ValueError(f"unknown base effect {b!r}; the library has {list(EFFECTS)}")
     candidates = [c for c in (candidates or EFFECTS) if c not in base]
     fit_mask, held = _split(campaign, ukc, heldout_fraction, seed)
-    wf = _Workflow(ship, campaign, fit_mask, held, ukc=ukc, smoothness=smoothness, max_iter=max_iter)
-    sub = wf.sub
-    active = list(base)
-    current = wf.fit(active)
-    say(f"base {active or '(plain model)'}: held-out gap {current['gap']:.4f}")
+    layout = start_coefficients(ship, "null", ukc=ukc)
+    g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model="combined", smoothness=smoothness,
+             candidates=candidates, base=tuple(base), folds=folds, seed=seed, min_gain=min_gain, confirm_top=confirm_top,
+             max_steps=max_steps, max_iter=max_iter, min_z=min_z, min_excess_share=min_excess_share, progress=say)  # fmt: skip
+    pts, _, _, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
+    hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
+    hmeas = np.stack([getattr(hsub, k) for k in FORCES])
+
+    def evaluate(z):
+        pred_held = np.asarray(g.problem.model(z, hpts))
+        return {"gap": gap(pred_held, hmeas), "noise_gap": noise_gap(pred_held, hmeas, hsub.test_id),
+                "pred": np.asarray(g.problem.model(z, pts))}  # fmt: skip
+
+    first = g.history[0]["current"] if g.history else g.cv_final
+    excess = first["error"] - g.cv_final["floor"]
+    closed = (first["error"] - g.cv_final["error"]) / excess if excess > 0 else 0.0
+    sufficient = bool(g.final) and closed >= min_excess_share
+    current = evaluate(g.fits[frozenset(base)])
     gap_base, localisation_base = current["gap"], localise(current["pred"], sub, ship)
-    steps, rejected, maps = [], [], [("base", current["pred"])]
-    for _ in range(max_steps):
-        remaining = [c for c in candidates if c not in active]
-        if not remaining:
-            break
-        scores = score_tests(
-            wf.problem, current["z"], current["P"], remaining, wf.index, wf.args[-1], separate="separate_xy" in active
-        )
-        ranked = sorted(scores, key=lambda c: -scores[c]["z"])
-        threshold = alpha / max(len(remaining), 1)
-        significant = [c for c in ranked if scores[c]["p_value"] < threshold]
-        say("  scores: " + ", ".join(f"{c} z={scores[c]['z']:.1f}" for c in ranked[:5]))
-        trials = wf.confirmed(
-            current,
-            active,
-            significant[:confirm_top],
-            scores,
-            rejected,
-            say,
-            min_gain=min_gain,
-            min_excess_share=min_excess_share,
-        )
-        if not trials:
-            break
-        c = min(trials, key=lambda k: trials[k]["bic"])
-        steps.append(_step_record(c, scores, ranked, current, trials[c], sub, ship))
-        say(f"  added {c}: gap {current['gap']:.4f} -> {trials[c]['gap']:.4f}")
-        active.append(c)
-        current = trials[c]
-        maps.append((c, current["pred"]))
+    say(f"base {list(base) or '(plain model)'}: held-out gap {gap_base:.4f}")
+    steps, maps, partial, named = [], [("base", current["pred"])], [], list(base)
+    for h in g.history:
+        if h["added"] is None:
+            continue
+        name = "+".join(h["added"])
+        trial = evaluate(g.fits[frozenset([*h["active"], *h["added"]])])
+        best = h["tried"][h["added"]]
+        gain = h["current"]["error"] - best["error"]
+        ambiguous = [c[0] for c, r in h["tried"].items() if len(c) == 1 and c != h["added"]
+                     and h["current"]["error"] - r["error"] >= 0.5 * gain and paired_z(r, best) < AMBIGUOUS_Z]  # fmt: skip
+        record = _step_record(name, h["scores"], current, trial, sub, ship, ambiguous=ambiguous,
+                              cv_before=h["current"]["error"], cv_after=best["error"])  # fmt: skip
+        # the held-out tests, outside the whole selection, must confirm each named step
+        if not (sufficient and trial["gap"] < (1 - min_gain) * current["gap"]):
+            record["not_named"] = "not confirmed by the held-out tests" if sufficient else "a partial explanation"
+            partial.append(record)
+        else:
+            steps.append(record)
+            named += list(h["added"])
+            maps.append((name, trial["pred"]))
+        current = trial
+    removed = {s["effect"] for s in g.steps if s["action"] == "remove"}
+    named = [e for e in named if e not in removed]
+    steps = [s for s in steps if all(e not in removed for e in s["effect"].split("+"))]
+    if set(named) == set(base) | set(g.final):
+        final, cv_named = evaluate(g.z), g.cv_final
+    else:  # a model the growth did not end with: fitted and cross-validated on the same samples
+        final, cv_named = evaluate(g.grower.full(named)[0]), g.grower.cv(named)
+    if len(maps) > 1:
+        maps[-1] = (maps[-1][0], final["pred"])
+    rejected = [{"effect": "+".join(c), "cv_before": h["current"]["error"], "cv_after": r["error"],
+                 "statistic": h["scores"].get(c[0], {}).get("statistic", float("nan"))}
+                for h in g.history[-1:] for c, r in h["tried"].items()]  # fmt: skip
     return DiscoveryReport(
         ukc=ukc,
         base=list(base),
@@ -256,10 +215,18 @@ def discover(
         localisation_base=localisation_base,
         steps=steps,
         rejected=rejected,
-        final=active,
-        gap_final=current["gap"],
-        unexplained=unexplained(current["pred"], sub, ship),
-        localisation_final=localise(current["pred"], sub, ship),
+        final=named,
+        gap_final=final["gap"],
+        unexplained=_component_misfits(cv_named, final["pred"], sub, ship) + unexplained(final["pred"], sub, ship),
+        localisation_final=localise(final["pred"], sub, ship),
         maps=maps,
         samples=sub,
+        cv={
+            "base": first["error"],
+            "grown": g.cv_final["error"],
+            "final": cv_named["error"],
+            "floor": g.cv_final["floor"],
+            "closed": closed,
+        },
+        partial=partial,
     )

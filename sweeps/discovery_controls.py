@@ -1,0 +1,99 @@
+"""Sweep: the false-alarm rate of the discrepancy workflow on effect-free controls from varied generators.
+
+Each control is a campaign whose truth is the plain model itself (no library effect present), so
+that anything :func:`rudderjax.discover` names is a false alarm. The controls vary everything the
+workflow was not tuned to, by seed:
+
+* the ship: the KCS, the KCS with another propeller (Wageningen B4-70 P/D 0.8 or B3-65 P/D 1.0) or the
+  KCS with another open-water table (NACA 0018 at aspect ratio 1.2-3.0), from
+  ``benchmarks/generators.py``;
+* the plain model's constants: K_m in [0.5, 0.7], zeta in [0.8, 1.1], k_H in [0.35, 0.65];
+* the noise: 1, 2 or 3 % of each component's rms;
+* the size: the small programme (about 30 tests), every tenth control the paper-size one (> 400 tests).
+
+Copy and edit. Run:  python sweeps/discovery_controls.py --out DIR [--controls 50]   (resumable:
+finished runs are kept in DIR/runs.jsonl and skipped). Writes DIR/controls.json and DIR/controls.md.
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+from runlog import RunLog
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+NOISES = (0.01, 0.02, 0.03)
+
+
+def control(seed: int):
+    """(ship, campaign, description) of control ``seed``."""
+    import generators as gen
+
+    import rudderjax as rj
+    from rudderjax.discovery import plain_coefficients
+    from rudderjax.synthetic import generate_campaign
+
+    rng = np.random.default_rng([seed, 7919])
+    kind = gen.GENERATORS[seed % 3]
+    ship = rj.load_ship("kcs") if kind == "random-tables" else gen.make(kind, seed)[0]
+    consts = dict(K_m=float(rng.uniform(0.5, 0.7)), zeta=float(rng.uniform(0.8, 1.1)), k_H=float(rng.uniform(0.35, 0.65)))
+    truth = rj.CoefficientsByUKC(ukc=(1.0,), sets=(plain_coefficients(ship, **consts),))
+    noise = NOISES[(seed // 3) % 3]
+    size = "paper" if seed % 10 == 9 else "small"
+    camp = generate_campaign(ship, truth, size=size, noise=noise, seed=seed, ukc=(1.0,), torque_model="combined")
+    ship_name = "KCS" if kind == "random-tables" else kind.replace("-", " ") + " KCS"
+    return ship, camp, {"ship": ship_name, "noise": noise, "size": size, "tests": len(set(camp.test_id)), **consts}
+
+
+def run_one(seed: int) -> dict:
+    from rudderjax.discovery import discover
+
+    ship, camp, info = control(seed)
+    t = time.perf_counter()
+    rep = discover(ship, camp)
+    return {"seed": seed, **info, "named": rep.final, "partial": [s["effect"] for s in rep.partial],
+            "unexplained": [u["where"] for u in rep.unexplained], "gap_base": rep.gap_base, "cv": rep.cv,
+            "seconds": time.perf_counter() - t}  # fmt: skip
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--controls", type=int, default=50, help="how many controls (seeds 0..N-1)")
+    args = parser.parse_args(argv)
+    jax.config.update("jax_enable_x64", True)
+    out = Path(args.out)
+    log = RunLog(out)
+    done = log.runs
+    have = {r["seed"] for r in done}
+    for seed in range(args.controls):
+        if seed in have:
+            continue
+        r = run_one(seed)
+        log.add(r)
+        print(f"[{seed + 1}/{args.controls}] {r['ship']}, {r['size']} ({r['tests']} tests), noise {r['noise']:.0%}: named "
+              f"{r['named'] or 'nothing'}, not named {r['partial'] or 'nothing'} ({r['seconds']:.0f} s)", flush=True)  # fmt: skip
+    done = [r for r in done if r["seed"] < args.controls]
+    alarms = [r for r in done if r["named"]]
+    rate = len(alarms) / max(len(done), 1)
+    lines = [f"False alarms: {len(alarms)} of {len(done)} effect-free controls named something ({rate:.1%}).", ""]
+    lines += ["| ship | size | noise | controls | named something | selected but not named |", "|---|---|---|---|---|---|"]
+    groups = sorted({(r["ship"], r["size"], r["noise"]) for r in done})
+    for g in groups:
+        rs = [r for r in done if (r["ship"], r["size"], r["noise"]) == g]
+        lines.append(f"| {g[0]} | {g[1]} | {g[2]:.0%} | {len(rs)} | {sum(bool(r['named']) for r in rs)} | "
+                     f"{sum(bool(r['partial']) for r in rs)} |")  # fmt: skip
+    for r in alarms:
+        lines.append(f"\n- seed {r['seed']} ({r['ship']}, {r['size']}, noise {r['noise']:.0%}): named {r['named']}")
+    (out / "controls.json").write_text(json.dumps({"false_alarm_rate": rate, "controls": len(done), "runs": done}, indent=1))
+    (out / "controls.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
