@@ -115,6 +115,10 @@ def _markdown(report: dict) -> str:
         if s.get("ambiguous_with"):
             lines += [f"  Ambiguous between {s['effect']} and {', '.join(s['ambiguous_with'])}: both lower the "
                       "cross-validated error and the data do not tell them apart (paired z < 2)."]  # fmt: skip
+    within = [s for s in report.get("partial", []) if s.get("not_named") == "within the noise"]
+    if within:
+        lines += ["", f"Not named: {', '.join(s['effect'] for s in within)}: the base model's cross-validated error "
+                  f"({cv['base']:.4g}) is within 25 % of the noise floor ({cv['floor']:.4g}); nothing to explain."]  # fmt: skip
     for kind in ("a partial explanation", "not confirmed by the held-out tests"):
         part = [s for s in report.get("partial", []) if s.get("not_named") == kind]
         names = ", ".join(s["effect"] for s in part)

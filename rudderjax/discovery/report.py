@@ -34,7 +34,8 @@ class DiscoveryReport:
             the grown one closes ("closed").
         partial: additions the selection made that are not named (records as in ``steps``, with
             "not_named": "a partial explanation" when together they closed less than the required share,
-            or "not confirmed by the held-out tests").
+            "within the noise" when the base model was already within 25 % of the noise floor, or "not
+            confirmed by the held-out tests").
         maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
         samples: the fitting samples.
     """

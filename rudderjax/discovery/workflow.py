@@ -26,7 +26,9 @@ type) then measures the gap each addition closes.
    close at least ``min_excess_share`` (half) of the base model's cross-validated error above the
    noise floor (the median over tests of the held-out mean square): a partial explanation of a
    disagreement that no library effect describes (an effect outside the library) is reported as
-   such, with what is left *unexplained* by component and bin, and nothing is named. Then each
+   such, with what is left *unexplained* by component and bin, and nothing is named; nor is anything
+   named when the base model's error is within :data:`MIN_EXCESS` (25 %) of the floor ("within the
+   noise"). Then each
    addition, in order, must shrink the held-out gap (tests outside the whole selection) by
    ``min_gain``; one that does not is reported, not named, and the named effects are refitted
    without it.
@@ -56,6 +58,10 @@ __all__ = ["discover", "plain_coefficients"]
 UNEXPLAINED_R2 = 0.5
 """Cross-validated R^2 of the final model below which a measured component is reported unexplained as a
 whole (with one sample per test the per-bin test against the noise cannot see a misfit every test shares)."""
+MIN_EXCESS = 0.25
+"""How far above the noise floor the base model's cross-validated error must be for anything to be
+named (a fraction of the floor): on a paper-size effect-free control at 1 % noise the growth added
+zeta(eps*) for 7 % of an error 10.6 % above the floor (a systematic misfit far below the noise)."""
 AMBIGUOUS_Z = 2.0
 """Paired z (:func:`rudderjax.calibration.growth.paired_z`) below which two candidates that both pass are
 not told apart by the data."""
@@ -171,7 +177,8 @@ def discover(
     first = g.history[0]["current"] if g.history else g.cv_final
     excess = first["error"] - g.cv_final["floor"]
     closed = (first["error"] - g.cv_final["error"]) / excess if excess > 0 else 0.0
-    sufficient = bool(g.final) and closed >= min_excess_share
+    above_noise = excess > MIN_EXCESS * g.cv_final["floor"]
+    sufficient = bool(g.final) and closed >= min_excess_share and above_noise
     current = evaluate(g.fits[frozenset(base)])
     gap_base, localisation_base = current["gap"], localise(current["pred"], sub, ship)
     say(f"base {list(base) or '(plain model)'}: held-out gap {gap_base:.4f}")
@@ -189,7 +196,8 @@ def discover(
                               cv_before=h["current"]["error"], cv_after=best["error"])  # fmt: skip
         # the held-out tests, outside the whole selection, must confirm each named step
         if not (sufficient and trial["gap"] < (1 - min_gain) * current["gap"]):
-            record["not_named"] = "not confirmed by the held-out tests" if sufficient else "a partial explanation"
+            record["not_named"] = ("not confirmed by the held-out tests" if sufficient else "a partial explanation" if above_noise
+                                   else "within the noise")  # fmt: skip
             partial.append(record)
         else:
             steps.append(record)
