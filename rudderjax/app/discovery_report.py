@@ -99,7 +99,7 @@ def _markdown(report: dict) -> str:
         "## Steps",
         "",
         "Forward selection by 5-fold cross-validation by test on the fitting tests (an addition must lower the "
-        "cross-validated error by 5 % and significantly, Bonferroni over the models tried); the held-out gap "
+        "cross-validated error by 5 % and consistently over the tests, a signed-rank score of at least 1); the held-out gap "
         "is measured on the tests left out of the whole selection.",
         "",
         "| step | effect | score statistic (df) | normal score | cross-validated error | gap before | gap after |",
