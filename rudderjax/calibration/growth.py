@@ -112,10 +112,9 @@ class Growth:
         history: per forward step: the effects in the model ("active"), its cross-validation
             ("current", :func:`_cv_summary`), every candidate's score test ("scores"), the models
             cross-validated ("tried", by tuple of effects) and the one added (None at the last step).
-        cv_final: the final model's cross-validation; fits: z on all samples of every model fitted (by
-            frozenset of effects, base effects included), at the base smoothness; grower: the fits and
-            cross-validation of any other model on the same samples (``grower.full(effects)``,
-            ``grower.cv(effects)``).
+        cv_final: the final model's cross-validation; grower: the (cached) fits and cross-validation of
+            any model on the same samples (``grower.full(effects)``, ``grower.cv(effects)``; base effects
+            included).
     """
 
     final: list
@@ -134,7 +133,6 @@ class Growth:
     w_T_free: np.ndarray = dataclasses.field(repr=False)
     history: list = dataclasses.field(default_factory=list, repr=False)
     cv_final: dict = dataclasses.field(default_factory=dict, repr=False)
-    fits: dict = dataclasses.field(default_factory=dict, repr=False)
     grower: object = dataclasses.field(default=None, repr=False)
 
 
@@ -373,8 +371,7 @@ def grow(
     return Growth(final=[a for a in active if a not in base], steps=steps, rejected=rejected, cv_error=current["error"],
                   cv_r2=current["r2"], cv_base={"error": start["error"], "r2": start["r2"]}, smoothness=smoothness * smooth,
                   folds=folds, z=z, P=P, fitted_values=rank, loss=loss, problem=g.problems[-1], w_T_free=g.w_T_free,
-                  history=history, cv_final=current, fits={k[0]: v[0] for k, v in g._fits.items() if k[1] == 1.0},
-                  grower=g)  # fmt: skip
+                  history=history, cv_final=current, grower=g)  # fmt: skip
 
 
 def _passes(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None) -> bool:

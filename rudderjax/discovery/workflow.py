@@ -50,7 +50,7 @@ from ..coefficients import Coefficients, null_coefficients
 from ..effects import EFFECTS
 from ..model import select_coefficients
 from ..ship import Ship
-from .localise import gap, localise, noise_gap, unexplained
+from .localise import gap, localise, unexplained
 from .report import DiscoveryReport
 
 __all__ = ["discover", "plain_coefficients"]
@@ -96,7 +96,7 @@ def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_befor
         "gap_before": current["gap"],
         "gap_after": trial["gap"],
         "ambiguous_with": ambiguous,
-        "candidates": {k: v for k, v in scores.items()},
+        "candidates": dict(scores),
     }
 
 
@@ -171,15 +171,14 @@ def discover(
 
     def evaluate(z):
         pred_held = np.asarray(g.problem.model(z, hpts))
-        return {"gap": gap(pred_held, hmeas), "noise_gap": noise_gap(pred_held, hmeas, hsub.test_id),
-                "pred": np.asarray(g.problem.model(z, pts))}  # fmt: skip
+        return {"gap": gap(pred_held, hmeas), "pred": np.asarray(g.problem.model(z, pts))}
 
     first = g.history[0]["current"] if g.history else g.cv_final
     excess = first["error"] - g.cv_final["floor"]
     closed = (first["error"] - g.cv_final["error"]) / excess if excess > 0 else 0.0
     above_noise = excess > MIN_EXCESS * g.cv_final["floor"]
     sufficient = bool(g.final) and closed >= min_excess_share and above_noise
-    current = evaluate(g.fits[frozenset(base)])
+    current = evaluate(g.grower.full(base)[0])
     gap_base, localisation_base = current["gap"], localise(current["pred"], sub, ship)
     say(f"base {list(base) or '(plain model)'}: held-out gap {gap_base:.4f}")
     steps, maps, partial, named = [], [("base", current["pred"])], [], list(base)
@@ -187,7 +186,7 @@ def discover(
         if h["added"] is None:
             continue
         name = "+".join(h["added"])
-        trial = evaluate(g.fits[frozenset([*h["active"], *h["added"]])])
+        trial = evaluate(g.grower.full([*h["active"], *h["added"]])[0])  # fitted during the growth: cached
         best = h["tried"][h["added"]]
         gain = h["current"]["error"] - best["error"]
         ambiguous = [c[0] for c, r in h["tried"].items() if len(c) == 1 and c != h["added"]
