@@ -181,7 +181,7 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
 def test_an_addition_must_be_significant_test_by_test():
     """The signed-rank score of per-test differences: every test better is a large z, a gain carried by
     one test is not; a pair must beat each of its effects alone."""
-    from rudderjax.calibration.growth import _passes, paired_z
+    from rudderjax.calibration.growth import _chosen, _passes, paired_z
 
     rng = np.random.default_rng(0)
     a = {"error": 1.0, "per_test": np.full(30, 1 / 30)}
@@ -196,3 +196,6 @@ def test_an_addition_must_be_significant_test_by_test():
     assert not _passes({("x",): {"error": 0.97, "per_test": everywhere["per_test"]}}, a, 0.05, 1.0)  # < 5 %
     alone = {"error": 0.51, "per_test": everywhere["per_test"] * 1.02}
     assert not _passes({("x",): alone, ("y",): a, ("x", "y"): everywhere}, a, 0.05, 1.0)  # y adds nothing to x
+    # the model added is the best of those that pass: a lower error carried by one test does not block it
+    assert _chosen({("x",): everywhere, ("w",): {**one_test, "error": 0.4}}, a, 0.05, 1.0) == ("x",)
+    assert _chosen({("w",): {**one_test, "error": 0.4}}, a, 0.05, 1.0) is None

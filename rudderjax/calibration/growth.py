@@ -13,8 +13,9 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
    whose tables the torque model reads.
 3. **Forward selection by K-fold cross-validation** by test, stratified by test type
    (:func:`fold_ids`). Per step the candidates are ranked by a score test at the current fit
-   (:func:`score_tests`, one Jacobian), the ``confirm_top`` leading ones are fitted in every fold, and
-   the one with the lowest cross-validated error is added if it lowers the error by at least
+   (:func:`score_tests`, one Jacobian), the leading ones are fitted in every fold, :data:`CONFIRM_BATCH`
+   at a time in score order up to ``confirm_top``, until the one with the lowest cross-validated error
+   so far passes: it is added if it lowers the error by at least
    ``min_gain`` (relative) and consistently over the tests: the signed-rank normal score of the
    per-test differences of held-out error (:func:`paired_z`) at least :data:`MIN_Z` (the
    one-standard-error rule). Where none does, the pairs of the leading candidates are tried: effects
@@ -57,7 +58,8 @@ from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
 from .wake import wake_from_thrust
 
-__all__ = ["MIN_Z", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z", "SMOOTHNESS_FACTORS", "SELECTION_TOL"]
+__all__ = ["CONFIRM_BATCH", "MIN_Z", "WARMUP_TOL", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z",
+           "SMOOTHNESS_FACTORS", "SELECTION_TOL"]  # fmt: skip
 
 _STEPS = (100.0, 10.0, 1.0)  # graduated smoothing of every fit
 SELECTION_TOL = 1e-7
@@ -69,6 +71,14 @@ Statistical Learning*, sec. 7.10) test by test. On a small campaign a 5 % gain c
 noise: on the 23 fitting runs of the HMRI KVLCC2 campaign, w_T(eps*) gained 6.8 % at z = 0.8. A
 Bonferroni-corrected level (z >= 2.8 for four candidates at 0.01) missed effects of a quarter of
 their nominal size on the 22 fitting tests of the small KCS programme (eta: a 71 % gain at z = 1.5)."""
+CONFIRM_BATCH = 2
+"""Per step the leading candidates are cross-validated this many at a time, in score order, until the
+best so far passes: on the small random-tables campaign (seed 3) every step added the effect that
+cross-validating all four leading candidates added, at 1.6 cross-validations a step instead of 4."""
+WARMUP_TOL = 1e-3
+"""Relative loss improvement that ends the warm-up stages (smoothness x100, x10) of a graduated fit:
+they only bring the fit near; on the small random-tables campaign (seed 3) the largest model's fit took
+23 iterations instead of 44 and ended at the same loss (0.56767 against 0.56768)."""
 SMOOTHNESS_FACTORS = (1.0, 10.0, 100.0)
 """Multipliers of the smoothness weight tried by cross-validation when the model has a table effect."""
 # the coefficients whose tables or values each effect moves, to tell which components it reaches
@@ -275,10 +285,12 @@ def _cv_summary(sq, meas, ok, test_index) -> dict:
 def graduated_fit(problem, z, P, args_at, *, solve, max_iter, steps=_STEPS, tol=1e-10):
     """Levenberg-Marquardt (``solve``) along P from z with graduated smoothing: the smoothness weight at
     each factor of ``steps`` in turn (default x100, x10, then x1; ``args_at(factor)``: the residual
-    arguments at that factor), each run stopped at a relative improvement ``tol``. Returns (z, loss)."""
+    arguments at that factor), the last run stopped at a relative improvement ``tol``, the others at
+    :data:`WARMUP_TOL` (or ``tol`` if larger). Returns (z, loss)."""
     loss = float("nan")
-    for f in steps:
-        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=tol)
+    for i, f in enumerate(steps):
+        stage_tol = tol if i == len(steps) - 1 else max(tol, WARMUP_TOL)
+        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=stage_tol)
     return z, loss
 
 
@@ -309,6 +321,7 @@ def grow(
     seed: int = 0,
     min_gain: float = 0.05,
     confirm_top: int = 4,
+    confirm_batch: int | None = CONFIRM_BATCH,
     max_steps: int | None = None,
     max_iter: int = 40,
     min_z: float = MIN_Z,
@@ -322,7 +335,10 @@ def grow(
         candidates: the effects to try (default: the library); base: effects always in the model.
         min_gain: the relative drop of the cross-validated error an effect must bring to be added (and
             keep, to stay).
-        confirm_top: per step, how many of the leading candidates (by the score test) are cross-validated.
+        confirm_top: per step, how many of the leading candidates (by the score test) may be cross-validated.
+        confirm_batch: they are cross-validated in score order this many at a time, until the best so far
+            passes (:data:`CONFIRM_BATCH`; None: all ``confirm_top`` at every step, as discovery does to
+            see which candidates explain the same).
         max_steps: the most forward steps (None: until no candidate earns ``min_gain``).
         min_z: the signed-rank score an addition's gain must also reach (:data:`MIN_Z`; 0 or less: the gain alone).
         min_excess_share: None, or the share of the current error above its noise floor an addition must
@@ -339,20 +355,20 @@ def grow(
         remaining = [c for c in pool if c not in active]
         order, scores = g.ranked(active, remaining) if remaining else ([], {})
         leading = order[:confirm_top]
-        tried = {(c,): g.cv([*active, c]) for c in leading}
-        if not _passes(tried, current, min_gain, min_z, min_excess_share):
-            # effects that act together: a pair of the leading candidates, neither enough alone
+        tried, best = {}, None
+        for k in range(0, len(leading), confirm_batch or len(leading)):  # in score order, a batch at a time
+            tried |= {(c,): g.cv([*active, c]) for c in leading[k : k + (confirm_batch or len(leading))]}
+            best = _chosen(tried, current, min_gain, min_z, min_excess_share)
+            if best is not None:
+                break
+        if best is None:  # effects that act together: a pair of the leading candidates, neither enough alone
             tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(leading) for b in leading[i + 1 :]}
-        best = min(tried, key=lambda c: tried[c]["error"]) if tried else None
-        passes = _passes(tried, current, min_gain, min_z, min_excess_share)
-        history.append({"active": list(active), "scores": scores, "current": current, "tried": tried,
-                        "added": best if passes else None})  # fmt: skip
+            best = _chosen(tried, current, min_gain, min_z, min_excess_share)
+        history.append({"active": list(active), "scores": scores, "current": current, "tried": tried, "added": best})
         rejected = [
             {"effect": "+".join(c), "cv_before": current["error"], "cv_after": r["error"]} for c, r in tried.items() if c != best
         ]
-        if not passes:
-            if best is not None:
-                rejected.append({"effect": "+".join(best), "cv_before": current["error"], "cv_after": tried[best]["error"]})
+        if best is None:
             break
         steps.append({"action": "add", "effect": "+".join(best), "cv_before": current["error"], "cv_after": tried[best]["error"]})
         say(f"  added {' and '.join(best)}: cross-validated error {current['error']:.4g} -> {tried[best]['error']:.4g}")
@@ -374,15 +390,21 @@ def grow(
                   history=history, cv_final=current, grower=g)  # fmt: skip
 
 
-def _passes(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None) -> bool:
-    """Whether the best of the ``tried`` models lowers the cross-validated error by at least ``min_gain``
-    (relative) with a test-by-test signed-rank score (:func:`paired_z`) of at least ``min_z``; a pair
-    must also lower it by ``min_gain`` below each of its effects alone, where those were tried (both
-    are needed). With ``min_excess_share`` (discovery) it must also close that share of the current
-    model's error above its noise floor (``current["floor"]``)."""
+def _chosen(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None):
+    """The model of lowest cross-validated error among the ``tried`` ones that pass (:func:`_passes`), or None."""
+    passing = [key for key in tried if _passes(tried, current, min_gain, min_z, min_excess_share, key=key)]
+    return min(passing, key=lambda c: tried[c]["error"]) if passing else None
+
+
+def _passes(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None, *, key=None) -> bool:
+    """Whether the tried model ``key`` (default: the one of lowest error) lowers the cross-validated
+    error by at least ``min_gain`` (relative) with a test-by-test signed-rank score (:func:`paired_z`)
+    of at least ``min_z``; a pair must also lower it by ``min_gain`` below each of its effects alone,
+    where those were tried (both are needed). With ``min_excess_share`` (discovery) it must also close
+    that share of the current model's error above its noise floor (``current["floor"]``)."""
     if not tried:
         return False
-    key = min(tried, key=lambda c: tried[c]["error"])
+    key = min(tried, key=lambda c: tried[c]["error"]) if key is None else key
     best = tried[key]
     if best["error"] > (1 - min_gain) * current["error"]:
         return False

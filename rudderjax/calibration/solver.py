@@ -81,6 +81,19 @@ def damped_step(H, g, lam, d):
     return -np.linalg.solve(H + lam * np.diag(d), g)
 
 
+_DENSE_P = 0.15
+"""Directions per parameter above which the normal equations are P^T (J^T J) P instead of (J P)^T (J P):
+measured on the paper-size campaign (27k rows, 426 parameters), 147 directions: 10 ms against 77 ms per
+iteration; 16 directions: 10 ms against 3 ms."""
+
+
+_RHO_MIN = 0.25
+"""A step whose decrease is below this share of the Gauss-Newton model's prediction raises the damping
+(x4) and cannot end the fit: a small decrease where the model expected a large one is a step cut short
+by the curvature, not convergence. Without it a fit warm-started from the plain model's fit on the
+HMRI KVLCC2 runs stopped after one step (loss 60.0, jet swirl 0.002) where the null start reaches 31.8."""
+
+
 def levenberg_marquardt(problem, z, P, args, *, max_iter: int = 60, tol: float = 1e-10, trace=None):
     """Minimise |r(z)|^2 over z = z0 + P y (Marquardt scaling, adaptive damping).
 
@@ -117,12 +130,19 @@ def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, t0, *, max_it
     lam, converged, it = 1e-3, False, 0
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is reported after the loop)
         J = problem.jacobian_sparse(jnp.asarray(z), *args)
-        J = select_columns(J, cols) if select else (J @ P_sparse).tocsc()
-        g = J.T @ r
-        H = gram(J)
+        if select:
+            J = select_columns(J, cols)
+            g, H = J.T @ r, gram(J)
+        elif P.shape[1] < _DENSE_P * P.shape[0]:
+            J = (J @ P_sparse).tocsc()
+            g, H = J.T @ r, gram(J)
+        else:  # P^T (J^T J) P: J P fills in where directions span many knots (docs/performance.md)
+            g = P_sparse.T @ (J.T @ r)
+            H = np.asarray(P_sparse.T @ (P_sparse.T @ gram(J)).T)
         d = np.diag(H) + 1e-12 * max(float(np.max(np.diag(H))), 1e-300)
         while True:
-            z_new = z + P @ damped_step(H, g, lam, d)
+            step = damped_step(H, g, lam, d)
+            z_new = z + P @ step
             r_new = np.asarray(problem.residuals(jnp.asarray(z_new), *args))
             loss_new = float(r_new @ r_new)
             if np.isfinite(loss_new) and loss_new < loss:
@@ -134,11 +154,13 @@ def _lm_loop(problem, z, P, P_sparse, args, r, loss, select, cols, t0, *, max_it
             converged = True
             break
         improvement = (loss - loss_new) / max(loss, 1e-300)
+        predicted = -(2.0 * g @ step + step @ H @ step)  # the decrease the Gauss-Newton model expected
+        agrees = loss - loss_new >= _RHO_MIN * predicted
         z, r, loss = z_new, r_new, loss_new
         if trace is not None:
             trace.append((time.perf_counter() - t0, loss))
-        lam = max(lam / 3.0, 1e-9)
-        if improvement < tol:
+        lam = max(lam / 3.0, 1e-9) if agrees else lam * 4.0
+        if improvement < tol and agrees:  # a small decrease the model also expected: converged
             converged = True
             break
     return z, loss, it, converged

@@ -164,6 +164,7 @@ def discover(
     layout = start_coefficients(ship, "null", ukc=ukc)
     g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model="combined", smoothness=smoothness,
              candidates=candidates, base=tuple(base), folds=folds, seed=seed, min_gain=min_gain, confirm_top=confirm_top,
+             confirm_batch=None,
              max_steps=max_steps, max_iter=max_iter, min_z=min_z, min_excess_share=min_excess_share, progress=say)  # fmt: skip
     pts, _, _, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
     hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
