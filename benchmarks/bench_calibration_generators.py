@@ -11,7 +11,8 @@ rms) and schedule ("growth", the default, and "graduated"), at each ukc it print
   win by leaving values out), and the count each estimator itself calls identifiable. The
   estimators are recomputed from public names on the fit's own layout, directions and samples; the
   one the fit reported is checked against ``res.stderr``;
-* whether the two starts reached the same loss (``res.same_loss``; target: >= 90 % of campaigns), the
+* whether two starts reached the same loss (``res.same_loss``; target: >= 90 % of campaigns; the summary
+  also counts those where two independent starts did, not a restart from the lowest), the
   losses, and the fit time.
 
 Run:  python benchmarks/bench_calibration_generators.py [--quick] [--seeds 0 1 2 3] [--ukc 1.0]
@@ -120,7 +121,9 @@ def _row(gname, seed, schedule, u, res, errors, truth, seconds):
     return {
         "generator": gname, "seed": seed, "schedule": schedule, "ukc": u,
         "r2": {k: s["r2"] for k, s in res.stats_heldout.items()},
-        "coverage": cov, "same_loss": bool(res.same_loss), "losses": [s["loss"] for s in res.starts],
+        "coverage": cov, "same_loss": bool(res.same_loss),
+        "same_independent": bool(res.same_loss) and not res.starts[-1]["start"].startswith("restart"),
+        "losses": [s["loss"] for s in res.starts],
         "effects": None if res.model is None else res.model["effects"], "seconds": seconds,
         "reported_vs_recomputed": check,
         "details": {"names": list(res.names), "theta": res.theta.tolist(), "truth": tv.tolist(),
@@ -162,8 +165,12 @@ def _summary(rows, estimators):
                   f"{100 * max(per):.1f} %; >= 90 % in {sum(p >= 0.9 for p in per)} of {len(per)}); "
                   f"own identifiable {own_n}, coverage {100 * own / max(own_n, 1):5.1f} %")  # fmt: skip
         same = sum(r["same_loss"] for r in rs)
+        independent = sum(r.get("same_independent", r["same_loss"]) for r in rs)
         t = np.array([r["seconds"] for r in rs])
-        print(f"    starts agree in {same} of {len(rs)}; fit time {t.min():.0f}-{t.max():.0f} s (median {np.median(t):.0f} s)")
+        print(
+            f"    starts agree in {same} of {len(rs)} ({independent} by independent starts, the others by a restart from the "
+            f"lowest); fit time {t.min():.0f}-{t.max():.0f} s (median {np.median(t):.0f} s)"
+        )
 
 
 def _save(folder, gname, seed, schedule, u, res, ukc_all):

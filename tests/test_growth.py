@@ -142,21 +142,25 @@ def test_the_grown_model_is_started_until_two_starts_agree(kvlcc2_fit):
     """item 8: the null (the growth's own fit), then the ship's set, then perturbed sets, until one
     reaches the loss of an earlier one; the report names the two (or says that none agreed)."""
     from rudderjax.calibration.fit import MAX_STARTS
+    from rudderjax.calibration.starts import RESTARTS
 
     d = json.loads((kvlcc2_fit / "report.json").read_text())["fit"]["ukc"]["10.0"]
     names = [s["start"] for s in d["starts"]]
     assert names[0].startswith("null") and names[1] == "ship coefficients"
-    assert 2 <= len(names) <= MAX_STARTS
+    independent = [n for n in names if not n.startswith("restart")]
+    assert 2 <= len(independent) <= MAX_STARTS and len(names) <= MAX_STARTS + RESTARTS
+    assert names[: len(independent)] == independent  # restarts from the lowest come after the starts
     assert [s["agrees"] for s in d["starts"]][:-1] == [False] * (len(names) - 1)  # it stops at the first agreement
     assert d["same_loss"] == d["starts"][-1]["agrees"]
-    assert d["same_loss"] or len(names) == MAX_STARTS
+    assert d["same_loss"] or len(names) == MAX_STARTS + RESTARTS
+    assert names[len(independent) :] == [f"restart {k} from the lowest" for k in range(1, len(names) - len(independent) + 1)]
     md = (kvlcc2_fit / "report.md").read_text()
     assert ("two starts reached the same loss" in md) == d["same_loss"]
 
 
 def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp_path):
-    """Every further start stopping at a loss of its own: all MAX_STARTS are tried, same_loss is False,
-    the lowest loss is kept and report.md says that the starts did not agree."""
+    """Every further start stopping at a loss of its own: all MAX_STARTS and the RESTARTS from the lowest
+    are tried, same_loss is False, the lowest loss is kept and report.md says that the starts did not agree."""
     from rudderjax.app.fit_report import write_fit_report
     from rudderjax.calibration import fit as fit_module
 
@@ -167,7 +171,10 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
 
     monkeypatch.setattr(fit_module, "levenberg_marquardt", stops_short)
     res = rj.fit_ukc(kvlcc2, hmri, ukc=10.0)
-    assert len(res.starts) == fit_module.MAX_STARTS and not res.same_loss
+    from rudderjax.calibration.starts import RESTARTS
+
+    assert len(res.starts) == fit_module.MAX_STARTS + RESTARTS and not res.same_loss
+    assert res.starts[-1]["start"] == f"restart {RESTARTS} from the lowest"
     assert not any(s["agrees"] for s in res.starts)
     assert res.loss == res.starts[0]["loss"] == min(s["loss"] for s in res.starts)
     fit = rj.calibration.CampaignFit(coefficients=rj.CoefficientsByUKC(ukc=(10.0,), sets=(res.coefficients,)),
@@ -175,7 +182,7 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
                                      torque_model="5.3", seconds=res.seconds)  # fmt: skip
     write_fit_report(fit, hmri, kvlcc2, tmp_path)
     md = (tmp_path / "report.md").read_text()
-    assert "did NOT reach the same loss" in md and f"no two of the {fit_module.MAX_STARTS}" in md
+    assert "did NOT reach the same loss" in md and f"no two of the {fit_module.MAX_STARTS + RESTARTS}" in md
 
 
 def test_an_addition_must_be_significant_test_by_test():

@@ -3,7 +3,9 @@
 The null (the growth's own fit, from the plain model), the ship's coefficient set projected onto the
 model's directions, then sets perturbed along those directions, at most :data:`MAX_STARTS`, until two
 reach the same *lowest* loss (relative 1e-3): two starts in a higher minimum than another start's
-are not an agreement. :func:`rudderjax.fit_ukc` reports them (``starts``, ``same_loss``).
+are not an agreement. Where none do, restarts from the lowest fit, slightly perturbed (:data:`RESTARTS`):
+the lowest reached again is a reproducible minimum, one below it is kept. :func:`rudderjax.fit_ukc`
+reports them (``starts``, ``same_loss``); a restart's name says it started from the lowest.
 """
 
 from __future__ import annotations
@@ -13,10 +15,19 @@ import numpy as np
 from ..parameters import parameters, relayout
 from .growth import graduated_fit
 
-__all__ = ["MAX_STARTS", "grown_starts"]
+__all__ = ["MAX_STARTS", "RESTARTS", "grown_starts"]
 
 MAX_STARTS = 5
-"""The most starts of the grown model's final fit (:func:`grown_starts`)."""
+"""The most starts of the grown model's final fit (:func:`grown_starts`), restarts from the lowest not counted."""
+RESTARTS = 2
+"""Where no two of the starts agree at the lowest loss: at most this many restarts from the lowest fit,
+perturbed along the model's directions by :data:`RESTART_SCALE` and fitted at the final smoothness only.
+One that comes back to the lowest loss shows it a reproducible minimum; one that goes below it is kept
+(basin hopping). The piecewise-linear tables make the loss piecewise smooth (c_P(alpha) is looked up at
+the fitted alpha), so independent starts end in minima a few tenths of a percent apart: on twelve small
+campaigns of the independent generators (benchmarks/generators.py) four had no two of five starts
+within 0.1 %, their stages converged well inside the iteration limit."""
+RESTART_SCALE = 0.05
 _SAME = 1e-3  # relative loss difference within which two starts reached the same loss
 
 
@@ -64,6 +75,15 @@ def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_
         z1, loss = graduated_fit(problem, np.asarray(z0, float), g.P, lambda f: args[:4] + (f * args[4],),
                                  solve=solve, max_iter=max_iter)  # fmt: skip
         fits.append((label, z1, loss))
+    rng = np.random.default_rng(2)
+    for k in range(1, RESTARTS + 1):
+        if at_lowest(len(fits)) >= 2:
+            break
+        best = min(fits, key=lambda f: f[2])
+        z0 = best[1] + g.P @ (RESTART_SCALE * rng.standard_normal(g.P.shape[1]))
+        z1, loss = graduated_fit(problem, z0, g.P, lambda f: args[:4] + (f * args[4],), solve=solve, max_iter=max_iter,
+                                 steps=(1.0,))  # fmt: skip
+        fits.append((f"restart {k} from the lowest", z1, loss))
     lowest = min(f[2] for f in fits)
     starts = [
         {"start": label, "loss": loss, "agrees": _same(loss, lowest) and any(_same(loss, f[2]) for f in fits[:i])}
