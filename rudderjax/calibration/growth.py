@@ -355,9 +355,9 @@ def grow(
         remaining = [c for c in pool if c not in active]
         order, scores = g.ranked(active, remaining) if remaining else ([], {})
         leading = order[:confirm_top]
-        tried, best = {}, None
-        for k in range(0, len(leading), confirm_batch or len(leading)):  # in score order, a batch at a time
-            tried |= {(c,): g.cv([*active, c]) for c in leading[k : k + (confirm_batch or len(leading))]}
+        tried, best, batch = {}, None, max(confirm_batch or len(leading), 1)
+        for k in range(0, len(leading), batch):  # in score order, a batch at a time
+            tried |= {(c,): g.cv([*active, c]) for c in leading[k : k + batch]}
             best = _chosen(tried, current, min_gain, min_z, min_excess_share)
             if best is not None:
                 break
