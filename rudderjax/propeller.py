@@ -125,16 +125,19 @@ class ThrustCurve(eqx.Module):
     name: str = eqx.field(static=True, default="custom")
     drag: str = eqx.field(static=True, default="sin8")
 
-    def __call__(self, eps):
-        """Jet part C_T(eps) used by the inflow (4.4)-(4.13); ``eps`` in rad."""
-        return self.jet(eps)
+    def __call__(self, eps, *, xp=jnp):
+        """Jet part C_T(eps) used by the inflow (4.4)-(4.13); ``eps`` in rad; ``xp``: as :func:`drag_weight`."""
+        return self.jet(eps, xp=xp)
 
-    def total(self, eps):
-        """Total C_T(eps) including the locked-propeller drag, used for the thrust (4.1): the measured curve."""
+    def total(self, eps, *, xp=jnp):
+        """Total C_T(eps) including the locked-propeller drag, used for the thrust (4.1): the measured curve.
+
+        ``xp``: ``jax.numpy`` (default) or ``numpy`` (no JAX: how a curve is built from a proxy when a ship is read).
+        """
         if self.drag == "none":
-            return self.jet(eps)
-        drag = jnp.where(jnp.sin(eps) >= 0, self.drag_ahead, self.drag_astern)
-        return self.jet(eps) + drag * drag_weight(eps, self.drag)
+            return self.jet(eps, xp=xp)
+        drag = xp.where(xp.sin(eps) >= 0, self.drag_ahead, self.drag_astern)
+        return self.jet(eps, xp=xp) + drag * drag_weight(eps, self.drag, xp=xp)
 
 
 def thrust(curve: ThrustCurve, u, n, *, rho, D_P, w_T=0.0):
@@ -243,8 +246,9 @@ def curve_from_kt_table(
     eps_tab = np.rad2deg(np.arctan(uJ / (0.7 * np.pi)))
     ct_tab = 8.0 * uK / (np.pi * (uJ**2 + (0.7 * np.pi) ** 2))
     eps = _EPS_GRID_DEG
-    ct_proxy = np.asarray(proxy.total(np.deg2rad(eps)))
-    ct_proxy_tab = np.asarray(proxy.total(np.deg2rad(eps_tab)))
+    # in NumPy: reading a ship runs no small eager JAX programs (each lowered, or fetched from the cache, per run)
+    ct_proxy = proxy.total(np.deg2rad(eps), xp=np)
+    ct_proxy_tab = proxy.total(np.deg2rad(eps_tab), xp=np)
     diff_tab = ct_tab - ct_proxy_tab
     lo, hi = eps_tab[0], eps_tab[-1]
     diff = np.interp(eps, eps_tab, diff_tab)

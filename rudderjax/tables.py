@@ -108,12 +108,16 @@ class Table(eqx.Module):
         """The null table of a coefficient: one knot, the same value at every angle."""
         return cls(knots=np.zeros(1), values=np.full(1, float(value)))
 
-    def __call__(self, x, *, principal: bool = False):
+    def __call__(self, x, *, principal: bool = False, xp=jnp):
         """Evaluate at angles ``x`` [rad] (any shape, any real value).
 
         ``principal=True`` promises that ``x`` lies in [-pi, pi] (as an arctan2 does), which saves the
-        wrap into the table's period (a static hint; the result is the same).
+        wrap into the table's period (a static hint; the result is the same). ``xp`` is ``jax.numpy``
+        (default) or ``numpy``: with NumPy the same function is evaluated without JAX, for tables built
+        from other tables when a file is read (no small eager JAX programs; concrete values only).
         """
+        if xp is np:
+            return _interpolate_numpy(self, x)
         return evaluate_tables((self,), x, principal=principal)[0]
 
     def knots_deg(self) -> np.ndarray:
@@ -204,6 +208,17 @@ def _interpolate(tables, x, principal):
     base, step = fp[:, :-1], fp[:, 1:] - fp[:, :-1]
     picked = [jnp.take(base[j], i, mode="clip") + w * jnp.take(step[j], i, mode="clip") for j in range(len(tables))]
     return tuple(p.astype(dtype) for p in picked)
+
+
+def _interpolate_numpy(table: Table, x) -> np.ndarray:
+    """:meth:`Table.__call__` in NumPy: the same periodic piecewise-linear function (``shift`` added), float64."""
+    values = np.asarray(table.values, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if values.size == 1:
+        out = np.full(x.shape, values[0])
+    else:
+        out = np.interp(x, np.asarray(table.knots), values, period=TWO_PI)
+    return out if table.shift is None else out + np.asarray(table.shift, dtype=float)
 
 
 @functools.lru_cache(maxsize=256)

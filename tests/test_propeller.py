@@ -1,7 +1,9 @@
 """Propeller curves: the B-series check values, (4.1) = the series' thrust, the jet/drag split and its forms, K_T(J) tables."""
 
 import csv
+import warnings
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -179,3 +181,47 @@ def test_drag_forms_in_the_inflow_and_the_ship_option(tmp_path):
         p.write_text(text.replace(proxy, f'{proxy}\ndrag_correction = "{bad}"'))
         with pytest.raises(InputError, match="propeller.drag_correction"):
             rj.load_ship(p)
+
+
+_BEFORE = Path(__file__).parent / "data" / "thrust_curves_before_issue17.npz"
+
+
+@pytest.mark.parametrize("ship", ["kcs", "kcs-full", "kvlcc2", "kvlcc2-model", "kvlcc2-hmri"])
+def test_loaded_thrust_curves_are_those_of_the_jax_built_ones(ship):
+    """Reading a ship builds its K_T(J) curve in NumPy (issue 17: no eager JAX at load); the curves are the ones
+    the JAX evaluation of the proxy gave before (stored in tests/data, computed with that code), to 1e-12."""
+    before = np.load(_BEFORE)
+    key = {"kcs-full": "kcs", "kvlcc2-model": "kvlcc2"}.get(ship, ship)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        curve = rj.load_ship(ship).propeller.C_T
+    assert isinstance(curve.jet.values, np.ndarray)
+    np.testing.assert_allclose(np.asarray(curve.jet.knots), np.deg2rad(np.arange(-180.0, 180.0, 0.5)), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(curve.jet.values, before[f"{key}/jet"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose([float(curve.drag_ahead), float(curve.drag_astern)], before[f"{key}/drag"], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("drag", "proxy_drag"), [("window", "none"), ("none", "sin8")])
+def test_kt_table_curve_is_unchanged_for_other_forms(drag, proxy_drag):
+    """The same for other forms of the n = 0 split, of the curve and of its proxy (whose total is what is used)."""
+    before = np.load(_BEFORE)
+    t = read_numeric_csv(resources.files("rudderjax") / "data" / "kcs-kp505-mmg" / "kp505_open_water_nmri_simman2008.csv")
+    c = curve_from_kt_table(t["J"], t["KT"], proxy=wageningen_curve("B5-75", 1.0, drag=proxy_drag), name="kp505", drag=drag)
+    key = f"kp505:{drag}:proxy-{proxy_drag}"
+    np.testing.assert_allclose(c.jet.values, before[f"{key}/jet"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose([float(c.drag_ahead), float(c.drag_astern)], before[f"{key}/drag"], rtol=0, atol=1e-12)
+
+
+def test_loading_a_ship_runs_no_jax():
+    """Every number of a loaded ship is computed in NumPy: with implicit transfers to the device disallowed
+    (each eager JAX operation on NumPy input is one) the ship still loads, and its total C_T in NumPy is the
+    JAX one."""
+    import jax
+
+    with warnings.catch_warnings(), jax.transfer_guard("disallow"):
+        warnings.simplefilter("ignore")
+        for ship in ("kcs", "kvlcc2-hmri"):
+            curve = rj.load_ship(ship).propeller.C_T
+    eps = np.linspace(-7.0, 7.0, 301)
+    np.testing.assert_allclose(curve.total(eps, xp=np), np.asarray(curve.total(eps)), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(curve(eps, xp=np), np.asarray(curve(eps)), rtol=0, atol=1e-13)

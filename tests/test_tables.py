@@ -97,3 +97,23 @@ def test_shift_is_the_table_of_shifted_values(knots_deg):
             np.asarray(Table(knots=t.knots, values=t.values + 0.37).mirrored(odd=odd)(x)),
             atol=1e-14,
         )
+
+
+@pytest.mark.parametrize(
+    "knots_deg",
+    [[30.0], [-90.0, 0.0, 45.0], list(np.arange(-180.0, 180.0, 0.5)), [-170.0, -20.0, 0.0, 5.0, 60.0] + list(range(70, 180, 8))],
+    ids=["constant", "hinges", "uniform", "irregular"],
+)
+@pytest.mark.parametrize("shift", [None, -0.21])
+def test_numpy_evaluation_is_the_same_function(knots_deg, shift):
+    """``table(x, xp=np)`` (NumPy, no JAX: used when a file is read) equals ``table(x)`` on every code path,
+    at the knots, between them, across the wrap and outside [-pi, pi], for any shape of ``x`` (to rounding: the
+    lookups locate x differently, and 720 random values have slopes of ~100 per rad)."""
+    rng = np.random.default_rng(17)
+    t = Table(knots=np.deg2rad(knots_deg), values=rng.standard_normal(len(knots_deg)), shift=shift)
+    x = np.concatenate([rng.uniform(-9.0, 9.0, 400), np.asarray(t.knots), np.asarray(t.knots) + 2 * np.pi, [-np.pi, np.pi]])
+    got = t(x, xp=np)
+    assert isinstance(got, np.ndarray) and got.dtype == np.float64
+    np.testing.assert_allclose(got, np.asarray(t(x)), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(t(x.reshape(2, -1), xp=np), np.asarray(t(x.reshape(2, -1))), rtol=0, atol=1e-12)
+    assert np.shape(t(0.3, xp=np)) == () and float(t(0.3, xp=np)) == pytest.approx(float(t(0.3)), abs=1e-13)
