@@ -67,8 +67,9 @@ def km_from_bollard_pull(F_Y, delta_deg, n, *, ship: Ship, eta, C_L=None):
     """
     delta = np.deg2rad(np.asarray(delta_deg, float))
     n = np.asarray(n, float)
-    C_L = np.asarray(ship.rudder.open_water.C_L(delta)) if C_L is None else np.asarray(C_L)
-    C_T = np.abs(np.asarray(ship.propeller.C_T(np.where(n >= 0, 0.0, np.pi))))
+    # the tables in NumPy (xp=np): the inversion runs no small eager JAX programs
+    C_L = ship.rudder.open_water.C_L(delta, xp=np) if C_L is None else np.asarray(C_L)
+    C_T = np.abs(ship.propeller.C_T(np.where(n >= 0, 0.0, np.pi), xp=np))
     with np.errstate(invalid="ignore", divide="ignore"):
         u_R_sq = np.asarray(F_Y) / (0.5 * float(ship.rho) * float(ship.rudder.A_R) * C_L)  # u_R |u_R|
         u_R = np.sign(u_R_sq) * np.sqrt(np.abs(u_R_sq))
@@ -96,7 +97,7 @@ def km_bollard_study(ship: Ship, coefficients=None, *, delta_deg, n, ukc=1.0) ->
     c = select_coefficients(coeffs, ukc if isinstance(coeffs, CoefficientsByUKC) else None)
     d = np.asarray(delta_deg, float)
     nn = np.asarray(n, float)
-    F_Y, C_L, K_m_table = (np.asarray(x) for x in _bollard_arrays(ship, c, jnp.deg2rad(d), jnp.asarray(nn)))
+    F_Y, C_L, K_m_table = (np.asarray(x) for x in _bollard_arrays(ship, c, np.deg2rad(d), nn))
     K_m = km_from_bollard_pull(F_Y, d[:, None], nn[None, :], ship=ship, eta=float(c.lateral.eta), C_L=C_L)
     return xr.Dataset(
         {

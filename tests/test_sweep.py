@@ -19,7 +19,7 @@ from rudderjax.io import InputError
 from rudderjax.kinematics import grid_points, reference_speed
 from rudderjax.parameters import parameters, refine_tables
 from rudderjax.sensitivity import jacobian_map
-from rudderjax.studies import fig7, inflow_factor_4_20, km_bollard_study
+from rudderjax.studies import fig7, inflow_factor_4_20, km_bollard_study, km_from_bollard_pull
 
 AXES = dict(
     delta=np.arange(-35.0, 36.0, 7.0),
@@ -252,6 +252,25 @@ def test_km_back_computed_at_bollard_pull_recovers_the_table(kcs):
     ok = np.isfinite(ds.K_m_back.values)
     assert ok.mean() > 0.9
     np.testing.assert_allclose(ds.K_m_back.values[ok], np.broadcast_to(ds.K_m_table.values[:, None], ok.shape)[ok], rtol=1e-10)
+
+
+def test_km_from_bollard_pull_is_numpy_and_reads_the_tables_as_jax_does(kcs):
+    """The inversion (4.17) evaluates C_L(delta) and C_T(0 or 180 deg) in NumPy (no eager JAX programs: it runs with
+    implicit transfers to the device disallowed) and gives what the JAX tables give."""
+    ds = km_bollard_study(kcs, delta_deg=np.arange(-35.0, 36.0, 5.0), n=[3.0, 9.0, -6.0])
+    d, n = ds.delta.values[:, None], ds.n.values[None, :]
+    eta = float(kcs.coefficients[1.0].lateral.eta)
+    with jax.transfer_guard("disallow"):
+        got = km_from_bollard_pull(ds.F_Y.values, d, n, ship=kcs, eta=eta)
+    C_L = np.asarray(kcs.rudder.open_water.C_L(jnp.deg2rad(d)))
+    C_T = np.abs(np.asarray(kcs.propeller.C_T(jnp.where(n >= 0, 0.0, jnp.pi))))
+    assert C_T.shape == n.shape and np.all(C_T > 0)
+    u_R = np.sqrt(np.abs(ds.F_Y.values / (0.5 * float(kcs.rho) * float(kcs.rudder.A_R) * C_L)))
+    jet = np.sign(ds.F_Y.values / C_L) * u_R / (0.7 * np.pi * n * float(kcs.propeller.D_P) * np.sqrt(eta * C_T))
+    want = np.where(n >= 0, jet, 1.0 - jet)
+    ok = np.isfinite(got)
+    assert ok.mean() > 0.8 and np.array_equal(ok, np.isfinite(want) & (jet > 0))
+    np.testing.assert_allclose(got[ok], want[ok], rtol=1e-13)
 
 
 def test_jacobian_maps_equal_finite_differences(kcs, rng):
