@@ -99,6 +99,39 @@ assert xr.Dataset({"b": (("x",), da.ones(4, chunks=2))}).chunks == {"x": (2, 2)}
     assert out.returncode == 0, out.stderr[-2000:]
 
 
+def test_defer_distributed_keeps_xarray_answers(tmp_path):
+    """A netCDF write no longer imports distributed; the scheduler xarray sees is the one it saw before,
+    with and without a configured scheduler, and once distributed is imported."""
+    pytest.importorskip("distributed")
+    script = r"""
+import sys
+import numpy as np
+from rudderjax.app.startup import defer_distributed
+assert defer_distributed() and not defer_distributed()
+import dask
+import xarray as xr
+from xarray.backends import locks, writers
+assert locks.get_dask_scheduler is writers.get_dask_scheduler
+xr.Dataset({"a": (("x",), np.arange(3.0))}).to_netcdf(sys.argv[1])
+assert np.array_equal(xr.load_dataset(sys.argv[1]).a.values, np.arange(3.0))
+assert "distributed" not in sys.modules
+answers = [locks.get_dask_scheduler()]
+with dask.config.set(scheduler="processes"):
+    answers.append(locks.get_dask_scheduler())
+with dask.config.set(scheduler="threads"):
+    answers.append(locks.get_dask_scheduler())
+own = locks.get_dask_scheduler.deferred  # xarray's own function: imports distributed
+assert answers[0] == own() == "threaded", answers
+with dask.config.set(scheduler="processes"):
+    assert answers[1] == own() == "multiprocessing", answers
+with dask.config.set(scheduler="threads"):
+    assert answers[2] == own(), answers
+assert "distributed" in sys.modules and locks.get_dask_scheduler() == own()
+"""
+    out = subprocess.run([sys.executable, "-c", script, str(tmp_path / "a.nc")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+
+
 def test_plot_functions_return_figures(kcs, tmp_path):
     from matplotlib.figure import Figure
 

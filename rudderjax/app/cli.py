@@ -63,7 +63,7 @@ def _forcemap(args) -> int:
     from ..coefficient_files import load_coefficients
     from ..ship import load_ship
     from .outputs import check_folder, output_folder
-    from .startup import defer_dask
+    from .startup import defer_dask, defer_distributed
 
     _check_nulls(args.null)
     n_delta = _axis_count("--delta-step", 2 * args.delta_max, args.delta_step)
@@ -80,6 +80,7 @@ def _forcemap(args) -> int:
     check_folder(args.out, inputs=inputs, names=names)
     print(f"rudderjax forcemap: {args.ship}, {n_delta} rudder angles x {n_eps} loading angles, ukc {args.ukc:g}", flush=True)
     defer_dask()  # the map is NumPy arrays; a Zarr store imports dask itself
+    defer_distributed()  # writing netCDF asks for dask's scheduler: "threaded" until distributed is imported
     from .forcemap_job import run_forcemap
 
     ship = load_ship(args.ship)
@@ -120,12 +121,13 @@ def _wrote(out, files) -> None:
 
 def _sweep(args) -> int:
     from .outputs import check_folder
-    from .startup import defer_dask
+    from .startup import defer_dask, defer_distributed
     from .sweepfile import run_sweep_file
 
     check_folder(args.out)
     print(f"rudderjax sweep: {args.file}", flush=True)
     defer_dask()  # the sweeps' Datasets are NumPy arrays; a Zarr store imports dask itself
+    defer_distributed()
     files = run_sweep_file(args.file, args.out, max_points=args.max_points, history=args.history, echo=print)
     for f in files:
         print(f"wrote {f}")
