@@ -215,6 +215,51 @@ def test_min_torque_of_the_imo_case_passes_and_a_percent_less_fails(full, tmp_pa
     assert entry["passes"] == bool(jnp.all(check(1e6).passes))
 
 
+class _Threshold:
+    """A stand-in for the IMO search: passes from ``Q_pass`` on, within the time limit from ``Q_time``; counts runs."""
+
+    def __init__(self, Q_pass, Q_time):
+        self.Q_pass, self.Q_time, self.runs = Q_pass, Q_time, []
+
+    def passes(self, Qs):
+        Qs = np.asarray(Qs, float)
+        self.runs.append(Qs.size)
+        return Qs >= self.Q_pass, Qs >= self.Q_time
+
+
+@pytest.mark.parametrize("points", [1, 2, 3, 8, 12, 15])
+def test_batched_pass_fail_bisection_is_the_sequential_one(points):
+    """The bisection that runs several of its steps per batch (a tree of midpoints, the bracket's width) ends
+    on exactly the bracket of the one-midpoint-at-a-time bisection, in about 1/depth of the runs."""
+    from rudderjax.steering.imo import _bisect_pass_fail
+
+    rng = np.random.default_rng(points)
+    depth = int(math.log2(points + 1))
+    for a0, b0, rel_tol in [(0.0, 1e6, 1e-5), (1.9e6, 2.0e6, 1e-5), (3.0, 7.0, 1e-3), (1.0, 1.0 + 1e-9, 1e-5)]:
+        for Q_pass in rng.uniform(a0, b0, 5):
+            a, b, steps = a0, b0, 0
+            while b - a > rel_tol * b:  # the plain bisection, one midpoint per run
+                mid = 0.5 * (a + b)
+                a, b = (a, mid) if mid >= Q_pass else (mid, b)
+                steps += 1
+            search = _Threshold(Q_pass, Q_pass)
+            assert _bisect_pass_fail(search, a0, b0, rel_tol, points) == (a, b)
+            assert all(n == points for n in search.runs) and len(search.runs) == -(-steps // depth)
+
+
+def test_bracket_reports_the_time_check_at_its_low_end():
+    """The bracket returns, with (lo, hi), whether every side's time was within the limit at lo (the run
+    it already made there), or None where lo was never run; None where the upper end fails."""
+    from rudderjax.steering.imo import _bracket
+
+    search = _Threshold(Q_pass=0.537, Q_time=0.3)
+    lo, hi, within = _bracket(search, 0.0, 1.0, 12, 3)
+    assert lo < 0.537 <= hi and hi - lo == pytest.approx(1 / 12**3) and within is True
+    assert _bracket(_Threshold(0.537, 0.6), 0.0, 1.0, 12, 3)[2] is False
+    assert _bracket(_Threshold(1e-9, 0.0), 0.0, 1.0, 12, 2)[::2] == (0.0, None)  # lo is still Q_lo: not run
+    assert _bracket(_Threshold(2.0, 0.0), 0.0, 1.0, 12, 3) is None
+
+
 def test_min_torque_where_time_binds_gives_28_s_and_its_gradient(full):
     """With the 0.1.0 torque set ("forward-shift": overbalanced, the water's torque peaks on the way back
     through small angles) the 28 s decide: Newton on the crossing time, d t/d Q by jax.grad."""

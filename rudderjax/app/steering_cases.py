@@ -164,9 +164,11 @@ def plot_imo(traces: list[tuple[str, IMOResult, IMOResult | None]], *, Q_max, ti
     fig, ax = _figure()
     ax = ax[0, 0]
     for name, res, at_min in traces:
-        (line,) = ax.plot(res.t[0], _to_deg(res.delta[0]), label=f"{name}, {Q_max / unit[1]:.4g} {unit[0]}")
+        (line,) = ax.plot(np.asarray(res.t)[0], _to_deg(res.delta)[0], label=f"{name}, {Q_max / unit[1]:.4g} {unit[0]}")
         if at_min is not None:
-            ax.plot(at_min.t[0], _to_deg(at_min.delta[0]), "--", color=line.get_color(), label=f"{name}, least passing")
+            ax.plot(
+                np.asarray(at_min.t)[0], _to_deg(at_min.delta)[0], "--", color=line.get_color(), label=f"{name}, least passing"
+            )
     ax.axhline(-30.0, color="k", lw=0.8, ls=":")
     ax.axvline(28.0, color="k", lw=0.8, ls=":")
     ax.set(xlabel="t [s]", ylabel="delta [deg]", title=title)
@@ -319,9 +321,9 @@ def _imo_gear_entry(name, res: IMOResult, mt, at_min: IMOResult | None, unit) ->
     un, per = unit
     return {
         "gear": name,
-        "time_35_to_30_s": _json_float(jnp.max(res.time_35_to_30)),
-        "reaches_35": bool(jnp.all(res.reaches_35)),
-        "passes": bool(jnp.all(res.passes)),
+        "time_35_to_30_s": _json_float(np.max(np.asarray(res.time_35_to_30))),
+        "reaches_35": bool(np.all(np.asarray(res.reaches_35))),
+        "passes": bool(np.all(np.asarray(res.passes))),
         "final_delta_deg": [float(x) for x in _to_deg(res.final_delta)],
         "max_rate_deg_s": _max_rate_deg(res),
         f"min_torque_{un}": _json_float(mt.Q_min / per),
@@ -350,7 +352,7 @@ def _case_imo(
         "n_1_s": n,
         f"Q_max_{unit[0]}": Q_max / unit[1],
         "max_rate_deg_s": max_rate_deg_s,
-        "time_ample_torque_default_rate_s": _json_float(jnp.max(ample.time_35_to_30)),
+        "time_ample_torque_default_rate_s": _json_float(np.max(np.asarray(ample.time_35_to_30))),
         "gears": [],
     }
     traces = []

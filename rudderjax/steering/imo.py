@@ -189,10 +189,12 @@ class _Search(NamedTuple):
     n_steps: int
     torque_model: str
 
-    def passes(self, Qs) -> np.ndarray:
-        """Whether both sides pass at each torque of ``Qs`` [N m], one batched run."""
+    def passes(self, Qs) -> tuple[np.ndarray, np.ndarray]:
+        """Whether every side passes at each torque of ``Qs`` [N m], and whether every side's 35 -> 30 time is
+        within the limit there: one batched run."""
         kw = dict(n_steps=self.n_steps, torque_model=self.torque_model)
-        return np.asarray(jnp.all(_imo_torques(self.ship, self.c, self.gear, _real(Qs), self.sides, self.p, **kw).passes, axis=1))
+        res = _imo_torques(self.ship, self.c, self.gear, _real(Qs), self.sides, self.p, **kw)
+        return np.asarray(res.passes).all(axis=1), (np.asarray(res.time_35_to_30) <= np.asarray(self.p.limit)).all(axis=1)
 
     def at(self, Q) -> IMOResult:
         """The check at one torque Q [N m]."""
@@ -207,15 +209,19 @@ class _Search(NamedTuple):
 
 def _bracket(search: _Search, lo, hi, points, rounds):
     """Batched bisection: ``rounds`` times, run ``points`` torques over (lo, hi] and keep the interval between
-    the largest failing and the smallest passing one. None if the bracket's upper end fails at first."""
+    the largest failing and the smallest passing one. Returns (lo, hi, whether every side's time is within the
+    limit at lo: None where lo was not run), or None if the bracket's upper end fails at first."""
+    within_lo = None
     for r in range(rounds):
         Qs = np.linspace(lo, hi, points + 1)[1:]
-        ok = search.passes(Qs)
+        ok, within = search.passes(Qs)
         if r == 0 and not ok[-1]:
             return None
         first = int(np.argmax(ok))
+        if first > 0:
+            within_lo = bool(within[first - 1])
         lo, hi = (float(Qs[first - 1]) if first > 0 else lo), float(Qs[first])
-    return lo, hi
+    return lo, hi, within_lo
 
 
 def _newton_on_time(search: _Search, Q, a, b, t, g, limit, newton_steps, time_tol):
@@ -233,14 +239,38 @@ def _newton_on_time(search: _Search, Q, a, b, t, g, limit, newton_steps, time_to
     return Q, a, b, t, g
 
 
-def _bisect_pass_fail(search: _Search, a, b, rel_tol):
-    """Plain bisection on pass/fail until the bracket (a failing, b passing) is ``rel_tol`` wide."""
+def _bisect_pass_fail(search: _Search, a, b, rel_tol, points):
+    """Plain bisection on pass/fail until the bracket (a failing, b passing) is ``rel_tol`` wide.
+
+    Each batched run takes the next ``depth`` steps at once: it runs the 2^depth - 1 midpoints the
+    bisection can reach in them (the bracket's ``points`` torques, so the bracket's compiled program), and
+    the walk down that tree is the sequential bisection's, midpoint for midpoint. A run of ``points``
+    torques costs little more than one of a single torque (the steps of the simulation, not the batch,
+    take the time), so this takes about a third of the runs.
+    """
+    depth = max(1, int(math.log2(points + 1)))
     while b - a > rel_tol * b:
-        mid = 0.5 * (a + b)
-        if bool(jnp.all(search.at(mid).passes)):
-            b = mid
-        else:
-            a = mid
+        tree = {}  # the outcomes so far (True: passes) -> the midpoint the bisection runs next
+        frontier = [((), a, b)]
+        for _ in range(depth):
+            grown = []
+            for path, lo, hi in frontier:
+                mid = 0.5 * (lo + hi)
+                tree[path] = mid
+                grown += [((*path, True), lo, mid), ((*path, False), mid, hi)]
+            frontier = grown
+        Qs = list(tree.values())
+        ok, _ = search.passes(Qs + Qs[:1] * (points - len(Qs)))  # padded to the bracket's shape
+        verdict = dict(zip(tree, ok.tolist()))
+        path = ()
+        for _ in range(depth):
+            if not b - a > rel_tol * b:
+                break
+            if verdict[path]:
+                b = tree[path]
+            else:
+                a = tree[path]
+            path = (*path, verdict[path])
     return a, b
 
 
@@ -287,11 +317,13 @@ def min_passing_torque(
     bracket = _bracket(search, float(Q_lo), float(Q_hi), points, rounds)
     if bracket is None:
         return MinTorque(float("nan"), (float(Q_lo), float(Q_hi)), float("nan"), float("nan"), "none")
-    lo, hi = bracket
-    reach_binds = bool(jnp.all(search.at(lo).time_35_to_30 <= limit))
-    t, g = search.time_and_grad(hi)
+    lo, hi, reach_binds = bracket  # the bracket ran lo already, unless lo is still Q_lo
+    if reach_binds is None:
+        reach_binds = bool(jnp.all(search.at(lo).time_35_to_30 <= limit))
     Q, a, b = hi, lo, hi  # time(a) > limit (or the rudder never gets there), time(b) <= limit
+    t = g = None  # the time and its derivative at Q: only Newton needs them there (the bisection ends with its own)
     if not reach_binds:
+        t, g = search.time_and_grad(hi)
         Q, a, b, t, g = _newton_on_time(search, Q, a, b, t, g, limit, newton_steps, time_tol)
     binding = "reach" if reach_binds else "time"
     if not reach_binds and abs(float(t) - limit) < time_tol and np.isfinite(float(g)) and float(g) < 0:
@@ -302,7 +334,7 @@ def min_passing_torque(
         # pass/fail changes without time(Q) going through 28 s (reaching 35 deg decides, or the time jumps
         # where the rudder only just gets past the torque peak): bisect on pass/fail to rel_tol
         binding = "reach" if reach_binds else "threshold"
-        a, b = _bisect_pass_fail(search, a, b, rel_tol)
+        a, b = _bisect_pass_fail(search, a, b, rel_tol, points)
         Q = b
         t, g = search.time_and_grad(Q)
     return MinTorque(float(Q), (a, b), float(t), float(g), binding)
