@@ -11,8 +11,14 @@ workflow was not tuned to, by seed:
 * the noise: 1, 2 or 3 % of each component's rms;
 * the size: the small programme (about 30 tests), every tenth control the paper-size one (> 400 tests).
 
-Copy and edit. Run:  python sweeps/discovery_controls.py --out DIR [--controls 50]   (resumable:
-finished runs are kept in DIR/runs.jsonl and skipped). Writes DIR/controls.json and DIR/controls.md.
+Copy and edit. Install:  pip install -e ".[studies]"   (Dask distributed). Run:
+
+    python sweeps/discovery_controls.py --out DIR [--controls 50] [--workers W | --serial | --scheduler ADDRESS]
+
+Each control is a task on Dask distributed (sweeps/runlog.py): a LocalCluster of W worker processes
+(default: one per CPU core), the existing cluster of a scheduler, or this process alone (--serial).
+Resumable: finished runs are kept in DIR/runs.jsonl and skipped (Ctrl-C stops, the same command resumes).
+Writes DIR/controls.json and DIR/controls.md.
 """
 
 import argparse
@@ -21,9 +27,8 @@ import sys
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
-from runlog import RunLog
+from runlog import RunLog, add_study_arguments, run_study
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
@@ -50,9 +55,11 @@ def control(seed: int):
     return ship, camp, {"ship": ship_name, "noise": noise, "size": size, "tests": len(set(camp.test_id)), **consts}
 
 
-def run_one(seed: int) -> dict:
+def run_one(task: dict) -> dict:
+    """One control: the workflow on the campaign of control ``task["seed"]``."""
     from rudderjax.discovery import discover
 
+    seed = task["seed"]
     ship, camp, info = control(seed)
     t = time.perf_counter()
     rep = discover(ship, camp)
@@ -65,20 +72,15 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
     parser.add_argument("--controls", type=int, default=50, help="how many controls (seeds 0..N-1)")
+    add_study_arguments(parser)
     args = parser.parse_args(argv)
-    jax.config.update("jax_enable_x64", True)
     out = Path(args.out)
     log = RunLog(out)
-    done = log.runs
-    have = {r["seed"] for r in done}
-    for seed in range(args.controls):
-        if seed in have:
-            continue
-        r = run_one(seed)
-        log.add(r)
-        print(f"[{seed + 1}/{args.controls}] {r['ship']}, {r['size']} ({r['tests']} tests), noise {r['noise']:.0%}: named "
-              f"{r['named'] or 'nothing'}, not named {r['partial'] or 'nothing'} ({r['seconds']:.0f} s)", flush=True)  # fmt: skip
-    done = [r for r in done if r["seed"] < args.controls]
+    describe = lambda r: (f"seed {r['seed']}, {r['ship']}, {r['size']} ({r['tests']} tests), noise {r['noise']:.0%}: "  # noqa: E731
+                          f"named {r['named'] or 'nothing'}, not named {r['partial'] or 'nothing'}")  # fmt: skip
+    tasks = [{"seed": seed} for seed in range(args.controls)]
+    run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
+    done = [r for r in log.runs if r["seed"] < args.controls]
     alarms = [r for r in done if r["named"]]
     rate = len(alarms) / max(len(done), 1)
     lines = [f"False alarms: {len(alarms)} of {len(done)} effect-free controls named something ({rate:.1%}).", ""]

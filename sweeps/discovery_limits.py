@@ -6,17 +6,21 @@ nominal example, rudderjax.effects), for SEEDS; the workflow runs on each. An ef
 detected at an amplitude when it is the first effect named for every seed. Controls (noise only) over
 CONTROL_SEEDS give the false-alarm rate (the share of controls in which anything is named).
 
-Copy and edit. Run:  python sweeps/discovery_limits.py --out DIR   (resumable: finished runs are kept
-in DIR/runs.jsonl and skipped). Writes DIR/limits.json and DIR/limits.md.
+Copy and edit. Install:  pip install -e ".[studies]"   (Dask distributed). Run:
+
+    python sweeps/discovery_limits.py --out DIR [--effects E ...] [--workers W | --serial | --scheduler ADDRESS]
+
+Each run is a task on Dask distributed (sweeps/runlog.py): a LocalCluster of W worker processes (default:
+one per CPU core), the existing cluster of a scheduler, or this process alone (--serial). Resumable:
+finished runs are kept in DIR/runs.jsonl and skipped (Ctrl-C stops, the same command resumes). Writes
+DIR/limits.json and DIR/limits.md.
 """
 
 import argparse
 import json
-import time
 from pathlib import Path
 
-import jax
-from runlog import RunLog
+from runlog import RunLog, add_study_arguments, run_study
 
 import rudderjax as rj
 from rudderjax.discovery import EFFECTS, discover, plain_coefficients, with_effect
@@ -29,7 +33,10 @@ CONTROL_SEEDS = (21, 22, 23, 24, 25, 26)
 NOISE = 0.02
 
 
-def run_one(ship, effect, amplitude, seed):
+def run_one(task: dict) -> dict:
+    """One run: the workflow on a campaign with ``task["effect"]`` (None: a control) at ``task["amplitude"]``."""
+    effect, amplitude, seed = task["effect"], task["amplitude"], task["seed"]
+    ship = rj.load_ship(SHIP)  # per task (0.5 s): a task's globals reach a worker by value, a cache would not last
     truth = plain_coefficients(ship)
     if effect is not None:
         truth = with_effect(truth, effect, amplitude)
@@ -58,27 +65,20 @@ def run_one(ship, effect, amplitude, seed):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
     parser.add_argument("--effects", nargs="*", default=None, help="subset of effects (default: all)")
+    add_study_arguments(parser)
     args = parser.parse_args(argv)
-    jax.config.update("jax_enable_x64", True)
     out = Path(args.out)
     log = RunLog(out)
+    tasks = [{"effect": None, "amplitude": 0.0, "seed": s} for s in CONTROL_SEEDS]
+    effects = args.effects or list(EFFECTS)
+    tasks += [{"effect": e, "amplitude": a, "seed": s} for e in effects for a in AMPLITUDES for s in SEEDS]
+    describe = lambda r: (f"{r['effect'] or 'control'} A={r['amplitude']:g} seed={r['seed']}: first {r['first']}, "  # noqa: E731
+                          f"gap {r['gap_base']:.4f} -> {r['gap_after_first']:.4f}")  # fmt: skip
+    run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
     done = log.runs
-    key = lambda r: (r["effect"], r["amplitude"], r["seed"])  # noqa: E731
-    have = {key(r) for r in done}
-    ship = rj.load_ship(SHIP)
-    jobs = [(None, 0.0, s) for s in CONTROL_SEEDS]
-    jobs += [(e, a, s) for e in (args.effects or list(EFFECTS)) for a in AMPLITUDES for s in SEEDS]
-    for i, job in enumerate(jobs, 1):
-        if job in have:
-            continue
-        t = time.perf_counter()
-        r = run_one(ship, *job)
-        log.add(r)
-        print(f"[{i}/{len(jobs)}] {job[0] or 'control'} A={job[1]:g} seed={job[2]}: first {r['first']}, "
-              f"gap {r['gap_base']:.4f} -> {r['gap_after_first']:.4f} ({time.perf_counter() - t:.0f} s)", flush=True)  # fmt: skip
     controls = [r for r in done if r["effect"] is None]
     result = {"noise": NOISE, "false_alarm_rate": sum(bool(r["named"]) for r in controls) / max(len(controls), 1),
               "controls": len(controls), "effects": {}}  # fmt: skip
@@ -86,7 +86,7 @@ def main(argv=None):
         "| effect | named first for every seed from amplitude | and the gap halved from | named first (seeds) per amplitude |",
         "|---|---|---|---|",
     ]
-    for e in args.effects or list(EFFECTS):
+    for e in effects:
         named = halved = None
         counts = []
         for a in sorted(AMPLITUDES):
