@@ -58,7 +58,7 @@ from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
 from .wake import wake_from_thrust
 
-__all__ = ["CONFIRM_BATCH", "MIN_Z", "WARMUP_TOL", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z",
+__all__ = ["CONFIRM_BATCH", "MIN_Z", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z",
            "SMOOTHNESS_FACTORS", "SELECTION_TOL"]  # fmt: skip
 
 _STEPS = (100.0, 10.0, 1.0)  # graduated smoothing of every fit
@@ -75,10 +75,6 @@ CONFIRM_BATCH = 2
 """Per step the leading candidates are cross-validated this many at a time, in score order, until the
 best so far passes: on the small random-tables campaign (seed 3) every step added the effect that
 cross-validating all four leading candidates added, at 1.6 cross-validations a step instead of 4."""
-WARMUP_TOL = 1e-3
-"""Relative loss improvement that ends the warm-up stages (smoothness x100, x10) of a graduated fit:
-they only bring the fit near; on the small random-tables campaign (seed 3) the largest model's fit took
-23 iterations instead of 44 and ended at the same loss (0.56767 against 0.56768)."""
 SMOOTHNESS_FACTORS = (1.0, 10.0, 100.0)
 """Multipliers of the smoothness weight tried by cross-validation when the model has a table effect."""
 # the coefficients whose tables or values each effect moves, to tell which components it reaches
@@ -285,12 +281,11 @@ def _cv_summary(sq, meas, ok, test_index) -> dict:
 def graduated_fit(problem, z, P, args_at, *, solve, max_iter, steps=_STEPS, tol=1e-10):
     """Levenberg-Marquardt (``solve``) along P from z with graduated smoothing: the smoothness weight at
     each factor of ``steps`` in turn (default x100, x10, then x1; ``args_at(factor)``: the residual
-    arguments at that factor), the last run stopped at a relative improvement ``tol``, the others at
-    :data:`WARMUP_TOL` (or ``tol`` if larger). Returns (z, loss)."""
+    arguments at that factor), each run stopped at a relative improvement ``tol``. Returns (z, loss)."""
     loss = float("nan")
-    for i, f in enumerate(steps):
-        stage_tol = tol if i == len(steps) - 1 else max(tol, WARMUP_TOL)
-        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=stage_tol)
+    for f in steps:  # every stage to ``tol``: warm-up stages stopped at 1e-3 cost the hidden wake_loading of
+        # tests/test_discovery.py a fifth of its held-out gain (gap 0.0171 -> 0.0210, a worse minimum)
+        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=tol)
     return z, loss
 
 
