@@ -13,8 +13,8 @@ type) then measures the gap each addition closes.
 3. **Rank** every candidate effect by a score (Lagrange-multiplier) test of its directions at their
    null, from one Jacobian at the current fit (:func:`rudderjax.discovery.score_tests`).
 4. **Forward selection by cross-validation** (5 folds of whole tests, stratified by type): the
-   ``confirm_top`` leading candidates are each fitted in every fold; the one with the lowest
-   cross-validated error is added if it lowers that error by at least ``min_gain`` (5 %) *and*
+   ``confirm_top`` leading candidates are each fitted in every fold; of those that pass, the one with
+   the lowest cross-validated error is added: it must lower that error by at least ``min_gain`` (5 %) *and*
    consistently over the tests: the signed-rank score of the per-test differences of held-out error
    at least ``min_z`` (the one-standard-error rule, :data:`rudderjax.calibration.growth.MIN_Z`).
    Where no single candidate does, the pairs of the leading ones are tried (effects that explain a
