@@ -35,21 +35,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 NOISES = (0.01, 0.02, 0.03)
 
 
-def control(seed: int):
-    """(ship, campaign, description) of control ``seed``."""
+def control(seed: int, effects: tuple = (), *, effect_seed: int | None = None, size: str | None = None):
+    """(ship, campaign, description) of control ``seed``; with ``effects``, the same campaign with those
+    library effects present at their nominal size (random shapes from ``effect_seed``, nominal shapes
+    without), and ``size`` instead of the control's own (sweeps/discovery_generators.py)."""
     import generators as gen
 
     import rudderjax as rj
-    from rudderjax.discovery import plain_coefficients
+    from rudderjax.discovery import plain_coefficients, with_effect
     from rudderjax.synthetic import generate_campaign
 
     rng = np.random.default_rng([seed, 7919])
     kind = gen.GENERATORS[seed % 3]
     ship = rj.load_ship("kcs") if kind == "random-tables" else gen.make(kind, seed)[0]
     consts = dict(K_m=float(rng.uniform(0.5, 0.7)), zeta=float(rng.uniform(0.8, 1.1)), k_H=float(rng.uniform(0.35, 0.65)))
-    truth = rj.CoefficientsByUKC(ukc=(1.0,), sets=(plain_coefficients(ship, **consts),))
+    c = plain_coefficients(ship, **consts)
+    for k, name in enumerate(effects):
+        c = with_effect(c, name, 1.0, seed=None if effect_seed is None else [int(effect_seed), k])
+    truth = rj.CoefficientsByUKC(ukc=(1.0,), sets=(c,))
     noise = NOISES[(seed // 3) % 3]
-    size = "paper" if seed % 10 == 9 else "small"
+    size = size or ("paper" if seed % 10 == 9 else "small")
     camp = generate_campaign(ship, truth, size=size, noise=noise, seed=seed, ukc=(1.0,), torque_model="combined")
     ship_name = "KCS" if kind == "random-tables" else kind.replace("-", " ") + " KCS"
     return ship, camp, {"ship": ship_name, "noise": noise, "size": size, "tests": len(set(camp.test_id)), **consts}
