@@ -10,7 +10,10 @@ workflow was developed on.
 * pairs: ``--pairs N`` pairs of distinct effects drawn at random (seed 0), each in one generator in turn.
 
 A single is a success when the effect is named first, nothing else is named and the held-out gap is at
-least halved; a pair when both effects are named (in either order, alone or as a pair step). "Ambiguous
+least halved; a pair when both effects are named (in either order, alone or as a pair step). Because the
+held-out gap holds the noise too (a small effect at 3 % noise cannot halve it), a single is also scored
+on the cross-validated error's excess over the noise floor: named first and alone, half the excess
+closed (``closed``, the workflow's own measure). "Ambiguous
 with" records are kept, so that a mimic named in the effect's place can be told from a miss.
 
 Copy and edit. Install:  pip install -e ".[studies]"   (Dask distributed). Run:
@@ -34,6 +37,10 @@ from runlog import RunLog, add_study_arguments, run_study
 SEED0 = 1000  # control seeds from here on: no campaign of discovery_controls.py is reused
 
 
+def _yes(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
 def _named(rep) -> list:
     return [e for s in rep.steps for e in s["effect"].split("+")]
 
@@ -49,13 +56,15 @@ def run_one(task: dict) -> dict:
     named = _named(rep)
     first = rep.steps[0] if rep.steps else None
     ambiguous = sorted({a for s in rep.steps for a in (s.get("ambiguous_with") or [])})
+    alone = len(effects) == 1 and bool(first) and first["effect"] == effects[0] and named == [effects[0]]
     if len(effects) == 1:
-        ok = bool(first) and first["effect"] == effects[0] and named == [effects[0]] and rep.gap_final <= 0.5 * rep.gap_base
+        ok, ok_excess = alone and rep.gap_final <= 0.5 * rep.gap_base, alone and rep.cv["closed"] >= 0.5
     else:
-        ok = set(effects) <= set(named)
+        ok = ok_excess = set(effects) <= set(named)
     return {**info, "named": named, "first": first["effect"] if first else None, "ambiguous_with": ambiguous,
             "partial": [s["effect"] for s in rep.partial], "unexplained": [u["where"] for u in rep.unexplained],
-            "gap_base": rep.gap_base, "gap_final": rep.gap_final, "success": ok,
+            "gap_base": rep.gap_base, "gap_final": rep.gap_final, "closed": rep.cv["closed"], "success": ok,
+            "success_excess": ok_excess,
             "seconds": time.perf_counter() - t}  # fmt: skip
 
 
@@ -74,14 +83,16 @@ def tasks_for(effects: list, pairs: int, size: str) -> list:
 def summary(runs: list) -> list:
     singles = [r for r in runs if len(r["effects"]) == 1]
     pairs = [r for r in runs if len(r["effects"]) == 2]
-    lines = [f"Singles: {sum(r['success'] for r in singles)} of {len(singles)} named first and alone, held-out gap halved.",
+    lines = [f"Singles: {sum(r['success'] for r in singles)} of {len(singles)} named first and alone, held-out gap halved; "
+             f"{sum(r['success_excess'] for r in singles)} of {len(singles)} named first and alone, excess over the noise "
+             "floor halved.",
              f"Pairs: {sum(r['success'] for r in pairs)} of {len(pairs)} with both effects named.", "",
-             "| effects | ship | noise | named | ambiguous with | gap base -> final | success |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| effects | ship | noise | named | ambiguous with | gap base -> final | excess closed | success (gap, excess) |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in runs:
         lines.append(f"| {' + '.join(r['effects'])} | {r['ship']} | {r['noise']:.0%} | {', '.join(r['named']) or 'nothing'} | "
                      f"{', '.join(r['ambiguous_with']) or ''} | {r['gap_base']:.4f} -> {r['gap_final']:.4f} | "
-                     f"{'yes' if r['success'] else '**no**'} |")  # fmt: skip
+                     f"{r['closed']:.0%} | {_yes(r['success'])}, {_yes(r['success_excess'])} |")  # fmt: skip
     return lines
 
 
@@ -100,7 +111,8 @@ def main(argv=None):
     tasks = tasks_for(args.effects or list(EFFECTS), args.pairs, args.size)
     describe = lambda r: (f"{' + '.join(r['effects'])} in {r['ship']} (noise {r['noise']:.0%}): named {r['named'] or 'nothing'}"  # noqa: E731
                           f"{' ambiguous with ' + ', '.join(r['ambiguous_with']) if r['ambiguous_with'] else ''}, "
-                          f"gap {r['gap_base']:.4f} -> {r['gap_final']:.4f}: {'ok' if r['success'] else 'MISS'}")  # fmt: skip
+                          f"gap {r['gap_base']:.4f} -> {r['gap_final']:.4f}, excess closed {r['closed']:.0%}: "
+                          f"{'ok' if r['success'] else 'MISS'}, excess {'ok' if r['success_excess'] else 'MISS'}")  # fmt: skip
     runs = run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
     lines = summary(runs)
     (out / "generators.json").write_text(json.dumps({"runs": runs}, indent=1))

@@ -1,4 +1,5 @@
-"""w_T(eps*) from the measured propeller thrust: the thrust identity (4.1) solved per sample."""
+"""w_T(eps*) from the measured propeller thrust: the thrust identity (4.1) solved per sample, then the
+table fitted to the thrust itself."""
 
 from __future__ import annotations
 
@@ -17,9 +18,13 @@ __all__ = ["wake_from_thrust"]
 
 
 @jax.jit
-def _dthrust_dwake(curve, w_T, u, n, rho, D_P):
-    """dT_P/dw_T per sample, (4.1); compiled once, not per call of :func:`wake_from_thrust`."""
-    return jax.vmap(jax.grad(lambda w, uu, nn: thrust(curve, uu, nn, rho=rho, D_P=D_P, w_T=w)))(w_T, u, n)
+def _thrust_and_slope(curve, w_T, u, n, rho, D_P):
+    """(T_P, dT_P/dw_T) per sample, (4.1); compiled once, not per call of :func:`wake_from_thrust`."""
+    return jax.vmap(jax.value_and_grad(lambda w, uu, nn: thrust(curve, uu, nn, rho=rho, D_P=D_P, w_T=w)))(w_T, u, n)
+
+
+GN_ITERATIONS = 20  # Gauss-Newton iterations on the thrust residuals (it converges in 3-6)
+W_MAX = 0.995  # w_T < 1 keeps the inflow's direction (eps in the quadrant of eps*)
 
 
 _ROOT_GRID = np.linspace(1e-4, 1 - 1e-4, 2001)  # fractions of the quadrant searched for a root of (4.1)
@@ -48,17 +53,22 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     Per sample with n != 0 and |u| >= ``min_speed`` (default 10 % of the ship's reference speed),
     (4.1) reads T_P / (pi/8 rho D_P^2 (0.7 pi n D_P)^2) = C_T,total(eps) / cos^2(eps), solved on a fine
     grid within the quadrant of eps* (1 - w_T > 0 keeps eps there) for the root nearest eps*; then
-    w_T = 1 - tan(eps) 0.7 pi n D_P / u. Solutions outside -1 < w_T < 1 are left out (counted).
-    The table on ``layout``'s knots is the weighted least-squares fit of those values, weights
-    (dT/dw_T)^2 at the current table (two passes), with the smoothness penalty of the force fit and a
-    weak pull (1e-6 of the best-informed knot's weight) towards ``layout``'s values, so that a knot
-    the thrust does not inform keeps its start value. A knot is *identified by the thrust* when less
+    w_T = 1 - tan(eps) 0.7 pi n D_P / u. The weighted least-squares fit of those values (solutions
+    within -1 < w_T < 1, weights (dT/dw_T)^2, two passes) starts a Gauss-Newton fit of the table to the
+    measured thrust itself, on every sample above: sum (T_model - T_P)^2 / var(T_P), with the
+    smoothness penalty of the force fit and a weak pull (1e-6 of the best-informed knot's weight)
+    towards ``layout``'s values, so that a knot the thrust does not inform keeps its start value; the
+    knots stay below 0.995. The per-sample inversion alone is biased where dT/dw_T is small (the
+    noise of T_P is magnified and the solutions beyond |w_T| = 1 are cut off on one side only): by up
+    to 0.05 at knots the force fit then held. A knot is *identified by the thrust* when less
     than 1 % of its value comes from that pull and its standard error is below 5 % of
     max(|value|, 0.05); the force fit holds those and fits the others.
 
     Returns:
-        (table, info): the fitted w_T table and a dict with the per-sample ``eps_star``, ``w_T``,
-        ``weight``, per knot ``stderr`` and ``identified``, ``used`` and the ``excluded`` counts by reason.
+        (table, info): the fitted w_T table and a dict with the per-sample ``eps_star`` and ``w_T`` of
+        the inversion, ``weight`` (dT/dw_T)^2 and thrust ``residual`` of every sample fitted, per knot
+        ``stderr`` and ``identified``, ``used`` (samples fitted), ``inverted`` (samples whose inversion
+        gave -1 < w_T < 1) and the ``excluded`` counts by reason.
     """
     prop = ship.propeller
     D_P, rho = float(prop.D_P), float(ship.rho)
@@ -73,7 +83,8 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         ),
     }
     ok = measured & (n != 0) & (np.abs(u) >= min_speed)
-    u, n, T = u[ok], n[ok], T[ok]
+    u_all, n_all, T_all = u[ok], n[ok], T[ok]
+    u, n, T = u_all, n_all, T_all
     nD = 0.7 * np.pi * n * D_P
     eps_star = np.arctan2(u, nD)
     target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
@@ -85,12 +96,15 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     padded = [np.concatenate([a, np.full(pad, f)]) for a, f in ((lo, 0.0), (eps_star, np.pi / 4), (target, 1.0))]
     eps, solved = (np.asarray(a)[: u.size] for a in _thrust_identity_roots(prop.C_T, *padded, _ROOT_GRID))
     w_T = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
-    excluded["no root of (4.1) in the quadrant of eps*"] = int((~solved).sum())
-    excluded["solution of (4.1) outside -1 < w_T < 1"] = int((solved & ~(np.abs(w_T) < 1)).sum())
     keep = solved & (np.abs(w_T) < 1)
+    eps_all = eps_star
     u, n, eps_star, w_T = u[keep], n[keep], eps_star[keep], w_T[keep]
     knots = np.asarray(layout.knots)
-    basis = np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(eps_star)))(jnp.asarray(layout.values)))
+
+    def table_basis(e):
+        return np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(e)))(jnp.asarray(layout.values)))
+
+    basis = table_basis(eps_star)
     names = [Parameter("w_T", float(k)) for k in layout.knots]
     D = np.zeros((0, len(names)))
     for a, b, c in ParameterIndex(names).smoothness_rows():
@@ -100,16 +114,50 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     theta0 = np.asarray(layout.values, float)
     theta = theta0
     for _ in range(2):  # weights at the start table, then at the fitted one
-        weight = np.asarray(_dthrust_dwake(prop.C_T, jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n), rho, D_P)) ** 2
+        slope = _thrust_and_slope(prop.C_T, jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n), rho, D_P)[1]
+        weight = np.asarray(slope) ** 2
         # in the units of the force fit: thrust residuals over the spread of the measured thrust
         wn = weight / max(float(np.var(T)), 1e-300)
         G = basis.T @ (wn[:, None] * basis)
         ridge = 1e-6 * max(float(np.max(np.diag(G))), 1e-300)
         A = G + smoothness**2 * D.T @ D + ridge * np.eye(len(names))
         theta = np.linalg.solve(A, basis.T @ (wn * w_T) + ridge * theta0)
-    res = w_T - basis @ theta
-    dof = max(w_T.size - len(names), 1)
-    s2 = float(np.sum(wn * res**2)) / dof
+    # Gauss-Newton on the thrust residuals of every sample (no inversion, nothing cut off)
+    basis = table_basis(eps_all)
+    scale = max(float(np.var(T_all)), 1e-300)
+    P = smoothness**2 * D.T @ D
+    args = (jnp.asarray(u_all), jnp.asarray(n_all), rho, D_P)
+
+    def objective(th):
+        T_model, slope = (np.asarray(a) for a in _thrust_and_slope(prop.C_T, jnp.asarray(basis @ th), *args))
+        r = T_model - T_all
+        return float(r @ r) / scale + float(th @ P @ th) + ridge * float((th - theta0) @ (th - theta0)), r, slope
+
+    theta = np.minimum(theta, W_MAX)
+    f, r, slope = objective(theta)
+    for _ in range(GN_ITERATIONS):
+        J = slope[:, None] * basis
+        G = J.T @ J / scale
+        A = G + P + ridge * np.eye(len(names))
+        step = -np.linalg.solve(A, J.T @ r / scale + P @ theta + ridge * (theta - theta0))
+        for _halving in range(20):  # the step, halved until the objective falls
+            trial = np.minimum(theta + step, W_MAX)
+            f_new, r_new, slope_new = objective(trial)
+            if f_new <= f:
+                break
+            step = step / 2
+        else:
+            break
+        done = f - f_new <= 1e-10 * max(f, 1e-300)
+        theta, f, r, slope = trial, f_new, r_new, slope_new
+        if done:
+            break
+    J = slope[:, None] * basis
+    G = J.T @ J / scale
+    A = G + P + ridge * np.eye(len(names))
+    weight = slope**2
+    dof = max(T_all.size - len(names), 1)
+    s2 = float(r @ r) / scale / dof
     A_inv = np.linalg.inv(A)
     stderr = np.sqrt(np.clip(np.diag(A_inv) * s2, 0, None))
     # the share of a knot's value that comes from the pull towards the start rather than from data
@@ -119,9 +167,11 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         "eps_star": eps_star,
         "w_T": w_T,
         "weight": weight,
+        "residual": r,
         "stderr": stderr,
         "identified": stderr < 0.05 * np.maximum(np.abs(theta), 0.05),
-        "used": int(w_T.size),
+        "used": int(T_all.size),
+        "inverted": int(w_T.size),
         "excluded": {k: v for k, v in excluded.items() if v},
     }
     return Table(knots=knots, values=np.asarray(theta)), info
