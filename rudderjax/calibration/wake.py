@@ -83,8 +83,7 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         ),
     }
     ok = measured & (n != 0) & (np.abs(u) >= min_speed)
-    u_all, n_all, T_all = u[ok], n[ok], T[ok]
-    u, n, T = u_all, n_all, T_all
+    u, n, T = u[ok], n[ok], T[ok]
     nD = 0.7 * np.pi * n * D_P
     eps_star = np.arctan2(u, nD)
     target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
@@ -95,50 +94,44 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     pad = bucket(u.size) - u.size
     padded = [np.concatenate([a, np.full(pad, f)]) for a, f in ((lo, 0.0), (eps_star, np.pi / 4), (target, 1.0))]
     eps, solved = (np.asarray(a)[: u.size] for a in _thrust_identity_roots(prop.C_T, *padded, _ROOT_GRID))
-    w_T = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
-    keep = solved & (np.abs(w_T) < 1)
-    eps_all = eps_star
-    u, n, eps_star, w_T = u[keep], n[keep], eps_star[keep], w_T[keep]
+    w_inv = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
+    inv = solved & (np.abs(w_inv) < 1)  # the samples whose inversion starts the fit
     knots = np.asarray(layout.knots)
-
-    def table_basis(e):
-        return np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(e)))(jnp.asarray(layout.values)))
-
-    basis = table_basis(eps_star)
+    basis = np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(eps_star)))(jnp.asarray(layout.values)))
     names = [Parameter("w_T", float(k)) for k in layout.knots]
     D = np.zeros((0, len(names)))
     for a, b, c in ParameterIndex(names).smoothness_rows():
         row = np.zeros(len(names))
         row[[a, b, c]] += (1.0, -2.0, 1.0)
         D = np.vstack([D, row])
+    # in the units of the force fit: thrust residuals over the spread of the measured thrust
+    scale = max(float(np.var(T)), 1e-300)
+    P = smoothness**2 * D.T @ D
     theta0 = np.asarray(layout.values, float)
     theta = theta0
-    for _ in range(2):  # weights at the start table, then at the fitted one
-        slope = _thrust_and_slope(prop.C_T, jnp.asarray(basis @ theta), jnp.asarray(u), jnp.asarray(n), rho, D_P)[1]
-        weight = np.asarray(slope) ** 2
-        # in the units of the force fit: thrust residuals over the spread of the measured thrust
-        wn = weight / max(float(np.var(T)), 1e-300)
-        G = basis.T @ (wn[:, None] * basis)
+    args = (jnp.asarray(u), jnp.asarray(n), rho, D_P)
+    B = basis[inv]
+    for _ in range(2):  # the inversion's least squares, weights at the start table, then at the fitted one
+        slope = np.asarray(_thrust_and_slope(prop.C_T, jnp.asarray(B @ theta), u[inv], n[inv], rho, D_P)[1])
+        wn = slope**2 / scale
+        G = B.T @ (wn[:, None] * B)
         ridge = 1e-6 * max(float(np.max(np.diag(G))), 1e-300)
-        A = G + smoothness**2 * D.T @ D + ridge * np.eye(len(names))
-        theta = np.linalg.solve(A, basis.T @ (wn * w_T) + ridge * theta0)
-    # Gauss-Newton on the thrust residuals of every sample (no inversion, nothing cut off)
-    basis = table_basis(eps_all)
-    scale = max(float(np.var(T_all)), 1e-300)
-    P = smoothness**2 * D.T @ D
-    args = (jnp.asarray(u_all), jnp.asarray(n_all), rho, D_P)
+        theta = np.linalg.solve(G + P + ridge * np.eye(len(names)), B.T @ (wn * w_inv[inv]) + ridge * theta0)
 
+    # Gauss-Newton on the thrust residuals of every sample (no inversion, nothing cut off)
     def objective(th):
         T_model, slope = (np.asarray(a) for a in _thrust_and_slope(prop.C_T, jnp.asarray(basis @ th), *args))
-        r = T_model - T_all
+        r = T_model - T
         return float(r @ r) / scale + float(th @ P @ th) + ridge * float((th - theta0) @ (th - theta0)), r, slope
+
+    def normal_matrix(slope):
+        J = slope[:, None] * basis
+        return J, J.T @ J / scale + P + ridge * np.eye(len(names))
 
     theta = np.minimum(theta, W_MAX)
     f, r, slope = objective(theta)
     for _ in range(GN_ITERATIONS):
-        J = slope[:, None] * basis
-        G = J.T @ J / scale
-        A = G + P + ridge * np.eye(len(names))
+        J, A = normal_matrix(slope)
         step = -np.linalg.solve(A, J.T @ r / scale + P @ theta + ridge * (theta - theta0))
         for _halving in range(20):  # the step, halved until the objective falls
             trial = np.minimum(theta + step, W_MAX)
@@ -152,11 +145,9 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         theta, f, r, slope = trial, f_new, r_new, slope_new
         if done:
             break
-    J = slope[:, None] * basis
+    J, A = normal_matrix(slope)
     G = J.T @ J / scale
-    A = G + P + ridge * np.eye(len(names))
-    weight = slope**2
-    dof = max(T_all.size - len(names), 1)
+    dof = max(T.size - len(names), 1)
     s2 = float(r @ r) / scale / dof
     A_inv = np.linalg.inv(A)
     stderr = np.sqrt(np.clip(np.diag(A_inv) * s2, 0, None))
@@ -164,14 +155,14 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     shrinkage = ridge * np.abs(A_inv).sum(axis=1)  # d(value)/d(start values), summed over the knots
     stderr = np.where((np.diag(G) > 0) & (shrinkage < 0.01), stderr, np.inf)
     info = {
-        "eps_star": eps_star,
-        "w_T": w_T,
-        "weight": weight,
+        "eps_star": eps_star[inv],
+        "w_T": w_inv[inv],
+        "weight": slope**2,
         "residual": r,
         "stderr": stderr,
         "identified": stderr < 0.05 * np.maximum(np.abs(theta), 0.05),
-        "used": int(T_all.size),
-        "inverted": int(w_T.size),
+        "used": int(T.size),
+        "inverted": int(inv.sum()),
         "excluded": {k: v for k, v in excluded.items() if v},
     }
     return Table(knots=knots, values=np.asarray(theta)), info
