@@ -188,16 +188,14 @@ def run_study(
         return StudyError(f"task {json.dumps(spec)} failed: {type(e).__name__}: {e} (finished tasks kept in {log.path})", spec)
 
     try:
-        if not todo:
-            pass
-        elif workers == 0 and scheduler is None and client is None:
+        if todo and workers == 0 and scheduler is None and client is None:
             for spec in todo:
                 try:
                     result, seconds = _task(run, spec)
                 except Exception as e:
                     raise failed(spec, e) from e
                 record(spec, result, seconds)
-        else:
+        elif todo:
             _run_distributed(todo, run, record, failed, workers=workers, scheduler=scheduler, client=client)
     except KeyboardInterrupt:
         kept = f"{done0 + finished} of {total} tasks finished, kept in {log.path}"
