@@ -228,9 +228,12 @@ def main(argv=None):
                     rows.append(r)
                     _print_row(r, estimators)
                     match = min(r["reported_vs_recomputed"], key=r["reported_vs_recomputed"].get)
-                    if r["reported_vs_recomputed"][match] > 1e-4 or match != unc.DEFAULT_ESTIMATOR:
-                        print(f"  note: the fit's stderr is closest to the recomputed {match} (relative difference "
-                              f"{r['reported_vs_recomputed'][match]:.2g}), not {unc.DEFAULT_ESTIMATOR}")  # fmt: skip
+                    diff = r["reported_vs_recomputed"][match]
+                    if match != unc.DEFAULT_ESTIMATOR:
+                        print(f"  note: the fit's stderr is closest to the recomputed {match} (largest relative "
+                              f"difference {diff:.2g}), not to {unc.DEFAULT_ESTIMATOR}")  # fmt: skip
+                    elif diff > 1e-4:
+                        print(f"  note: the fit's stderr and the recomputed {match} differ by up to {diff:.2g} (relative)")
                 if args.json:
                     Path(args.json).write_text(json.dumps(rows, indent=1))
     _summary(rows, estimators)
