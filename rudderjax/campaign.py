@@ -39,7 +39,7 @@ import numpy as np
 
 from .io import InputError, parse_number, read_csv_rows, resolve_path
 
-__all__ = ["Campaign", "CampaignWarning", "load_campaign", "write_campaign", "REQUIRED", "FORCES"]
+__all__ = ["Campaign", "CampaignWarning", "load_campaign", "write_campaign", "concatenate", "REQUIRED", "FORCES"]
 
 REQUIRED = ("test_id", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q")
 FORCES = ("F_X", "F_Y", "F_Q")
@@ -113,6 +113,26 @@ class Campaign:
             **{f.name: pick(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in ("extra", "source")},
             extra={k: v[mask] for k, v in self.extra.items()},
         )
+
+
+def concatenate(parts) -> Campaign:
+    """One campaign of the samples of ``parts`` in order (their test ids must differ; T_P kept where every
+    part has it; the extra columns every part has)."""
+    parts = list(parts)
+    if not parts:
+        raise ValueError("no campaigns to join")
+    ids = [set(p.test_id.tolist()) for p in parts]
+    if sum(len(i) for i in ids) != len(set().union(*ids)):
+        raise ValueError("the campaigns share test ids")
+    join = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+    optional = {k: join(k) if all(getattr(p, k) is not None for p in parts) else None for k in ("T_P", "sample")}
+    keys = set.intersection(*(set(p.extra) for p in parts))
+    return Campaign(
+        **{k: join(k) for k in ("test_id", "test_type", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q")},
+        **optional,
+        extra={k: np.concatenate([p.extra[k] for p in parts]) for k in sorted(keys)},
+        source=parts[0].source,
+    )
 
 
 def _read_rows(path: Path):

@@ -85,65 +85,18 @@ def with_null(ship: Ship, coefficients, names) -> object:
     return c
 
 
-def captive_programme(ship: Ship, size: str = "paper"):
+def captive_programme(ship: Ship, size: str = "paper", tests=None):
     """The test programme per ukc: a list of dicts (test_type, arrays u, v, r, n, delta_deg, t).
 
-    ``size="paper"`` has more than 400 tests per ukc (as sec. 3); ``"small"`` about 60 (for tests).
+    ``size`` names a programme of :func:`rudderjax.programme.programme`: "paper" has more than 400 tests
+    per ukc (as sec. 3), "small" 30 (for tests), "dense" about 2,000; ``tests`` (a list of
+    :class:`rudderjax.programme.CaptiveTest`, e.g. a test plan) replaces the named programme.
     """
-    if size not in ("paper", "small"):
-        raise ValueError("size must be 'paper' or 'small'")
-    big = size == "paper"
-    u0, n0, L = float(ship.u_ref), float(ship.n_ref), float(ship.L_pp)
-    tests = []
+    from .programme import programme, run_samples
 
-    def add(kind, t, u, v, r, n, d):
-        t = np.asarray(t, float)
-        b = lambda x: np.broadcast_to(np.asarray(x, float), t.shape).copy()  # noqa: E731
-        tests.append(dict(test_type=kind, t=t, u=b(u), v=b(v), r=b(r), n=b(n), delta=b(d)))
-
-    T = 20.0
-    t20 = np.linspace(0.0, T, 21)[:-1]
-    for k in np.linspace(-1.5, 1.5, 16) if big else (-1.0, -0.5, 0.5, 1.0):
-        if k != 0:
-            add("bollard", t20, 0.0, 0.0, 0.0, k * n0, 35.0 * np.sin(2 * np.pi * t20 / T))
-    steps = np.arange(-35.0, 35.1, 5.0 if big else 10.0)
-    for ku in np.linspace(-0.8, 1.5, 14) if big else (-0.6, -0.2, 0.4, 1.0):
-        for kn in np.linspace(-1.5, 1.5, 11) if big else (-1.0, 0.0, 1.0):
-            add("straight", np.arange(steps.size), ku * u0, 0.0, 0.0, kn * n0, steps)
-    betas = np.arange(-180.0, 180.0, 10.0 if big else 30.0)
-    for kU in (0.4, 0.7, 1.0, 1.3) if big else (0.6,):
-        for kn in (-0.7, 0.0, 0.5, 1.0, 1.4) if big else (0.0, 1.0):
-            for d in (-30.0, -15.0, 0.0, 15.0, 30.0) if big else (-20.0, 20.0):
-                U = kU * u0
-                add(
-                    "drift", np.arange(betas.size), U * np.cos(np.deg2rad(betas)), -U * np.sin(np.deg2rad(betas)), 0.0, kn * n0, d
-                )
-    t16 = np.linspace(0.0, T, 17)[:-1]
-    for ku in (0.4, 0.7, 1.0, -0.4, -0.7) if big else (0.7, -0.4):
-        u = ku * u0
-        r_a = 2.0 * abs(u) * np.tan(np.deg2rad(20.0)) / L
-        for kn in (0.0, 0.5, 1.0, 1.4) if big else (1.0,):
-            for d in (-20.0, -10.0, 0.0, 10.0, 20.0) if big else (0.0, 15.0):
-                add("yaw", t16, u, 0.0, r_a * np.sin(2 * np.pi * t16 / T), kn * n0, d)
-    for b in (-20.0, -10.0, 10.0, 20.0) if big else (-15.0, 15.0):
-        U = 0.7 * u0
-        r_a = 2.0 * U * np.cos(np.deg2rad(b)) * np.tan(np.deg2rad(15.0)) / L
-        for kn in (0.5, 1.0) if big else (1.0,):
-            for d in (-10.0, 0.0, 10.0) if big else (0.0,):
-                add(
-                    "drift_yaw",
-                    t16,
-                    U * np.cos(np.deg2rad(b)),
-                    -U * np.sin(np.deg2rad(b)),
-                    r_a * np.sin(2 * np.pi * t16 / T),
-                    kn * n0,
-                    d,
-                )
-    sweep = np.linspace(-35.0, 35.0, 29 if big else 15)
-    for ku in (1.3, 1.0, 0.5, 0.0, -0.3, -0.6) if big else (1.0, -0.3):
-        for kn in (1.0, 0.5, -0.5, -1.0) if big else (1.0, -1.0):
-            add("rudder_sweep", np.arange(sweep.size), ku * u0, 0.0, 0.0, kn * n0, sweep)
-    return tests
+    tests = programme(size) if tests is None else list(tests)
+    ref = dict(u_ref=float(ship.u_ref), n_ref=float(ship.n_ref), L_pp=float(ship.L_pp))
+    return [dict(test_type=t.test_type, **run_samples(t, **ref)) for t in tests]
 
 
 def _check_arguments(*, ukc, noise, seed, q4_oscillation, null):
@@ -226,12 +179,15 @@ def generate_campaign(
     effects=(),
     effect_seed: int | None = None,
     torque_model: str = "5.3",
+    tests=None,
+    noise_newtons=None,
 ) -> Campaign:
     """A synthetic campaign from known coefficients (default: the ship's), with seeded noise.
 
     Args:
         ship: the ship; truth: a coefficient set or per-ukc collection (default ``ship.coefficients``).
-        ukc: under-keel clearances to generate; size: "paper" (> 400 tests per ukc) or "small".
+        ukc: under-keel clearances to generate; size: "paper" (> 400 tests per ukc), "small" or "dense"
+            (:func:`rudderjax.programme.programme`).
         noise: standard deviation of the measurement noise as a fraction of each component's rms.
         seed: random seed (numpy Generator).
         q4_oscillation: amplitude of the Fig. 11 quadrant-4 lateral-force oscillations, as a fraction
@@ -242,6 +198,11 @@ def generate_campaign(
         effect_seed: None (the nominal shapes) or a seed of random shapes of the same size (:func:`with_effects`).
         torque_model: "2.9", "5.3", "5.12" or "combined"; the truth's torque tables that it does not read
             must be zero (:func:`check_torque_truth`).
+        tests: the tests to run (a list of :class:`rudderjax.programme.CaptiveTest`, e.g. a test plan's);
+            None: the programme ``size``.
+        noise_newtons: the noise's standard deviation of F_X, F_Y [N], F_Q [N m] and T_P [N] (four
+            numbers) instead of ``noise`` x each component's rms: the same noise for every programme,
+            as a comparison of designs needs (the rms depends on the tests chosen).
 
     Raises:
         ValueError: a noise or oscillation amplitude that is negative or not finite (NaN noise would
@@ -258,7 +219,13 @@ def generate_campaign(
     check_torque_truth(truth, torque_model)
     null = ()
     rng = np.random.default_rng(seed)
-    matrix = captive_programme(ship, size)
+    if noise_newtons is not None:
+        noise_newtons = np.asarray(noise_newtons, float)
+        if noise_newtons.shape != (4,) or not np.all(np.isfinite(noise_newtons) & (noise_newtons >= 0)):
+            raise ValueError(f"noise_newtons must be four finite numbers >= 0 (F_X, F_Y, F_Q, T_P), got {noise_newtons!r}")
+    matrix = captive_programme(ship, size, tests)
+    if not matrix:
+        raise ValueError("no tests to run")
     cols = {
         k: [] for k in ("test_id", "test_type", "sample", "t", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")
     }
@@ -287,9 +254,9 @@ def generate_campaign(
         scale = 0.5 * float(ship.rho) * float(ship.rudder.A_R) * (0.7 * np.pi * arrays["n"] * float(ship.propeller.D_P)) ** 2
         phase = rng.uniform(0, 2 * np.pi, arrays["u"].size)
         arrays["F_Y"] = arrays["F_Y"] + np.where(q4, q4_oscillation * scale * np.sin(phase), 0.0)
-    for k in ("F_X", "F_Y", "F_Q", "T_P"):
-        rms = float(np.sqrt(np.mean(arrays[k] ** 2)))
-        arrays[k] = arrays[k] + noise * rms * rng.standard_normal(arrays[k].size)
+    for j, k in enumerate(("F_X", "F_Y", "F_Q", "T_P")):
+        sd = noise * float(np.sqrt(np.mean(arrays[k] ** 2))) if noise_newtons is None else float(noise_newtons[j])
+        arrays[k] = arrays[k] + sd * rng.standard_normal(arrays[k].size)
     return Campaign(
         **{k: arrays[k] for k in ("test_id", "test_type", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")},
         sample=arrays["sample"].astype(float),

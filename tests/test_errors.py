@@ -222,6 +222,38 @@ def test_campaign_out_mistakes(capsys, tmp_path, old_out):
     _fails(capsys, ["campaign", "--size", "small", "--ukc", "1.0", "--out", ""], "--out", tmp_path / "nothing")
 
 
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--criterion", "Ds"], "--targets"),
+        (["--targets", "lateral.K_m"], "--targets"),
+        (["--cost", "bogus=2"], "--cost bogus=2"),
+        (["--cost", "yaw=0"], "--cost yaw=0"),
+        (["--budget", "0"], "--budget"),
+        (["--budget", "31"], "exceeds the cost of every test of the small pool"),
+        (["--pool", "huge"], "--pool"),
+        (["--prior", "missing.json"], "missing.json"),
+        (["--noise-newtons", "0.1", "0", "0.1"], "--noise-newtons"),
+        (["verify"], "--plan"),
+    ],
+    ids=lambda x: x if isinstance(x, str) else " ".join(x),
+)
+def test_plan_option_mistakes(capsys, old_out, extra, needle):
+    _fails(capsys, ["plan", "--pool", "small", "--reference", "pool", "--budget", "5", "--out", old_out, *extra], needle, old_out)
+
+
+def test_plan_needs_a_budget(capsys, old_out):
+    _fails(capsys, ["plan", "--pool", "small", "--out", old_out], "--budget", old_out)
+
+
+def test_campaign_plan_file_mistakes(capsys, tmp_path):
+    out = tmp_path / "c.csv"
+    _fails(capsys, ["campaign", "--plan", tmp_path / "missing.csv", "--out", out], "missing.csv", out)
+    bad = tmp_path / "plan.csv"
+    bad.write_text("ukc,test_type,speed_ratio,n_ratio,delta_deg,drift_deg,samples\n1.0,drift,0.7,1.0,,,36\n")
+    _fails(capsys, ["campaign", "--plan", bad, "--out", out], "line 2: a drift test needs delta_deg", out)
+
+
 def test_campaign_library_arguments_are_checked(kcs):
     for kwargs, needle in (
         ({"noise": float("nan")}, "noise"),

@@ -1,4 +1,5 @@
-"""Command line: ``rudderjax forcemap | sweep | steer | campaign | fit | discover`` (each ``--out DIR``)."""
+"""Command line: ``rudderjax forcemap | sweep | steer | campaign | fit | predict | discover | manoeuvre | plan``
+(each ``--out DIR``)."""
 
 from __future__ import annotations
 
@@ -162,17 +163,30 @@ def _campaign(args) -> int:
 
     _check_nulls(args.null)
     effects = _parse_effects(args.effect)
-    inputs = [_file_input(args.ship), args.truth]
+    inputs = [_file_input(args.ship), args.truth, args.plan]
     check_file(args.out, force=args.force, inputs=inputs)
-    print(f"rudderjax campaign: {args.size} programme on {args.ship}, ukc {args.ukc}", flush=True)
+    plan = None
+    if args.plan:
+        from ..planning.plan import read_plan
+
+        plan = read_plan(args.plan)
+    what = f"the plan {args.plan} ({sum(len(v) for v in plan.values())} tests)" if plan else f"{args.size} programme"
+    print(f"rudderjax campaign: {what} on {args.ship}, ukc {list(plan) if plan else args.ukc}", flush=True)
     ship = load_ship(args.ship)
     truth = load_coefficients(args.truth) if args.truth else None
+    options = dict(
+        size=args.size, noise=args.noise, seed=args.seed, q4_oscillation=args.q4_oscillation, null=tuple(args.null),
+        effects=effects, effect_seed=args.effect_seed, torque_model=args.torque_model, noise_newtons=args.noise_newtons,
+    )  # fmt: skip
     try:
-        c = generate_campaign(
-            ship, truth, ukc=tuple(args.ukc), size=args.size, noise=args.noise, seed=args.seed,
-            q4_oscillation=args.q4_oscillation, null=tuple(args.null), effects=effects, effect_seed=args.effect_seed,
-            torque_model=args.torque_model,
-        )  # fmt: skip
+        if plan is None:
+            c = generate_campaign(ship, truth, ukc=tuple(args.ukc), **options)
+        else:  # one campaign per planned ukc, each with its own tests and seed, then joined
+            from ..campaign import concatenate
+
+            parts = [generate_campaign(ship, truth, ukc=(u,), tests=t, **{**options, "seed": args.seed + k})
+                     for k, (u, t) in enumerate(plan.items())]  # fmt: skip
+            c = concatenate(parts)
     except ValueError as e:
         raise InputError(f"campaign: {e}") from None
     with output_file(args.out, force=args.force, inputs=inputs) as partial:
@@ -181,7 +195,9 @@ def _campaign(args) -> int:
     hidden = "".join(f", effect {n}={a:g}" for n, a in effects)
     if effects and args.effect_seed is not None:
         hidden += f" (random shapes, seed {args.effect_seed})"
-    print(f"wrote {args.out}: {len(c)} samples in {tests} tests, ukc {args.ukc}, noise {args.noise:g} x rms, seed {args.seed}, "
+    noise = f"noise {args.noise:g} x rms" if args.noise_newtons is None else f"noise {args.noise_newtons} N"
+    levels = list(plan) if plan else args.ukc
+    print(f"wrote {args.out}: {len(c)} samples in {tests} tests, ukc {levels}, {noise}, seed {args.seed}, "
           f"torque model {args.torque_model}{hidden}")  # fmt: skip
     return 0
 
@@ -305,6 +321,72 @@ def _manoeuvre(args) -> int:
     return 0
 
 
+def _parse_costs(specs) -> dict:
+    from ..programme import TEST_TYPES
+
+    out = {}
+    for spec in specs:
+        name, _, value = spec.partition("=")
+        if name not in TEST_TYPES:
+            raise InputError(f"--cost {spec}: unknown test type {name!r}; choose from {', '.join(TEST_TYPES)}")
+        try:
+            cost = float(value)
+        except ValueError:
+            cost = float("nan")
+        if not (math.isfinite(cost) and cost > 0):
+            raise InputError(f"--cost {spec}: the cost must be a finite number > 0 (TYPE=COST, e.g. {name}=2)")
+        out[name] = cost
+    return out
+
+
+def _plan(args) -> int:
+    from pathlib import Path
+
+    from ..coefficient_files import load_coefficients
+    from ..ship import load_ship
+    from .outputs import check_folder, output_folder
+    from .plan_report import PLAN_FILES, write_plan_report
+
+    if args.action == "verify":
+        from .plan_verify import verify_command
+
+        return verify_command(args)
+    if args.budget is None:
+        raise InputError("plan needs --budget (the number of tests per ukc, or their total cost with --cost)")
+    costs = _parse_costs(args.cost)
+    if args.criterion == "Ds" and not args.targets:
+        raise InputError("--criterion Ds needs --targets (the coefficients of interest, e.g. --targets lateral.K_m)")
+    if args.targets and args.criterion != "Ds":
+        raise InputError(f"--targets applies to --criterion Ds only (got --criterion {args.criterion})")
+    inputs = (_file_input(args.ship), args.prior)
+    check_folder(args.out, names=PLAN_FILES, inputs=inputs)
+    ship = load_ship(args.ship)
+    prior = load_coefficients(args.prior) if args.prior else None
+    print(f"rudderjax plan: {args.budget:g} tests per ukc {args.ukc} from the {args.pool} pool on {ship.name}, "
+          f"criterion {args.criterion}", flush=True)  # fmt: skip
+    from ..planning import plan_tests
+
+    try:
+        result = plan_tests(
+            ship, args.budget, prior=prior, ukc=tuple(args.ukc), criterion=args.criterion, targets=args.targets or None,
+            pool=args.pool, reference=args.reference, repeats=args.repeats, costs=costs, robust=args.robust,
+            noise=args.noise_newtons, exchange_passes=args.exchange_passes, random_programmes=args.random, seed=args.seed,
+            torque_model=args.torque_model, progress=lambda m: print("  " + m, flush=True),
+        )  # fmt: skip
+    except ValueError as e:
+        raise InputError(f"plan: {e}") from None
+    with output_folder(args.out, names=PLAN_FILES, inputs=inputs) as staging:
+        write_plan_report(result, ship.name, staging, history=args.history)
+    for f in PLAN_FILES:
+        print(f"wrote {Path(args.out) / f}")
+    for u, r in result.report.items():
+        p = r["plan"]
+        print(f"  ukc {u:g}: {r['tests']} tests; SE / full programme's: median {p['se_ratio_median']:.3f}, p90 "
+              f"{p['se_ratio_p90']:.3f}; {p['identifiable']} of {p['reference_identifiable']} still identifiable; random "
+              f"median {r['random']['median_of_medians']:.3f}; efficiency {r['certificate']['efficiency']:.3f}")  # fmt: skip
+    return 0
+
+
 def main(argv=None) -> int:
     """Run ``rudderjax COMMAND ...``; returns the exit status: 0, 2 for a usage or input error (one line
     on stderr), 130 when interrupted."""
@@ -335,6 +417,7 @@ def main(argv=None) -> int:
         "predict": _predict,
         "discover": _discover,
         "manoeuvre": _manoeuvre,
+        "plan": _plan,
     }
     with warnings.catch_warnings():
         warnings.showwarning = print_warning_line

@@ -74,7 +74,11 @@ def _campaign_options(sub, fmt) -> None:
     ca.add_argument("--out", required=True, help="campaign CSV to write (an existing file only with --force)")
     ca.add_argument("--force", action="store_true", help="replace an existing --out file")
     ca.add_argument("--truth", default=None, help="coefficient file used as the truth (default: the ship's)")
-    ca.add_argument("--size", default="paper", choices=["paper", "small"], help="paper: > 400 tests per ukc; small: about 60")
+    ca.add_argument("--size", default="paper", choices=["paper", "small", "dense"],
+                    help="paper: 418 tests per ukc; small: 30; dense: about 2,000")  # fmt: skip
+    ca.add_argument("--plan", default=None, help="run the tests of a plan file (rudderjax plan) instead of --size")
+    ca.add_argument("--noise-newtons", type=number(low=0), nargs=4, default=None, metavar=("F_X", "F_Y", "F_Q", "T_P"),
+                    help="noise sd of F_X, F_Y [N], F_Q [N m], T_P [N] instead of --noise (the same for any tests)")  # fmt: skip
     ca.add_argument(
         "--ukc", type=number(low=0, low_open=True), nargs="+", default=[1.0, 0.5, 0.2, 0.1],
         help="under-keel clearances to generate, fractions of draft",
@@ -203,6 +207,46 @@ def _manoeuvre_options(sub, fmt) -> None:
     ma.add_argument("--out", required=True, help="output folder (result.json, timeseries.csv, PNG)")
 
 
+def _plan_options(sub, fmt) -> None:
+    from .arguments import number
+
+    pl = sub.add_parser(
+        "plan", formatter_class=fmt, help="plan a captive-test programme by the model's Fisher information",
+        description="Choose --budget tests per ukc from a pool of candidate tests (the paper's test families) that "
+        "minimise the predicted standard errors of the calibration's coefficients at a prior set; writes plan.csv, "
+        "report.json, report.md and se_ratio.png into --out. 'rudderjax plan verify' checks a plan by simulated "
+        "campaigns and fits (docs/guides/planning.md).",
+    )  # fmt: skip
+    pl.add_argument("action", nargs="?", choices=["verify"], help="verify: Monte-Carlo check of the plan in --plan by fits")
+    pl.add_argument("--ship", default="kcs", help=_SHIP_HELP)
+    pl.add_argument("--prior", default=None, help="coefficient file (JSON) the information is computed at (default: the ship's)")
+    pl.add_argument("--budget", type=number(low=0, low_open=True), default=None,
+                    help="tests per ukc (the total cost with --cost); required to plan")  # fmt: skip
+    pl.add_argument("--criterion", default="A-rel", choices=["A-rel", "D", "Ds"],
+                    help="A-rel: mean relative variance of the identifiable values; D: log det; Ds: on --targets")  # fmt: skip
+    pl.add_argument("--targets", nargs="+", default=[], metavar="COEFFICIENT", help="coefficients of Ds (lateral.K_m, *.zeta)")
+    pl.add_argument("--pool", default="paper", choices=["paper", "dense", "small"], help="candidates: 418, ~2000 or 30 tests")
+    pl.add_argument("--reference", default="paper", choices=["paper", "pool"], help="the full programme compared with")
+    pl.add_argument("--repeats", action="store_true", help="allow a test to be run more than once")
+    pl.add_argument("--ukc", type=number(low=0, low_open=True), nargs="+", default=[1.0], help="under-keel clearances to plan")
+    pl.add_argument("--cost", action="append", default=[], metavar="TYPE=COST",
+                    help="cost of a test type relative to 1 (yaw=2); repeatable")  # fmt: skip
+    pl.add_argument("--robust", type=number(integer=True, low=0), default=0, help="average the criterion over N prior draws")
+    pl.add_argument("--noise-newtons", type=number(low=0, low_open=True), nargs=3, default=None, metavar=("F_X", "F_Y", "F_Q"),
+                    help="noise sd of F_X, F_Y [N] and F_Q [N m] (default: 2 %% of the rms, paper programme)")  # fmt: skip
+    pl.add_argument("--exchange-passes", type=number(integer=True, low=0), default=2, help="most exchange passes (0: greedy)")
+    pl.add_argument("--random", type=number(integer=True, low=0), default=20, help="random programmes to compare with")
+    pl.add_argument("--seed", type=number(integer=True, low=0), default=0, help="seed of the random programmes and prior draws")
+    pl.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12", "combined"], help=_TORQUE_HELP)
+    pl.add_argument("--plan", default=None, help="verify: the plan.csv to check")
+    pl.add_argument("--seeds", type=number(integer=True, low=1), default=20, help="verify: noise seeds (hidden truths)")
+    pl.add_argument("--randoms", type=number(integer=True, low=0), default=5, help="verify: random programmes per seed")
+    pl.add_argument("--workers", type=number(integer=True, low=0), default=None,
+                    help="verify: Dask LocalCluster workers (default: one per core; 0: in this process)")  # fmt: skip
+    pl.add_argument("--scheduler", default=None, help="verify: address of an existing Dask scheduler (tcp://host:8786)")
+    pl.add_argument("--out", required=True, help="output folder")
+
+
 def build_parser(description: str) -> argparse.ArgumentParser:
     """The ``rudderjax`` parser: one sub-command per command, each with its options and help."""
     from .arguments import ArgumentParser, HelpFormatter
@@ -212,7 +256,7 @@ def build_parser(description: str) -> argparse.ArgumentParser:
     fmt = HelpFormatter
     for options in (
         _forcemap_options, _sweep_options, _steer_options, _campaign_options, _fit_options, _predict_options, _discover_options,
-        _manoeuvre_options,
+        _manoeuvre_options, _plan_options,
     ):  # fmt: skip
         options(sub, fmt)
     return parser

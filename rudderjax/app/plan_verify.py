@@ -1,0 +1,104 @@
+"""``rudderjax plan verify``: the Monte-Carlo check of a plan by fits (:mod:`rudderjax.planning.verify`).
+
+The fits run as tasks of the study runner (:mod:`rudderjax.runlog`) with their results appended to
+``--out/runs.jsonl`` as they finish: an interrupted verification resumes, with the finished fits kept,
+when the same command is run again. ``verify.json`` and ``verify.md`` are written when every fit is done.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..io import InputError
+
+__all__ = ["verify_command"]
+
+
+def verify_command(args) -> int:
+    from ..planning.plan import read_plan
+
+    if not args.plan:
+        raise InputError("plan verify needs --plan (the plan.csv that rudderjax plan wrote)")
+    plan = read_plan(args.plan)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {args.out}: is a file; name a folder")
+    if args.workers != 0 and args.scheduler is None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise InputError(
+                '--workers: Dask distributed is not installed (pip install "rudderjax[studies]"), or use --workers 0'
+            ) from None
+    from ..planning.design import reference_identifiable
+    from ..planning.information import candidate_information
+    from ..planning.verify import summarise, verification_tasks
+    from ..runlog import RunLog, run_study
+    from ..ship import load_ship
+
+    ship = load_ship(args.ship)
+    from ..coefficient_files import load_coefficients
+
+    prior = load_coefficients(args.prior) if args.prior else None
+    noise = list(args.noise_newtons) if args.noise_newtons else None
+    doc = {"plan": str(args.plan), "ship": ship.name, "ukc": {}}
+    log = RunLog(out)
+    for u, tests in plan.items():
+        print(f"rudderjax plan verify: ukc {u:g}, {len(tests)} planned tests against the {args.pool} programme, {args.seeds} "
+              f"seeds, {args.randoms} random programmes per seed", flush=True)  # fmt: skip
+        info = candidate_information(ship, args.pool, prior=prior, ukc=u, noise=noise)
+        targets = [n for n, ok in zip(info.names, reference_identifiable(info)) if ok]
+        tasks = verification_tasks(
+            ship=args.ship, plan=str(Path(args.plan).resolve()), ukc=u, seeds=args.seeds, randoms=args.randoms, pool=args.pool,
+            prior=None if not args.prior else str(Path(args.prior).resolve()),
+            noise=None if noise is None else [*noise, _thrust_noise(ship, prior, u)],
+        )  # fmt: skip
+        runs = run_study(tasks, _run, log, workers=args.workers, scheduler=args.scheduler, describe=_describe,
+                         resume_hint=f"run the same command (--out {args.out})")  # fmt: skip
+        doc["ukc"][f"{u:g}"] = summarise(runs, targets)
+    (out / "verify.json").write_text(json.dumps(doc, indent=1))
+    (out / "verify.md").write_text(_markdown(doc))
+    print(f"wrote {out / 'verify.json'}, {out / 'verify.md'}")
+    for u, s in doc["ukc"].items():
+        p, rnd = s["programmes"]["plan"], s.get("random_median_error_ratio", float("nan"))
+        print(f"  ukc {u}: plan error / full programme's: median {p['error_ratio_median']:.3f}, p90 {p['error_ratio_p90']:.3f}; "
+              f"coverage {100 * p['coverage_2se']:.1f} %; random median {rnd:.3f}")  # fmt: skip
+    return 0
+
+
+def _describe(r) -> str:
+    return f"seed {r['seed']} {r['programme']}: {r['tests']} tests, fit {r['fit_seconds']:.0f} s"
+
+
+def _thrust_noise(ship, prior, ukc) -> float:
+    from ..planning.information import default_noise
+
+    return float(default_noise(ship, prior, ukc=ukc)[3])
+
+
+def _run(spec):
+    from rudderjax.planning.verify import run_task
+
+    return run_task(spec)
+
+
+def _markdown(doc) -> str:
+    lines = [f"# Verification of {doc['plan']} on {doc['ship']}", ""]
+    for u, s in doc["ukc"].items():
+        lines += [
+            f"## ukc {u}: {s['seeds']} hidden truths, {s['values']} values the full programme identifies",
+            "",
+            "| programme | tests | error / full's: median | p90 | identifiable | ±2 SE coverage "
+            "| held-out rms / full's (F_X, F_Y, F_Q) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name, p in s["programmes"].items():
+            ratio = ", ".join(f"{x:.3f}" for x in p["heldout_ratio"])
+            lines.append(f"| {name} | {p['tests']} | {p['error_ratio_median']:.3f} | {p['error_ratio_p90']:.3f} | "
+                         f"{100 * p['identifiable_fraction']:.1f} % | {100 * p['coverage_2se']:.1f} % | {ratio} |")  # fmt: skip
+        if "random_median_error_ratio" in s:
+            lines += ["", f"Random programmes (median): {s['random_median_error_ratio']:.3f}; the plan is better by "
+                          f"{100 * s['plan_better_than_random_by']:.1f} %."]  # fmt: skip
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,176 @@
+"""Verification of a plan that no one can fake: simulated campaigns from hidden truths, fitted as a user would.
+
+For each noise seed a hidden truth is drawn: the prior with smooth perturbations of ``perturbation``
+(15 % by default, :func:`rudderjax.planning.prior_draws`) plus effects of the library with random shapes
+(:func:`rudderjax.synthetic.with_effects`, ``effect_seed`` = the seed). For that truth the full paper
+programme, the plan, ``randoms`` random programmes and a stratified "paper-like" programme of the
+plan's size are simulated at the same noise in newtons (:func:`rudderjax.planning.default_noise` at the
+prior unless given), and each is fitted with the calibration's default (:func:`rudderjax.fit_ukc`,
+growth). Each fit is one task of the study runner (:mod:`rudderjax.runlog`: Dask distributed, resumable).
+
+Scored over the values the full programme identifies by its information at the prior
+(:func:`rudderjax.planning.design.reference_identifiable`), at the fit's knots
+(``relayout(fit, truth)``):
+
+* per value, the rms over seeds of (fitted - truth) for each programme; the plan's against the full
+  programme's: median and p90 of the ratio over the values; the same for every random programme (their
+  median) and the stratified one;
+* how many of those values each fit calls identifiable (mean over seeds);
+* the +-2 SE coverage of the truth by the fit's reported standard errors;
+* the held-out force rms: the fitted model against the truth over the full programme's samples
+  (noise-free), per component, in units of the noise.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+__all__ = ["verification_tasks", "run_task", "summarise", "DEFAULT_EFFECTS", "PERTURBATION"]
+
+DEFAULT_EFFECTS = ("cp_loading", "straightening_drift", "jet_swirl")
+PERTURBATION = 0.15
+
+
+def verification_tasks(*, ship: str, plan: str, ukc: float, seeds: int, randoms: int, pool: str = "paper",
+                       prior: str | None = None, effects=DEFAULT_EFFECTS, perturbation: float = PERTURBATION,
+                       noise=None) -> list:  # fmt: skip
+    """The task specs (JSON-able): one fit per seed and programme; ``pool`` is the full programme the plan
+    is compared with and the source of the random and stratified programmes."""
+    common = dict(ship=ship, plan=str(plan), ukc=float(ukc), pool=pool, prior=prior, effects=list(effects),
+                  perturbation=float(perturbation), noise=None if noise is None else [float(x) for x in noise])  # fmt: skip
+    names = ["full", "plan", "stratified", *(f"random-{k}" for k in range(randoms))]
+    return [{**common, "seed": s, "programme": p} for s in range(seeds) for p in names]
+
+
+def _setup(spec):
+    from ..coefficient_files import load_coefficients
+    from ..model import select_coefficients
+    from ..parameters import refine_tables
+    from ..ship import load_ship
+    from .information import default_noise
+
+    ship = load_ship(spec["ship"])
+    prior = load_coefficients(spec["prior"]) if spec["prior"] else None
+    c = ship.coefficients if prior is None else prior
+    c0 = refine_tables(select_coefficients(c, spec["ukc"]), 15.0)
+    noise = default_noise(ship, prior, ukc=spec["ukc"]) if spec["noise"] is None else np.asarray(spec["noise"], float)
+    return ship, c0, noise
+
+
+def _truth(spec, c0):
+    from ..synthetic import with_effects
+    from .information import prior_draws
+
+    truth = prior_draws(c0, 1, scale=spec["perturbation"], seed=10_000 + spec["seed"])[0]
+    return with_effects(truth, [(e, 1.0) for e in spec["effects"]], seed=spec["seed"]) if spec["effects"] else truth
+
+
+def _tests(spec):
+    from ..programme import programme
+    from .design import random_design, stratified_design
+    from .plan import read_plan
+
+    plan = read_plan(spec["plan"])[spec["ukc"]]
+    name = spec["programme"]
+    if name == "full":  # the whole pool: the paper programme unless the plan came from another
+        return programme(spec["pool"])
+    if name == "plan":
+        return plan
+    pool = programme(spec["pool"])
+    if name == "stratified":
+        counts = stratified_design(pool, len(plan))
+    else:
+        k = int(name.split("-")[1])
+        counts = random_design(len(pool), len(plan), np.random.default_rng([spec["seed"], k]))
+    return [pool[t] for t in np.flatnonzero(counts)]
+
+
+def run_task(spec: dict) -> dict:
+    """One fit of the verification (module docstring): the errors at the fit's knots, its standard errors
+    and identifiable flags by value name, and the held-out force rms (in units of the noise)."""
+    import jax.numpy as jnp
+
+    from ..calibration import fit_ukc
+    from ..model import evaluate
+    from ..parameters import parameters, relayout
+    from ..programme import programme
+    from ..synthetic import captive_programme, generate_campaign
+
+    ship, c0, noise = _setup(spec)
+    truth = _truth(spec, c0)
+    tests = _tests(spec)
+    campaign = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=tests, noise_newtons=noise, seed=spec["seed"])
+    res = fit_ukc(ship, campaign, ukc=spec["ukc"])
+    true_values = np.asarray(parameters(relayout(res.coefficients, truth))[0])
+    matrix = captive_programme(ship, tests=programme(spec["pool"]))
+    pts = [jnp.asarray(np.concatenate([m[k] for m in matrix])) for k in ("u", "v", "r", "n")]
+    delta = jnp.deg2rad(jnp.asarray(np.concatenate([m["delta"] for m in matrix])))
+    fitted, real = evaluate(ship, res.coefficients, *pts, delta), evaluate(ship, truth, *pts, delta)
+    rms = [float(np.sqrt(np.mean((np.asarray(getattr(fitted, k)) - np.asarray(getattr(real, k))) ** 2)) / noise[j])
+           for j, k in enumerate(("F_X", "F_Y", "F_Q"))]  # fmt: skip
+    return {
+        "tests": len(tests),
+        "names": list(res.names),
+        "error": (np.asarray(res.theta) - true_values).tolist(),
+        "stderr": [None if not np.isfinite(s) else float(s) for s in res.stderr],
+        "identifiable": np.asarray(res.identifiable, bool).tolist(),
+        "heldout_rms": rms,
+        "fit_seconds": float(res.seconds),
+    }
+
+
+def summarise(runs: list, targets: list) -> dict:
+    """The verification's numbers (module docstring) from the finished ``runs``, over the value names
+    ``targets`` (those the full programme identifies)."""
+    by = {}
+    for r in runs:
+        by.setdefault(r["programme"], []).append(r)
+
+    def rms_errors(rs):
+        out = {}
+        for name in targets:
+            e = [r["error"][r["names"].index(name)] for r in rs if name in r["names"]]
+            out[name] = float(np.sqrt(np.mean(np.square(e)))) if e else float("nan")
+        return out
+
+    def coverage(rs):
+        hit = n = 0
+        for r in rs:
+            for name in targets:
+                if name in r["names"]:
+                    i = r["names"].index(name)
+                    se = r["stderr"][i]
+                    if se is not None and r["identifiable"][i]:
+                        n += 1
+                        hit += abs(r["error"][i]) <= 2 * se
+        return hit / n if n else float("nan")
+
+    def identifiable(rs):
+        return float(np.mean([sum(r["identifiable"][r["names"].index(nm)] for nm in targets if nm in r["names"]) / len(targets)
+                              for r in rs]))  # fmt: skip
+
+    full = rms_errors(by["full"])
+    held_full = np.mean([r["heldout_rms"] for r in by["full"]], axis=0)
+    out = {"values": len(targets), "seeds": len(by["full"]), "programmes": {}}
+    for name, rs in by.items():
+        errs = rms_errors(rs)
+        ratio = np.asarray([errs[n] / full[n] for n in targets if np.isfinite(errs[n]) and full[n] > 0])
+        held = np.mean([r["heldout_rms"] for r in rs], axis=0)
+        out["programmes"][name] = {
+            "tests": rs[0]["tests"],
+            "error_ratio_median": float(np.median(ratio)) if ratio.size else None,
+            "error_ratio_p90": float(np.percentile(ratio, 90)) if ratio.size else None,
+            "identifiable_fraction": identifiable(rs),
+            "coverage_2se": coverage(rs),
+            "heldout_rms": held.tolist(),
+            "heldout_ratio": (held / held_full).tolist(),
+            "fit_seconds_median": float(np.median([r["fit_seconds"] for r in rs])),
+        }
+    rand = [v for k, v in out["programmes"].items() if k.startswith("random-")]
+    if rand:
+        med = float(np.median([v["error_ratio_median"] for v in rand]))
+        out["random_median_error_ratio"] = med
+        out["plan_better_than_random_by"] = 1.0 - out["programmes"]["plan"]["error_ratio_median"] / med
+    return json.loads(json.dumps(out))
