@@ -31,6 +31,8 @@ _LAZY = {
     "propeller": "propeller",
     "sensitivity": "sensitivity",
     "steering": "steering",
+    "planning": "planning",
+    "programme": "programme",
     "studies": "studies",
     "tables": "tables",
     "torque": "torque",

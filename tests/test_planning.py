@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rudderjax.io import InputError
-from rudderjax.planning import Information, candidate_information, design, relaxed
+from rudderjax.planning import Information, candidate_information, relaxed, select_tests
 from rudderjax.planning.design import _gain_one, _gains, _Groups, _second, criterion, stratified_design
 from rudderjax.planning.plan import read_plan, write_plan
 from rudderjax.programme import CaptiveTest, programme, run_samples
@@ -176,7 +176,7 @@ def test_block_update_gains_equal_the_criterion_recomputed(kind):
 def test_lazy_greedy_is_the_plain_greedy_for_d():
     """log det is submodular: the lazy greedy takes the same tests as evaluating every gain at every step."""
     info = _random_info(seed=3)
-    d = design(info, 8, kind="D", exchange=False, reference=info)
+    d = select_tests(info, 8, kind="D", exchange=False, reference=info)
     crit = criterion(info, "D")
     counts, order = np.zeros(len(info.tests)), []
     for _ in range(8):
@@ -190,8 +190,8 @@ def test_lazy_greedy_is_the_plain_greedy_for_d():
 @pytest.mark.parametrize("kind", ["A-rel", "D"])
 def test_exchange_never_worsens_and_the_relaxed_bound_holds(kind):
     info = _random_info(seed=5)
-    greedy = design(info, 6, kind=kind, exchange=False, reference=info)
-    swapped = design(info, 6, kind=kind, exchange=True, reference=info)
+    greedy = select_tests(info, 6, kind=kind, exchange=False, reference=info)
+    swapped = select_tests(info, 6, kind=kind, exchange=True, reference=info)
     assert swapped.value <= greedy.value + 1e-12
     cert = relaxed(info, 6, swapped.counts, kind=kind, reference=info, iterations=200)
     assert cert["bound"] <= cert["relaxed"] + 1e-12 <= cert["plan"] + 2e-12
@@ -206,13 +206,13 @@ def test_exchange_never_worsens_and_the_relaxed_bound_holds(kind):
 
 def test_repeats_costs_and_budget():
     info = _random_info(seed=7)
-    d = design(info, 10, repeats=True, reference=info)
+    d = select_tests(info, 10, repeats=True, reference=info)
     assert d.counts.sum() == 10 and d.counts.max() >= 1
     costs = np.where(np.arange(len(info.tests)) % 2 == 0, 3.0, 1.0)
-    c = design(info, 9, costs=costs, reference=info)
+    c = select_tests(info, 9, costs=costs, reference=info)
     assert float(costs @ c.counts) <= 9 + 1e-12 and c.counts.max() == 1
     with pytest.raises(ValueError, match="exceeds the cost of every candidate"):
-        design(info, 100, reference=info)
+        select_tests(info, 100, reference=info)
     with pytest.raises(ValueError, match="Ds needs"):
         criterion(info, "Ds")
 
@@ -231,7 +231,7 @@ def test_a_plan_of_the_small_pool_beats_random_programmes(kcs, small_info):
     """On the real model's information: the plan's median SE ratio is below every random programme's."""
     from rudderjax.planning.design import evaluate_design, random_design
 
-    d = design(small_info, 10, reference=small_info, max_passes=1)
+    d = select_tests(small_info, 10, reference=small_info, max_passes=1)
     plan = evaluate_design(small_info, d.counts)
     rng = np.random.default_rng(1)
     randoms = [evaluate_design(small_info, random_design(len(small_info.tests), 10, rng))["se_ratio_median"] for _ in range(10)]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PLAN_FILES", "write_plan_report"]
+__all__ = ["PLAN_FILES", "write_plan_report", "se_ratio_figure"]
 
 PLAN_FILES = ("plan.csv", "report.json", "report.md", "se_ratio.png")
 
@@ -38,7 +38,7 @@ def write_plan_report(result, ship_name: str, folder, *, history: str = "") -> l
 
 
 def _markdown(doc) -> str:
-    out = [f"# CaptiveTest plan for {doc['ship']}", "", f"`{doc['history']}`" if doc["history"] else "", ""]
+    out = [f"# Test plan for {doc['ship']}", "", f"`{doc['history']}`" if doc["history"] else "", ""]
     for u, r in doc["ukc"].items():
         p, rnd, st, cert = r["plan"], r["random"], r["stratified"], r["certificate"]
         n = r["noise_newtons"]
@@ -78,12 +78,16 @@ def _f(x, fmt=".3f"):
 
 
 def _plot(result, path) -> None:
-    import matplotlib
+    fig = se_ratio_figure(result)
+    fig.savefig(path, dpi=120)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
+def se_ratio_figure(result):
+    """The predicted standard errors against the number of tests (a ``matplotlib.figure.Figure``)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.subplots()
     for u, r in result.report.items():
         k = [q["tests"] for q in r["path"]]
         ax.plot(k, [q["median"] for q in r["path"]], label=f"plan, median (ukc {u:g})")
@@ -96,5 +100,4 @@ def _plot(result, path) -> None:
     ax.set_ylabel("standard error / full programme's")
     ax.set_title("Predicted standard errors against the budget")
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig

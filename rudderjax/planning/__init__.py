@@ -11,9 +11,10 @@ The modules, in the order the data flow through them:
 """
 
 from .design import CRITERIA as CRITERIA
-from .design import design as design
 from .design import evaluate_design as evaluate_design
+from .design import reference_identifiable as reference_identifiable
 from .design import relaxed as relaxed
+from .design import select_tests as select_tests
 from .information import Information as Information
 from .information import candidate_information as candidate_information
 from .information import default_noise as default_noise

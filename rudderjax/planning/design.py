@@ -33,7 +33,7 @@ import numpy as np
 
 from .information import Information
 
-__all__ = ["CRITERIA", "Criterion", "criterion", "Design", "design", "evaluate_design", "relaxed", "random_design",
+__all__ = ["CRITERIA", "Criterion", "criterion", "Design", "select_tests", "evaluate_design", "relaxed", "random_design",
            "stratified_design"]  # fmt: skip
 
 CRITERIA = ("A-rel", "D", "Ds")
@@ -200,7 +200,7 @@ class Design:
     passes: int = 0
 
 
-def design(
+def select_tests(
     infos,
     budget: float,
     *,

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..io import InputError, parse_number, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
-from .design import design, evaluate_design, random_design, relaxed, stratified_design
+from .design import evaluate_design, random_design, relaxed, select_tests, stratified_design
 from .information import candidate_information, prior_draws
 
 __all__ = ["PlanResult", "plan_tests", "write_plan", "read_plan", "PLAN_COLUMNS"]
@@ -113,7 +113,7 @@ def plan_tests(
                 say(f"ukc {u:g}: prior draw {k + 1} of {robust}")
                 members.append(candidate_information(ship, info.tests, prior=c, ukc=u, noise=info.noise, **options))
         kw = dict(kind=criterion, targets=targets, repeats=repeats, costs=cost, reference=ref)
-        d = design(members, budget, exchange=exchange_passes > 0, max_passes=max(exchange_passes, 1), progress=say, **kw)
+        d = select_tests(members, budget, exchange=exchange_passes > 0, max_passes=max(exchange_passes, 1), progress=say, **kw)
         say(f"ukc {u:g}: {int(d.counts.sum())} tests chosen; certificate (relaxed design)")
         cert = relaxed(info, budget, d.counts, **kw)
         report = _compare(info, ref, d, budget, cost, random_programmes, seed)

@@ -35,11 +35,13 @@ PERTURBATION = 0.15
 
 def verification_tasks(*, ship: str, plan: str, ukc: float, seeds: int, randoms: int, pool: str = "paper",
                        prior: str | None = None, effects=DEFAULT_EFFECTS, perturbation: float = PERTURBATION,
-                       noise=None) -> list:  # fmt: skip
+                       noise=None, schedule: str = "growth") -> list:  # fmt: skip
     """The task specs (JSON-able): one fit per seed and programme; ``pool`` is the full programme the plan
-    is compared with and the source of the random and stratified programmes."""
+    is compared with and the source of the random and stratified programmes; ``schedule`` the fit's
+    (the calibration's default, growth; a notebook's short run may take "graduated")."""
     common = dict(ship=ship, plan=str(plan), ukc=float(ukc), pool=pool, prior=prior, effects=list(effects),
-                  perturbation=float(perturbation), noise=None if noise is None else [float(x) for x in noise])  # fmt: skip
+                  perturbation=float(perturbation), noise=None if noise is None else [float(x) for x in noise],
+                  schedule=schedule)  # fmt: skip
     names = ["full", "plan", "stratified", *(f"random-{k}" for k in range(randoms))]
     return [{**common, "seed": s, "programme": p} for s in range(seeds) for p in names]
 
@@ -102,7 +104,7 @@ def run_task(spec: dict) -> dict:
     truth = _truth(spec, c0)
     tests = _tests(spec)
     campaign = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=tests, noise_newtons=noise, seed=spec["seed"])
-    res = fit_ukc(ship, campaign, ukc=spec["ukc"])
+    res = fit_ukc(ship, campaign, ukc=spec["ukc"], schedule=spec.get("schedule", "growth"))
     true_values = np.asarray(parameters(relayout(res.coefficients, truth))[0])
     matrix = captive_programme(ship, tests=programme(spec["pool"]))
     pts = [jnp.asarray(np.concatenate([m[k] for m in matrix])) for k in ("u", "v", "r", "n")]

@@ -1,0 +1,100 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Captive-test planning: a third of the tests for nearly the same knowledge
+#
+# The paper's model has a few hundred table values; its authors needed more than 400 captive tests per
+# water depth to fit them. Here the model's own Fisher information at the KCS defaults chooses a third
+# of the paper programme (139 of 418 tests): the predicted standard error of every coefficient against
+# the full programme's, against random programmes of the same size and a stratified "paper-like" one,
+# the certificate of how near the optimum the plan is, and then the check that no one can fake:
+# campaigns simulated from hidden truths (the prior perturbed by 15 % plus three effects of the library),
+# fitted as a user would, and the actual errors compared with the truth.
+#
+# The test suite runs this notebook at a small size (the 30-test programme, a budget of 10, one hidden
+# truth, the graduated fit schedule); `docs/guides/planning.md` has the paper-size numbers.
+
+# %%
+# %matplotlib inline
+import os
+import tempfile
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np
+
+import rudderjax as rj
+from rudderjax.app import plan_report
+from rudderjax.planning import verify
+
+SMALL = os.environ.get("RUDDERJAX_NOTEBOOK_SMALL") == "1"  # the test suite sets it
+ship = rj.load_ship("kcs")
+pool, budget = ("small", 10) if SMALL else ("paper", 139)
+
+# %% [markdown]
+# ## The plan
+#
+# Greedy selection by the relative A criterion (the mean relative variance of the values the full
+# programme identifies) with exact block updates, then exchange passes; the noise is 2 % of each
+# component's rms over the paper programme, in newtons, the same for every programme compared.
+
+# %%
+result = rj.planning.plan_tests(ship, budget, pool=pool, reference="pool" if SMALL else "paper",
+                                random_programmes=5 if SMALL else 20, progress=print)  # fmt: skip
+report = result.report[1.0]
+plan = report["plan"]
+print(f"\n{report['tests']} tests: {report['per_test_type']}")
+print(f"SE / full programme's: median {plan['se_ratio_median']:.3f}, p90 {plan['se_ratio_p90']:.3f}, "
+      f"{plan['identifiable']} of {plan['reference_identifiable']} values still identifiable")  # fmt: skip
+cert = report["certificate"]
+print(f"random programmes (median): {report['random']['median_of_medians']:.3f}; stratified: "
+      f"{report['stratified']['se_ratio_median']:.3f}; certificate efficiency {cert['efficiency']:.3f}")  # fmt: skip
+for t in result.tests[1.0][:8]:
+    print("  ", t.test_type, t.parameters())
+
+# %% [markdown]
+# ## Standard errors against the number of tests
+#
+# Along the greedy order: the median and p90 of the ratio to the full programme's standard errors.
+
+# %%
+fig = plan_report.se_ratio_figure(result)
+fig
+
+# %% [markdown]
+# ## Verification by fits
+#
+# One hidden truth per seed; the full programme, the plan and a stratified programme simulated at the
+# same noise and fitted. `rudderjax plan verify --seeds 20` runs this as tasks on Dask distributed.
+
+# %%
+with tempfile.TemporaryDirectory() as tmp:
+    plan_file = Path(tmp) / "plan.csv"
+    rj.planning.write_plan(plan_file, result.tests)
+    schedule = "graduated" if SMALL else "growth"
+    tasks = verify.verification_tasks(ship="kcs", plan=str(plan_file), ukc=1.0, seeds=1 if SMALL else 3,
+                                      randoms=0 if SMALL else 2, pool=pool, schedule=schedule)  # fmt: skip
+    runs = []
+    for spec in tasks:
+        runs.append({**verify.run_task(spec), **spec})
+        print(f"seed {spec['seed']} {spec['programme']}: {runs[-1]['tests']} tests, fit {runs[-1]['fit_seconds']:.0f} s")
+info = result.information[1.0]
+targets = [n for n, ok in zip(info.names, rj.planning.reference_identifiable(info)) if ok]
+summary = verify.summarise(runs, targets)
+for name, p in summary["programmes"].items():
+    print(f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
+          f"{p['error_ratio_p90']:.3f}, coverage {100 * p['coverage_2se']:.0f} %, held-out rms ratio "
+          f"{np.round(p['heldout_ratio'], 3)}")  # fmt: skip
