@@ -156,7 +156,7 @@ def _value(info, crit, counts):
     return crit.value(np.linalg.inv(F), F)
 
 
-@pytest.mark.parametrize("kind", ["A-rel", "D", "Ds"])
+@pytest.mark.parametrize("kind", ["A-rel", "V", "D", "Ds"])
 def test_block_update_gains_equal_the_criterion_recomputed(kind):
     info = _random_info()
     crit = criterion(info, kind, targets=["lateral.K_m"])
@@ -187,7 +187,7 @@ def test_lazy_greedy_is_the_plain_greedy_for_d():
     assert d.path_tests == order
 
 
-@pytest.mark.parametrize("kind", ["A-rel", "D"])
+@pytest.mark.parametrize("kind", ["A-rel", "V", "D"])
 def test_exchange_never_worsens_and_the_relaxed_bound_holds(kind):
     info = _random_info(seed=5)
     greedy = select_tests(info, 6, kind=kind, exchange=False, reference=info)
@@ -240,3 +240,15 @@ def test_a_plan_of_the_small_pool_beats_random_programmes(kcs, small_info):
     full = evaluate_design(small_info, np.ones(len(small_info.tests)))
     assert full["se_ratio_median"] == pytest.approx(1.0) and full["identifiable"] == full["reference_identifiable"]
     assert dataclasses.is_dataclass(d)
+
+
+def test_a_measured_campaigns_runs_are_candidates_with_their_own_samples(kcs, small_info):
+    """The information of a campaign's tests equals that of the programme it was run from (same samples)."""
+    campaign = generate_campaign(kcs, ukc=(1.0,), size="small", noise=0.02, seed=2)
+    info = candidate_information(kcs, campaign, noise=small_info.noise)
+    assert [t.test_id for t in info.tests] == list(dict.fromkeys(campaign.test_id.tolist()))
+    assert [t.test_type for t in info.tests] == [t.test_type for t in small_info.tests]
+    for a, b in zip(info.factor, small_info.factor):
+        np.testing.assert_allclose(a.T @ a, b.T @ b, rtol=1e-9, atol=1e-9 * np.abs(b.T @ b).max())
+    d = select_tests(info, 5, kind="V", reference=info, max_passes=1)
+    assert d.counts.sum() == 5

@@ -222,8 +222,9 @@ def _plan_options(sub, fmt) -> None:
     pl.add_argument("--prior", default=None, help="coefficient file (JSON) the information is computed at (default: the ship's)")
     pl.add_argument("--budget", type=number(low=0, low_open=True), default=None,
                     help="tests per ukc (the total cost with --cost); required to plan")  # fmt: skip
-    pl.add_argument("--criterion", default="A-rel", choices=["A-rel", "D", "Ds"],
-                    help="A-rel: mean relative variance of the identifiable values; D: log det; Ds: on --targets")  # fmt: skip
+    pl.add_argument("--criterion", default="A-rel", choices=["A-rel", "V", "D", "Ds"],
+                    help="A-rel: mean relative variance of the identifiable values; V: mean prediction variance over the "
+                    "pool; D: log det; Ds: log det on --targets")  # fmt: skip
     pl.add_argument("--targets", nargs="+", default=[], metavar="COEFFICIENT", help="coefficients of Ds (lateral.K_m, *.zeta)")
     pl.add_argument("--pool", default="paper", choices=["paper", "dense", "small"], help="candidates: 418, ~2000 or 30 tests")
     pl.add_argument("--reference", default="paper", choices=["paper", "pool"], help="the full programme compared with")

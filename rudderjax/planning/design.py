@@ -5,6 +5,9 @@ Criteria (all minimised; C = F^-1 the predicted covariance of a design with info
 * ``"A-rel"`` (default): the mean over the *target* values of (SE_i / max(|theta_i|, 0.05))^2, the
   relative variance in the calibration's own identifiability measure (a value is identifiable when that
   ratio is below 5 %), the targets the values identifiable with the reference programme (the paper's);
+* ``"V"``: the mean predicted variance of the forces over every candidate's samples, in units of the
+  noise (V- or I-optimality: tr(M C) with M the information of the whole pool per sample): the
+  criterion for a plan that must *predict* the tests it leaves out;
 * ``"D"``: -log det F (every parameter; a change of units does not change the choice);
 * ``"Ds"``: log det C[T, T] for chosen coefficients T (glob patterns, e.g. ``"lateral.K_m"``): the
   other values are nuisance parameters.
@@ -20,7 +23,7 @@ noise, its information added twice). ``robust``: the criterion averaged over sev
 Certificate (:func:`relaxed`): the continuous relaxation (weights 0 <= w_t <= 1, or w_t >= 0 with
 repeats, sum c_t w_t <= budget) is convex in w; Frank-Wolfe from the plan gives a lower bound on its
 optimum from the duality gap, which is also a lower bound on every plan of that budget. The plan's
-efficiency is phi_bound / phi_plan for A-rel and exp(-(phi_plan - phi_bound) / q) for D and Ds (q the
+efficiency is phi_bound / phi_plan for A-rel and V, and exp(-(phi_plan - phi_bound) / q) for D and Ds (q the
 number of values the criterion counts): 1 would be optimal, 0.95 is within 5 % of any plan.
 """
 
@@ -36,7 +39,7 @@ from .information import Information
 __all__ = ["CRITERIA", "Criterion", "criterion", "Design", "select_tests", "evaluate_design", "relaxed", "random_design",
            "stratified_design"]  # fmt: skip
 
-CRITERIA = ("A-rel", "D", "Ds")
+CRITERIA = ("A-rel", "V", "D", "Ds")
 IDENTIFIABLE = 0.05
 """A value is identifiable when its standard error is below this fraction of max(|value|, 0.05)."""
 _FLOOR = 0.05
@@ -50,15 +53,20 @@ class Criterion:
     kind: str
     weights: np.ndarray
     targets: np.ndarray
+    matrix: np.ndarray | None = None
 
     @property
     def q(self) -> int:
         """The number of values the criterion counts."""
-        return int(np.count_nonzero(self.weights)) if self.kind == "A-rel" else int(self.targets.size)
+        if self.kind in ("A-rel", "V"):
+            return int(np.count_nonzero(self.weights))
+        return int(self.targets.size)
 
     def value(self, C: np.ndarray, F: np.ndarray | None = None) -> float:
         if self.kind == "A-rel":
             return float(np.sum(self.weights * np.diag(C)))
+        if self.kind == "V":
+            return float(np.sum(self.matrix * C))
         if self.kind == "D":
             sign, logdet = np.linalg.slogdet(np.linalg.inv(C) if F is None else F)
             return -float(logdet)
@@ -93,6 +101,9 @@ def criterion(info: Information, kind: str = "A-rel", *, targets=None, reference
     if kind == "A-rel":
         w = np.where(ident, 1.0 / np.maximum(np.abs(info.theta), _FLOOR) ** 2, 0.0)
         return Criterion(kind, w / max(int(ident.sum()), 1), np.flatnonzero(ident))
+    if kind == "V":
+        M = info.total(np.ones(len(info.tests))) - info.prior
+        return Criterion(kind, np.diag(M) > 0, np.arange(info.p), matrix=M / max(int(np.sum(info.samples)), 1))
     if kind == "D":
         return Criterion(kind, np.zeros(info.p), np.arange(info.p))
     if not targets:
@@ -136,7 +147,7 @@ def _gains(groups: _Groups, C: np.ndarray, crit: Criterion, n: int) -> np.ndarra
     """Per candidate, the criterion's decrease if it were added to the design of covariance C (exact).
 
     With K = I + R C_SS R^T (R the test's factor, S its support): D gains log det K; A-rel gains
-    tr(K^-1 R G_SS R^T), G = C W C; Ds gains log det K - log det(K - R H_SS R^T), H = C_:T C_TT^-1 C_T:
+    tr(K^-1 R G_SS R^T), G = C W C (V: G = C M C); Ds gains log det K - log det(K - R H_SS R^T), H = C_:T C_TT^-1 C_T:
     (the matrix determinant lemma), so every gain needs only the b x b blocks of the support."""
     out = np.empty(n)
     Ce = _extended(C)
@@ -149,7 +160,7 @@ def _gains(groups: _Groups, C: np.ndarray, crit: Criterion, n: int) -> np.ndarra
             out[members] = np.linalg.slogdet(K)[1]
             continue
         Z = R @ Ge[S[:, :, None], S[:, None, :]] @ Rt
-        if crit.kind == "A-rel":
+        if crit.kind in ("A-rel", "V"):
             out[members] = np.trace(np.linalg.solve(K, Z), axis1=1, axis2=2)
         else:
             out[members] = np.linalg.slogdet(K)[1] - np.linalg.slogdet(K - Z)[1]
@@ -160,6 +171,8 @@ def _second(C, crit: Criterion):
     """G = C W C (A-rel) or H = C_:T C_TT^-1 C_T: (Ds) of :func:`_gains`; None for D."""
     if crit.kind == "A-rel":
         return (C * crit.weights[None, :]) @ C
+    if crit.kind == "V":
+        return C @ crit.matrix @ C
     if crit.kind == "Ds":
         T = crit.targets
         return C[:, T] @ np.linalg.solve(C[np.ix_(T, T)], C[T, :])
@@ -173,7 +186,7 @@ def _gain_one(info: Information, C, G, crit: Criterion, t: int) -> float:
     if crit.kind == "D":
         return float(np.linalg.slogdet(K)[1])
     Z = R @ G[np.ix_(s, s)] @ R.T
-    if crit.kind == "A-rel":
+    if crit.kind in ("A-rel", "V"):
         return float(np.trace(np.linalg.solve(K, Z)))
     return float(np.linalg.slogdet(K)[1] - np.linalg.slogdet(K - Z)[1])
 
@@ -347,8 +360,8 @@ def relaxed(
 
     def grad(w):
         C = np.linalg.inv(info.total(w))
-        if crit.kind == "A-rel":
-            B = (C * crit.weights[None, :]) @ C
+        if crit.kind in ("A-rel", "V"):
+            B = _second(C, crit)
         elif crit.kind == "D":
             B = C
         else:
@@ -402,7 +415,7 @@ def relaxed(
         if new < value:
             w, value = w + gamma * (s - w), new
     q = max(crit.q, 1)
-    efficiency = bound / value0 if crit.kind == "A-rel" else float(np.exp(-(value0 - bound) / q))
+    efficiency = bound / value0 if crit.kind in ("A-rel", "V") else float(np.exp(-(value0 - bound) / q))
     return {"plan": value0, "relaxed": value, "bound": float(bound), "efficiency": float(min(efficiency, 1.0)),
             "criterion": crit.kind, "counted_values": crit.q}  # fmt: skip
 

@@ -44,7 +44,16 @@ from ..ship import Ship
 from ..synthetic import captive_programme
 from ..tables import Table
 
-__all__ = ["Information", "candidate_information", "default_noise", "prior_draws", "RIDGE", "NOISE_FRACTION"]
+__all__ = [
+    "CampaignRun",
+    "campaign_runs",
+    "Information",
+    "candidate_information",
+    "default_noise",
+    "prior_draws",
+    "RIDGE",
+    "NOISE_FRACTION",
+]
 
 RIDGE = 1e-9
 NOISE_FRACTION = 0.02
@@ -118,8 +127,29 @@ def _prior_set(ship: Ship, prior, ukc: float, knot_step_deg: float) -> Coefficie
     return refine_tables(c, knot_step_deg)
 
 
-def _points(ship: Ship, tests) -> tuple:
+@dataclasses.dataclass(frozen=True)
+class CampaignRun:
+    """A test of a measured campaign as a candidate: its id and type (its samples are the campaign's)."""
+
+    test_id: str
+    test_type: str
+
+
+def campaign_runs(campaign) -> list:
+    """The tests of a campaign as candidates (:class:`CampaignRun`, in the order of their first sample)."""
+    ids, first = np.unique(campaign.test_id, return_index=True)
+    order = np.argsort(first)
+    return [CampaignRun(str(ids[k]), str(campaign.test_type[first[k]])) for k in order]
+
+
+def _points(ship: Ship, tests, campaign=None) -> tuple:
     """(pts 5 x N with delta in rad, the test of every sample, samples per test)."""
+    if campaign is not None:  # the campaign's own samples, test by test
+        parts = [np.flatnonzero(campaign.test_id == t.test_id) for t in tests]
+        idx = np.concatenate(parts)
+        pts = np.stack([campaign.u[idx], campaign.v[idx], campaign.r[idx], campaign.n[idx], np.deg2rad(campaign.delta[idx])])
+        owner = np.concatenate([np.full(p.size, j) for j, p in enumerate(parts)])
+        return pts, owner, np.asarray([p.size for p in parts])
     matrix = captive_programme(ship, tests=tests)
     keys = ("u", "v", "r", "n", "delta")
     flat = {k: np.concatenate([m[k] for m in matrix]) for k in keys}
@@ -169,19 +199,29 @@ def candidate_information(
     """The information blocks of ``tests`` (default: the paper programme) at the prior set (module docstring).
 
     Args:
-        ship: the ship; tests: a list of :class:`rudderjax.programme.CaptiveTest` or a programme name.
+        ship: the ship; tests: a list of :class:`rudderjax.programme.CaptiveTest`, a programme name, or a
+            measured :class:`rudderjax.Campaign` (its tests at ``ukc`` as candidates, :class:`CampaignRun`,
+            with the samples it has: which of its runs would have been worth running).
         prior: a coefficient set or per-ukc collection (default: the ship's set); ukc: which of its sets.
         noise: sigma of F_X, F_Y [N] and F_Q [N m] (three numbers; default :func:`default_noise`).
         torque_model, knot_step_deg, smoothness: as the calibration's (:func:`rudderjax.fit_ukc`).
     """
     from ..calibration.problem import Problem
     from ..calibration.schedule import torque_tables_used
+    from ..campaign import Campaign
 
-    tests = programme("paper" if tests is None else tests) if tests is None or isinstance(tests, str) else list(tests)
+    campaign = None
+    if isinstance(tests, Campaign):  # a measured campaign: its tests at ukc are the candidates
+        campaign = tests.select(np.isclose(tests.ukc, ukc))
+        if not len(campaign):
+            raise ValueError(f"the campaign has no samples at ukc = {ukc}")
+        tests = campaign_runs(campaign)
+    else:
+        tests = programme("paper" if tests is None else tests) if tests is None or isinstance(tests, str) else list(tests)
+        if not all(isinstance(t, CaptiveTest) for t in tests):
+            raise TypeError("tests must be rudderjax.programme.CaptiveTest instances, a programme name or a Campaign")
     if not tests:
         raise ValueError("no candidate tests")
-    if not all(isinstance(t, CaptiveTest) for t in tests):
-        raise TypeError("tests must be rudderjax.programme.CaptiveTest instances or a programme name")
     noise = default_noise(ship, prior, ukc=ukc, torque_model=torque_model)[:3] if noise is None else np.asarray(noise, float)
     if noise.shape != (3,) or not np.all(np.isfinite(noise) & (noise > 0)):
         raise ValueError(f"noise must be three finite numbers > 0 (F_X, F_Y [N], F_Q [N m]), got {noise!r}")
@@ -193,7 +233,7 @@ def candidate_information(
     theta_all = np.asarray(parameters(layout)[0])
     z = problem.inverse(theta_all)
 
-    pts, owner, samples = _points(ship, tests)
+    pts, owner, samples = _points(ship, tests, campaign)
     N = pts.shape[1]
     ref_pts, _, _ = _points(ship, programme("paper"))
     sd = np.std(_forces(ship, layout, ref_pts, torque_model)[:3], axis=1)
