@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import InputError, parse_number, read_csv_rows, resolve_path
+from .io import InputError, finite_cell, read_csv_rows, resolve_path
 
 __all__ = ["Campaign", "CampaignWarning", "load_campaign", "write_campaign", "concatenate", "REQUIRED", "FORCES"]
 
@@ -207,16 +207,7 @@ def load_campaign(path) -> Campaign:
             if cell == "" and (k in FORCES or k == "T_P"):
                 arr[i] = np.nan  # not measured
                 continue
-            try:
-                value = parse_number(cell)
-            except ValueError:
-                raise InputError(f"{path}, line {line}, column {k!r}: not a number: {cell!r}") from None
-            if not math.isfinite(value):
-                raise InputError(
-                    f"{path}, line {line}, column {k!r}: {cell!r} is not a finite number "
-                    "(leave a force cell empty where it was not measured)"
-                )
-            arr[i] = value
+            arr[i] = finite_cell(path, line, k, cell, hint=" (leave a force cell empty where it was not measured)")
         for k in extra_names:
             extra[k].append(row[col[k]])
     ukc = numeric["ukc"]

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["InputError", "read_text", "read_csv_rows", "parse_number", "read_numeric_csv", "resolve_path", "BUILTIN_PREFIX"]
+__all__ = ["InputError", "read_text", "read_csv_rows", "parse_number", "finite_cell", "read_numeric_csv", "resolve_path",
+           "BUILTIN_PREFIX"]  # fmt: skip
 
 BUILTIN_PREFIX = "builtin:"
 
@@ -83,6 +84,18 @@ def parse_number(cell: str) -> float:
     if _NUMBER.match(s) or _NON_FINITE.match(s):
         return float(s)
     raise ValueError(f"not a number: {cell!r}")
+
+
+def finite_cell(path, line: int, column: str, cell: str, *, hint: str = "") -> float:
+    """The finite number in a cell of a table file; an :class:`InputError` naming the file, line and
+    column for text or a non-finite number (``hint``: what to do instead, appended to that message)."""
+    try:
+        value = parse_number(cell)
+    except ValueError:
+        raise InputError(f"{path}, line {line}, column {column!r}: not a number: {cell!r}") from None
+    if not math.isfinite(value):
+        raise InputError(f"{path}, line {line}, column {column!r}: {cell!r} is not a finite number{hint}")
+    return value
 
 
 def _delimiter(header_line: str) -> str:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import InputError, parse_number, read_csv_rows
+from ..io import InputError, finite_cell, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
 from .design import evaluate_design, random_design, relaxed, select_tests, stratified_design
 from .information import candidate_information, prior_draws
@@ -232,13 +232,7 @@ def read_plan(path) -> dict:
             cell = row[col[name]].strip()
             if cell == "" and name != "ukc":
                 continue
-            try:
-                x = parse_number(cell)
-            except ValueError:
-                raise InputError(f"{path}, line {line}, column {name!r}: not a number: {cell!r}") from None
-            if not math.isfinite(x):
-                raise InputError(f"{path}, line {line}, column {name!r}: {cell!r} is not a finite number")
-            values[name] = x
+            values[name] = finite_cell(path, line, name, cell)
         u = values.pop("ukc")
         if not 0 < u <= 10:
             raise InputError(f"{path}, line {line}, column 'ukc': {u:g} is outside (0, 10]")
