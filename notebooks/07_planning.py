@@ -47,8 +47,8 @@ pool, budget = ("small", 10) if SMALL else ("paper", 139)
 # %% [markdown]
 # ## The plan
 #
-# Greedy selection by the relative A criterion (the mean relative variance of the values the full
-# programme identifies) with exact block updates, then exchange passes; the noise is 2 % of each
+# Greedy selection by the V criterion (the mean predicted variance of the forces over every candidate
+# test, the default) with exact block updates, then exchange passes; the noise is 2 % of each
 # component's rms over the paper programme, in newtons, the same for every programme compared.
 
 # %%

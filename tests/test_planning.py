@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,7 +9,7 @@ import pytest
 
 from rudderjax.io import InputError
 from rudderjax.planning import Information, candidate_information, relaxed, select_tests
-from rudderjax.planning.design import _gain_one, _gains, _Groups, _second, criterion, stratified_design
+from rudderjax.planning.design import _gain_one, _gains, _Groups, _second, criterion, evaluate_design, stratified_design
 from rudderjax.planning.plan import read_plan, write_plan
 from rudderjax.programme import CaptiveTest, programme, run_samples
 from rudderjax.synthetic import generate_campaign
@@ -228,18 +226,22 @@ def test_stratified_fills_the_budget_in_the_papers_proportions():
 
 
 def test_a_plan_of_the_small_pool_beats_random_programmes(kcs, small_info):
-    """On the real model's information: the plan's median SE ratio is below every random programme's."""
-    from rudderjax.planning.design import evaluate_design, random_design
+    """On the real model's information, each criterion's plan beats every random programme on what it
+    optimises: A-rel on the median SE ratio, V on the mean prediction variance."""
+    from rudderjax.planning.design import random_design
 
-    d = select_tests(small_info, 10, reference=small_info, max_passes=1)
-    plan = evaluate_design(small_info, d.counts)
     rng = np.random.default_rng(1)
-    randoms = [evaluate_design(small_info, random_design(len(small_info.tests), 10, rng))["se_ratio_median"] for _ in range(10)]
+    draws = [random_design(len(small_info.tests), 10, rng) for _ in range(10)]
+    d = select_tests(small_info, 10, kind="A-rel", reference=small_info, max_passes=1)
+    plan = evaluate_design(small_info, d.counts)
+    randoms = [evaluate_design(small_info, counts)["se_ratio_median"] for counts in draws]
     assert plan["se_ratio_median"] < min(randoms)
     assert plan["se_ratio_median"] >= 1.0 - 1e-9  # a subset never beats the whole programme on its median
+    crit = criterion(small_info, "V")
+    v = select_tests(small_info, 10, kind="V", reference=small_info, max_passes=1)
+    assert _value(small_info, crit, v.counts) < min(_value(small_info, crit, counts) for counts in draws)
     full = evaluate_design(small_info, np.ones(len(small_info.tests)))
     assert full["se_ratio_median"] == pytest.approx(1.0) and full["identifiable"] == full["reference_identifiable"]
-    assert dataclasses.is_dataclass(d)
 
 
 def test_a_measured_campaigns_runs_are_candidates_with_their_own_samples(kcs, small_info):

@@ -222,7 +222,7 @@ def _plan_options(sub, fmt) -> None:
     pl.add_argument("--prior", default=None, help="coefficient file (JSON) the information is computed at (default: the ship's)")
     pl.add_argument("--budget", type=number(low=0, low_open=True), default=None,
                     help="tests per ukc (the total cost with --cost); required to plan")  # fmt: skip
-    pl.add_argument("--criterion", default="A-rel", choices=["A-rel", "V", "D", "Ds"],
+    pl.add_argument("--criterion", default="V", choices=["V", "A-rel", "D", "Ds"],
                     help="A-rel: mean relative variance of the identifiable values; V: mean prediction variance over the "
                     "pool; D: log det; Ds: log det on --targets")  # fmt: skip
     pl.add_argument("--targets", nargs="+", default=[], metavar="COEFFICIENT", help="coefficients of Ds (lateral.K_m, *.zeta)")

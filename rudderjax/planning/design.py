@@ -2,10 +2,10 @@
 
 Criteria (all minimised; C = F^-1 the predicted covariance of a design with information F):
 
-* ``"A-rel"`` (default): the mean over the *target* values of (SE_i / max(|theta_i|, 0.05))^2, the
+* ``"A-rel"``: the mean over the *target* values of (SE_i / max(|theta_i|, 0.05))^2, the
   relative variance in the calibration's own identifiability measure (a value is identifiable when that
   ratio is below 5 %), the targets the values identifiable with the reference programme (the paper's);
-* ``"V"``: the mean predicted variance of the forces over every candidate's samples, in units of the
+* ``"V"`` (default): the mean predicted variance of the forces over every candidate's samples, in units of the
   noise (V- or I-optimality: tr(M C) with M the information of the whole pool per sample): the
   criterion for a plan that must *predict* the tests it leaves out;
 * ``"D"``: -log det F (every parameter; a change of units does not change the choice);
@@ -93,7 +93,7 @@ def _reached(info: Information, counts) -> np.ndarray:
     return out
 
 
-def criterion(info: Information, kind: str = "A-rel", *, targets=None, reference: Information | None = None) -> Criterion:
+def criterion(info: Information, kind: str = "V", *, targets=None, reference: Information | None = None) -> Criterion:
     """The criterion ``kind`` on ``info`` (module docstring); ``targets``: glob patterns of the Ds coefficients."""
     if kind not in CRITERIA:
         raise ValueError(f"criterion must be one of {list(CRITERIA)}, got {kind!r}")
@@ -217,7 +217,7 @@ def select_tests(
     infos,
     budget: float,
     *,
-    kind: str = "A-rel",
+    kind: str = "V",
     targets=None,
     repeats: bool = False,
     costs=None,
@@ -339,7 +339,7 @@ def relaxed(
     budget: float,
     counts,
     *,
-    kind: str = "A-rel",
+    kind: str = "V",
     targets=None,
     repeats: bool = False,
     costs=None,

@@ -47,7 +47,7 @@ def plan_tests(
     *,
     prior=None,
     ukc=(1.0,),
-    criterion: str = "A-rel",
+    criterion: str = "V",
     targets=None,
     pool: str = "paper",
     reference: str = "paper",
@@ -68,7 +68,8 @@ def plan_tests(
     Args:
         ship: the ship; prior: a coefficient set or per-ukc collection (default: the ship's set).
         budget: the cost allowed per ukc (the number of tests with unit costs).
-        criterion, targets: "A-rel", "D" or "Ds" (with the coefficients of interest as glob patterns).
+        criterion, targets: "V" (default), "A-rel", "D" or "Ds" (with the coefficients of interest as glob
+            patterns); :mod:`rudderjax.planning.design`.
         pool: the candidates, a programme of :func:`rudderjax.programme.programme`: "paper" (418 tests),
             "dense" (about 2,000) or "small" (30).
         reference: the full programme the plan is compared with and whose identifiable values A-rel
