@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -254,3 +256,17 @@ def test_a_measured_campaigns_runs_are_candidates_with_their_own_samples(kcs, sm
         np.testing.assert_allclose(a.T @ a, b.T @ b, rtol=1e-9, atol=1e-9 * np.abs(b.T @ b).max())
     d = select_tests(info, 5, kind="V", reference=info, max_passes=1)
     assert d.counts.sum() == 5
+
+
+def test_the_robust_criterion_averages_over_prior_sets():
+    """Averaging over copies of one prior is that prior's plan; over two priors, a plan of the mean criterion."""
+    info = _random_info(seed=11)
+    single = select_tests(info, 5, kind="D", reference=info, exchange=False)
+    double = select_tests([info, info], 5, kind="D", reference=info, exchange=False)
+    assert double.path_tests == single.path_tests
+    other = dataclasses.replace(info, factor=[2.0 * f if k % 2 else f for k, f in enumerate(info.factor)])
+    both = select_tests([info, other], 5, kind="D", reference=info)
+    crit = criterion(info, "D")
+    mean = lambda c: 0.5 * (_value(info, crit, c) + _value(other, crit, c))  # noqa: E731
+    assert np.isclose(both.value, mean(both.counts))
+    assert mean(both.counts) <= mean(single.counts) + 1e-12  # the robust plan is no worse on the mean criterion
