@@ -77,16 +77,17 @@ fig
 # %% [markdown]
 # ## Verification by fits
 #
-# One hidden truth per seed; the full programme, the plan and a stratified programme simulated at the
-# same noise and fitted. `rudderjax plan verify --seeds 20` runs this as tasks on Dask distributed.
+# One hidden truth per seed; the full programme, the plan, random and stratified programmes simulated
+# at the same noise and fitted (at the small size only the full programme and the plan).
+# `rudderjax plan verify --seeds 20` runs this as tasks on Dask distributed.
 
 # %%
 with tempfile.TemporaryDirectory() as tmp:
     plan_file = Path(tmp) / "plan.csv"
     rj.planning.write_plan(plan_file, result.tests)
     schedule = "graduated" if SMALL else "growth"
-    tasks = verify.verification_tasks(ship="kcs", plan=str(plan_file), ukc=1.0, seeds=1 if SMALL else 3,
-                                      randoms=0 if SMALL else 2, pool=pool, schedule=schedule)  # fmt: skip
+    tasks = verify.verification_tasks(ship="kcs", plan=str(plan_file), ukc=1.0, seeds=1 if SMALL else 3, pool=pool,
+                                      randoms=0 if SMALL else 2, schedule=schedule, stratified=not SMALL)  # fmt: skip
     runs = []
     for spec in tasks:
         runs.append({**verify.run_task(spec), **spec})

@@ -35,14 +35,15 @@ PERTURBATION = 0.15
 
 def verification_tasks(*, ship: str, plan: str, ukc: float, seeds: int, randoms: int, pool: str = "paper",
                        prior: str | None = None, effects=DEFAULT_EFFECTS, perturbation: float = PERTURBATION,
-                       noise=None, schedule: str = "growth") -> list:  # fmt: skip
+                       noise=None, schedule: str = "growth", stratified: bool = True) -> list:  # fmt: skip
     """The task specs (JSON-able): one fit per seed and programme; ``pool`` is the full programme the plan
     is compared with and the source of the random and stratified programmes; ``schedule`` the fit's
-    (the calibration's default, growth; a notebook's short run may take "graduated")."""
+    (the calibration's default, growth; a notebook's short run may take "graduated"); ``stratified``:
+    include the stratified programme."""
     common = dict(ship=ship, plan=str(plan), ukc=float(ukc), pool=pool, prior=prior, effects=list(effects),
                   perturbation=float(perturbation), noise=None if noise is None else [float(x) for x in noise],
                   schedule=schedule)  # fmt: skip
-    names = ["full", "plan", "stratified", *(f"random-{k}" for k in range(randoms))]
+    names = ["full", "plan", *(["stratified"] if stratified else []), *(f"random-{k}" for k in range(randoms))]
     return [{**common, "seed": s, "programme": p} for s in range(seeds) for p in names]
 
 
