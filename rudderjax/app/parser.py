@@ -213,7 +213,8 @@ def _plan_options(sub, fmt) -> None:
     pl = sub.add_parser(
         "plan", formatter_class=fmt, help="plan a captive-test programme by the model's Fisher information",
         description="Choose --budget tests per ukc from a pool of candidate tests (the paper's test families) that "
-        "minimise the predicted standard errors of the calibration's coefficients at a prior set; writes plan.csv, "
+        "minimise the model's predicted uncertainty at a prior set (--criterion; default V, the mean predicted force "
+        "variance over the pool); writes plan.csv, "
         "report.json, report.md and se_ratio.png into --out. 'rudderjax plan verify' checks a plan by simulated "
         "campaigns and fits (docs/guides/planning.md).",
     )  # fmt: skip
