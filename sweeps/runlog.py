@@ -1,5 +1,4 @@
 """The sweeps' name for the package's study runner (:mod:`rudderjax.runlog`), which moved into the package
 so that ``rudderjax plan verify`` can use it; the sweep scripts import it from here as before."""
 
-from rudderjax.runlog import *  # noqa: F403
-from rudderjax.runlog import RunLog, StudyError, add_study_arguments, cores, run_study  # noqa: F401  (the names used)
+from rudderjax.runlog import RunLog, StudyError, add_study_arguments, cores, run_study  # noqa: F401

@@ -222,10 +222,14 @@ def candidate_information(
             raise TypeError("tests must be rudderjax.programme.CaptiveTest instances, a programme name or a Campaign")
     if not tests:
         raise ValueError("no candidate tests")
-    noise = default_noise(ship, prior, ukc=ukc, torque_model=torque_model)[:3] if noise is None else np.asarray(noise, float)
-    if noise.shape != (3,) or not np.all(np.isfinite(noise) & (noise > 0)):
-        raise ValueError(f"noise must be three finite numbers > 0 (F_X, F_Y [N], F_Q [N m]), got {noise!r}")
+    if noise is not None:
+        noise = np.asarray(noise, float)
+        if noise.shape != (3,) or not np.all(np.isfinite(noise) & (noise > 0)):
+            raise ValueError(f"noise must be three finite numbers > 0 (F_X, F_Y [N], F_Q [N m]), got {noise!r}")
     layout = _prior_set(ship, prior, ukc, knot_step_deg)
+    # the paper programme's forces at the prior, once: the default noise and the fit's residual scales
+    ref_F = _forces(ship, layout, _points(ship, programme("paper"))[0], torque_model)[:3]
+    noise = NOISE_FRACTION * np.sqrt(np.mean(ref_F**2, axis=1)) if noise is None else noise
     problem = Problem(ship, layout, torque_model=torque_model, smoothness=smoothness)
     index = problem.index
     unused = index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
@@ -235,8 +239,7 @@ def candidate_information(
 
     pts, owner, samples = _points(ship, tests, campaign)
     N = pts.shape[1]
-    ref_pts, _, _ = _points(ship, programme("paper"))
-    sd = np.std(_forces(ship, layout, ref_pts, torque_model)[:3], axis=1)
+    sd = np.std(ref_F, axis=1)
     s_n = float(np.sqrt(np.mean((noise / np.where(sd > 0, sd, 1.0)) ** 2)))
 
     problem.set_pattern(pts, free)

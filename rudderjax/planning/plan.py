@@ -23,7 +23,7 @@ import numpy as np
 
 from ..io import InputError, finite_cell, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
-from .design import evaluate_design, random_design, relaxed, select_tests, stratified_design
+from .design import _identifiable, evaluate_design, random_design, relaxed, select_tests, stratified_design
 from .information import candidate_information, prior_draws
 
 __all__ = ["PlanResult", "plan_tests", "write_plan", "read_plan", "PLAN_COLUMNS"]
@@ -144,10 +144,7 @@ def _compare(info, ref, d, budget, cost, random_programmes, seed) -> dict:
     ]
     strat = evaluate_design(info, stratified_design(info.tests, budget, cost), ref, ref_C)
     ref_se = np.sqrt(np.diag(ref_C))
-    ident = evaluate_design(ref, np.ones(len(ref.tests)), ref, ref_C)
     random_se = np.median([r["stderr"] for r in randoms], axis=0) if randoms else np.full(info.p, np.nan)
-    from .design import _identifiable
-
     ref_ident = _identifiable(ref, ref_C)
     path = []
     for k, var in enumerate(d.path_variance, start=1):  # the SE ratio against the number of tests, along the greedy
@@ -162,7 +159,7 @@ def _compare(info, ref, d, budget, cost, random_programmes, seed) -> dict:
         "cost": float(cost @ d.counts),
         "repeated_runs": int(np.sum(np.maximum(d.counts - 1, 0))),
         "per_test_type": per_type,
-        "full_programme": {"tests": len(ref.tests), "identifiable": ident["identifiable"]},
+        "full_programme": {"tests": len(ref.tests), "identifiable": int(ref_ident.sum())},
         "plan": _summary(plan),
         "random": {
             "programmes": random_programmes,
