@@ -109,17 +109,6 @@ class Information:
             F[np.ix_(s, s)] += counts[t] * (self.factor[t].T @ self.factor[t])
         return F
 
-    def subset(self, keep) -> Information:
-        """The same information for the candidates ``keep`` (indices)."""
-        keep = list(keep)
-        return dataclasses.replace(
-            self,
-            tests=[self.tests[k] for k in keep],
-            samples=self.samples[keep],
-            support=[self.support[k] for k in keep],
-            factor=[self.factor[k] for k in keep],
-        )
-
 
 def _prior_set(ship: Ship, prior, ukc: float, knot_step_deg: float) -> Coefficients:
     c = ship.coefficients if prior is None else prior
