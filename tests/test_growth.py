@@ -161,15 +161,19 @@ def test_the_grown_model_is_started_until_two_starts_agree(kvlcc2_fit):
 def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp_path):
     """Every further start stopping at a loss of its own: all MAX_STARTS and the RESTARTS from the lowest
     are tried, same_loss is False, the lowest loss is kept and report.md says that the starts did not agree."""
+    import itertools
+
     from rudderjax.app.fit_report import write_fit_report
     from rudderjax.calibration import fit as fit_module
+    from rudderjax.calibration import growth as growth_module
 
-    losses = iter(np.arange(2.0, 100.0))
+    losses = itertools.count(2.0)  # every fit, the growth's too (it then adds nothing), ends higher than the last
 
     def stops_short(problem, z, P, args, **kw):
         return z, float(next(losses)) * 1e3, 1, False
 
     monkeypatch.setattr(fit_module, "levenberg_marquardt", stops_short)
+    monkeypatch.setattr(growth_module, "levenberg_marquardt", stops_short)
     res = rj.fit_ukc(kvlcc2, hmri, ukc=10.0)
     from rudderjax.calibration.starts import RESTARTS
 

@@ -74,6 +74,32 @@ def test_noise_in_newtons_is_the_same_whatever_the_tests(kcs):
         generate_campaign(kcs, ukc=(1.0,), tests=programme("small")[:4], noise_newtons=(0.1, 0.1, 0.1))
 
 
+def test_the_verifications_programmes_share_the_noise_of_their_common_tests(kcs, tmp_path):
+    from rudderjax.planning import verify
+
+    pool = programme("small")
+    extra = CaptiveTest("straight", speed_ratio=0.55, n_ratio=1.0, samples=5)  # not in the pool
+    write_plan(tmp_path / "plan.csv", {1.0: [pool[3], pool[7], pool[3], extra]})  # pool[3] run twice
+    spec = verify.verification_tasks(ship="kcs", plan=tmp_path / "plan.csv", ukc=1.0, seeds=1, randoms=1, pool="small")
+    by = {s["programme"]: s for s in spec}
+    ship, c0, noise = verify._setup(by["full"])
+    truth = verify._truth(by["full"], c0)
+    full, n_full = verify._campaign(by["full"], ship, truth, noise)
+    plan, n_plan = verify._campaign(by["plan"], ship, truth, noise)
+    assert (n_full, n_plan) == (30, 4)
+    for tid in set(plan.test_id.tolist()):
+        if tid.startswith("extra-"):
+            continue
+        np.testing.assert_array_equal(plan.F_Y[plan.test_id == tid], full.F_Y[full.test_id == tid])  # the same run
+    assert len(set(plan.test_id.tolist())) == 4
+    first, second = f"ukc100-{pool[3].test_type}-0003", f"extra-ukc100-{pool[3].test_type}-0000"
+    a, b = full.select(full.test_id == first), plan.select(plan.test_id == second)
+    np.testing.assert_array_equal(b.delta, a.delta)  # the second run of the same test ...
+    assert np.all(b.F_Y != a.F_Y)  # ... with noise of its own
+    rnd, n_rnd = verify._campaign(by["random-0"], ship, truth, noise)
+    assert n_rnd == 4 and np.isin(rnd.test_id, full.test_id).all()
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

@@ -8,6 +8,14 @@ plan's size are simulated at the same noise in newtons (:func:`rudderjax.plannin
 prior unless given), and each is fitted with the calibration's default (:func:`rudderjax.fit_ukc`,
 growth). Each fit is one task of the study runner (:mod:`rudderjax.runlog`: Dask distributed, resumable).
 
+The programmes of one seed share their noise (common random numbers): every programme's campaign is
+the rows of the full programme's campaign for the tests it has in common with it, and only a test
+not in the full programme, or a second run of a test (a plan with repeats), gets noise of its own. This
+is the comparison a tank would make had it run only the plan's tests, and it takes the noise the
+programmes share out of their error ratios: with independent noise the ratio of two rms errors over
+two seeds scatters by a factor of three at its 90th percentile (an F(2, 2) variate's square root)
+even where the programmes are equally good.
+
 Scored over the values the full programme identifies by its information at the prior
 (:func:`rudderjax.planning.design.reference_identifiable`), at the fit's knots
 (``relayout(fit, truth)``):
@@ -23,6 +31,7 @@ Scored over the values the full programme identifies by its information at the p
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -71,23 +80,54 @@ def _truth(spec, c0):
 
 
 def _tests(spec):
+    """(pool indices of the programme's tests, its tests not in the pool): a pool test run twice is listed
+    twice; the full programme is the whole pool (the paper programme unless the plan came from another)."""
     from ..programme import programme
     from .design import random_design, stratified_design
     from .plan import read_plan
 
-    plan = read_plan(spec["plan"])[spec["ukc"]]
-    name = spec["programme"]
-    if name == "full":  # the whole pool: the paper programme unless the plan came from another
-        return programme(spec["pool"])
-    if name == "plan":
-        return plan
     pool = programme(spec["pool"])
+    name = spec["programme"]
+    if name == "full":
+        return list(range(len(pool))), []
+    plan = read_plan(spec["plan"])[spec["ukc"]]
+    if name == "plan":
+        where = {_key(t): i for i, t in enumerate(pool)}
+        inside = [where[_key(t)] for t in plan if _key(t) in where]
+        return inside, [t for t in plan if _key(t) not in where]
     if name == "stratified":
         counts = stratified_design(pool, len(plan))
     else:
         k = int(name.split("-")[1])
         counts = random_design(len(pool), len(plan), np.random.default_rng([spec["seed"], k]))
-    return [pool[t] for t in np.flatnonzero(counts)]
+    return np.repeat(np.arange(len(pool)), counts).tolist(), []
+
+
+def _key(test):
+    """A test's parameters rounded to 9 digits: a plan file's test matched to the pool's."""
+    return tuple(round(x, 9) if isinstance(x, float) else x for x in dataclasses.astuple(test))
+
+
+def _campaign(spec, ship, truth, noise):
+    """The programme's campaign (module docstring: common random numbers) and its number of tests."""
+    from ..campaign import concatenate
+    from ..programme import programme
+    from ..synthetic import generate_campaign
+
+    pool = programme(spec["pool"])
+    inside, outside = _tests(spec)
+    full = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=pool, noise_newtons=noise, seed=spec["seed"])
+    if spec["programme"] == "full":
+        return full, len(pool)
+    index = np.asarray([int(t.rsplit("-", 1)[1]) for t in full.test_id])  # pool index of each sample's test
+    runs = np.bincount(np.asarray(inside, int), minlength=len(pool))
+    parts = [full.select(runs[index] > 0)]
+    extra = [pool[i] for i in np.repeat(np.arange(len(pool)), np.maximum(runs - 1, 0))] + list(outside)
+    if extra:  # runs of their own: fresh noise, ids apart from the full programme's
+        more = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=extra, noise_newtons=noise, seed=1_000_003 + spec["seed"])
+        more = dataclasses.replace(more, test_id=np.asarray([f"extra-{t}" for t in more.test_id]))
+        parts.append(more)
+    return concatenate(parts), len(inside) + len(outside)
 
 
 def run_task(spec: dict) -> dict:
@@ -99,12 +139,11 @@ def run_task(spec: dict) -> dict:
     from ..model import evaluate
     from ..parameters import parameters, relayout
     from ..programme import programme
-    from ..synthetic import captive_programme, generate_campaign
+    from ..synthetic import captive_programme
 
     ship, c0, noise = _setup(spec)
     truth = _truth(spec, c0)
-    tests = _tests(spec)
-    campaign = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=tests, noise_newtons=noise, seed=spec["seed"])
+    campaign, tests = _campaign(spec, ship, truth, noise)
     res = fit_ukc(ship, campaign, ukc=spec["ukc"], schedule=spec.get("schedule", "growth"))
     true_values = np.asarray(parameters(relayout(res.coefficients, truth))[0])
     matrix = captive_programme(ship, tests=programme(spec["pool"]))
@@ -114,7 +153,7 @@ def run_task(spec: dict) -> dict:
     rms = [float(np.sqrt(np.mean((np.asarray(getattr(fitted, k)) - np.asarray(getattr(real, k))) ** 2)) / noise[j])
            for j, k in enumerate(("F_X", "F_Y", "F_Q"))]  # fmt: skip
     return {
-        "tests": len(tests),
+        "tests": tests,
         "names": list(res.names),
         "error": (np.asarray(res.theta) - true_values).tolist(),
         "stderr": [None if not np.isfinite(s) else float(s) for s in res.stderr],
