@@ -14,6 +14,8 @@ import jax
 import numpy as np
 import pytest
 
+from rudderjax.app.compilation_cache import use_cache_folder
+
 jax.config.update("jax_enable_x64", True)
 
 
@@ -24,9 +26,7 @@ def _shared_compilation_cache(tmp_path_factory):
     base = tmp_path_factory.getbasetemp()
     folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "jax-compilation-cache"
     folder.mkdir(exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    use_cache_folder(folder)
     yield
 
 

@@ -84,9 +84,10 @@ def test_the_verifications_programmes_share_the_noise_of_their_common_tests(kcs,
     by = {s["programme"]: s for s in spec}
     ship, c0, noise = verify._setup(by["full"])
     truth = verify._truth(by["full"], c0)
-    full, n_full = verify._campaign(by["full"], ship, truth, noise)
-    plan, n_plan = verify._campaign(by["plan"], ship, truth, noise)
+    full, n_full, _ = verify._campaign(by["full"], ship, truth, noise)
+    plan, n_plan, same = verify._campaign(by["plan"], ship, truth, noise)
     assert (n_full, n_plan) == (30, 4)
+    np.testing.assert_array_equal(same.F_Y, full.F_Y)  # every programme of a seed gets the same full campaign
     for tid in set(plan.test_id.tolist()):
         if tid.startswith("extra-"):
             continue
@@ -96,7 +97,7 @@ def test_the_verifications_programmes_share_the_noise_of_their_common_tests(kcs,
     a, b = full.select(full.test_id == first), plan.select(plan.test_id == second)
     np.testing.assert_array_equal(b.delta, a.delta)  # the second run of the same test ...
     assert np.all(b.F_Y != a.F_Y)  # ... with noise of its own
-    rnd, n_rnd = verify._campaign(by["random-0"], ship, truth, noise)
+    rnd, n_rnd, _ = verify._campaign(by["random-0"], ship, truth, noise)
     assert n_rnd == 4 and np.isin(rnd.test_id, full.test_id).all()
 
 

@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["cache_dir", "enable_compilation_cache"]
+__all__ = ["cache_dir", "enable_compilation_cache", "use_cache_folder"]
 
 _OFF = {"1", "true", "yes", "on"}
 
@@ -49,9 +49,15 @@ def enable_compilation_cache() -> Path | None:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
+    use_cache_folder(path)
+    return path
+
+
+def use_cache_folder(path) -> None:
+    """Point JAX's persistent compilation cache at the folder ``path`` (an existing folder), keeping every
+    compilation however short (the test suite's workers share one this way, tests/conftest.py)."""
     import jax
 
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)  # -1: no size threshold
-    return path

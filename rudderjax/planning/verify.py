@@ -109,16 +109,17 @@ def _key(test):
 
 
 def _campaign(spec, ship, truth, noise):
-    """The programme's campaign (module docstring: common random numbers) and its number of tests."""
+    """(the programme's campaign (module docstring: common random numbers), its number of tests, the full
+    programme's campaign)."""
     from ..campaign import concatenate
     from ..programme import programme
     from ..synthetic import generate_campaign
 
     pool = programme(spec["pool"])
-    inside, outside = _tests(spec)
     full = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=pool, noise_newtons=noise, seed=spec["seed"])
     if spec["programme"] == "full":
-        return full, len(pool)
+        return full, len(pool), full
+    inside, outside = _tests(spec)
     index = np.asarray([int(t.rsplit("-", 1)[1]) for t in full.test_id])  # pool index of each sample's test
     runs = np.bincount(np.asarray(inside, int), minlength=len(pool))
     parts = [full.select(runs[index] > 0)]
@@ -127,7 +128,7 @@ def _campaign(spec, ship, truth, noise):
         more = generate_campaign(ship, truth, ukc=(spec["ukc"],), tests=extra, noise_newtons=noise, seed=1_000_003 + spec["seed"])
         more = dataclasses.replace(more, test_id=np.asarray([f"extra-{t}" for t in more.test_id]))
         parts.append(more)
-    return concatenate(parts), len(inside) + len(outside)
+    return concatenate(parts), len(inside) + len(outside), full
 
 
 def run_task(spec: dict) -> dict:
@@ -138,17 +139,14 @@ def run_task(spec: dict) -> dict:
     from ..calibration import fit_ukc
     from ..model import evaluate
     from ..parameters import parameters, relayout
-    from ..programme import programme
-    from ..synthetic import captive_programme
 
     ship, c0, noise = _setup(spec)
     truth = _truth(spec, c0)
-    campaign, tests = _campaign(spec, ship, truth, noise)
+    campaign, tests, full = _campaign(spec, ship, truth, noise)
     res = fit_ukc(ship, campaign, ukc=spec["ukc"], schedule=spec.get("schedule", "growth"))
     true_values = np.asarray(parameters(relayout(res.coefficients, truth))[0])
-    matrix = captive_programme(ship, tests=programme(spec["pool"]))
-    pts = [jnp.asarray(np.concatenate([m[k] for m in matrix])) for k in ("u", "v", "r", "n")]
-    delta = jnp.deg2rad(jnp.asarray(np.concatenate([m["delta"] for m in matrix])))
+    pts = [jnp.asarray(getattr(full, k)) for k in ("u", "v", "r", "n")]  # the full programme's samples
+    delta = jnp.deg2rad(jnp.asarray(full.delta))
     fitted, real = evaluate(ship, res.coefficients, *pts, delta), evaluate(ship, truth, *pts, delta)
     rms = [float(np.sqrt(np.mean((np.asarray(getattr(fitted, k)) - np.asarray(getattr(real, k))) ** 2)) / noise[j])
            for j, k in enumerate(("F_X", "F_Y", "F_Q"))]  # fmt: skip
