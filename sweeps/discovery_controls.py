@@ -13,7 +13,7 @@ workflow was not tuned to, by seed:
 
 Copy and edit. Install:  pip install -e ".[studies]"   (Dask distributed). Run:
 
-    python sweeps/discovery_controls.py --out DIR [--controls 50] [--workers W | --serial | --scheduler ADDRESS]
+    python sweeps/discovery_controls.py --out DIR [--controls 50] [--first-seed 0] [--workers W | --serial | --scheduler ADDRESS]
 
 Each control is a task on Dask distributed (sweeps/runlog.py): a LocalCluster of W worker processes
 (default: one per CPU core), the existing cluster of a scheduler, or this process alone (--serial).
@@ -76,16 +76,19 @@ def run_one(task: dict) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
-    parser.add_argument("--controls", type=int, default=50, help="how many controls (seeds 0..N-1)")
+    parser.add_argument("--controls", type=int, default=50, help="how many controls (seeds S..S+N-1)")
+    parser.add_argument("--first-seed", type=int, default=0, help="S, the first control's seed (default 0; 0-49 were "
+                        "used in development, 100 on are fresh)")  # fmt: skip
     add_study_arguments(parser)
     args = parser.parse_args(argv)
     out = Path(args.out)
     log = RunLog(out)
     describe = lambda r: (f"seed {r['seed']}, {r['ship']}, {r['size']} ({r['tests']} tests), noise {r['noise']:.0%}: "  # noqa: E731
                           f"named {r['named'] or 'nothing'}, not named {r['partial'] or 'nothing'}")  # fmt: skip
-    tasks = [{"seed": seed} for seed in range(args.controls)]
+    seeds = range(args.first_seed, args.first_seed + args.controls)
+    tasks = [{"seed": seed} for seed in seeds]
     run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
-    done = [r for r in log.runs if r["seed"] < args.controls]
+    done = [r for r in log.runs if r["seed"] in seeds]
     alarms = [r for r in done if r["named"]]
     rate = len(alarms) / max(len(done), 1)
     lines = [f"False alarms: {len(alarms)} of {len(done)} effect-free controls named something ({rate:.1%}).", ""]

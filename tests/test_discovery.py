@@ -10,6 +10,7 @@ import rudderjax as rj
 from rudderjax.app.discovery_report import residual_maps, write_discovery_report
 from rudderjax.calibration import start_coefficients
 from rudderjax.discovery import EFFECTS, base_directions, discover, effect_directions, plain_coefficients, with_effect
+from rudderjax.discovery.localise import regions
 from rudderjax.parameters import parameters
 from rudderjax.synthetic import generate_campaign
 
@@ -134,13 +135,37 @@ def test_named_first_down_to_the_measured_detection_limit(kcs, name, amplitude):
     assert rep.steps[0]["gap_after"] < rep.steps[0]["gap_before"]
 
 
+def test_regions_find_a_one_signed_misfit_and_nothing_in_noise(kcs):
+    """A misfit of one sign over delta in [10, 30) deg is one region with that range; pure noise has none."""
+    camp = generate_campaign(kcs, size="small", noise=0.0, seed=3, ukc=(1.0,))
+    meas = np.stack([camp.F_X, camp.F_Y, camp.F_Q])
+    sd = np.std(meas, axis=1, keepdims=True)
+    rng = np.random.default_rng(5)
+    noisy = meas + 0.05 * sd * rng.standard_normal(meas.shape)
+    assert regions(noisy, camp, kcs) == []
+    bump = (camp.delta >= 10) & (camp.delta < 30)
+    assert bump.sum() > 20
+    biased = noisy.copy()
+    biased[1] += np.where(bump, 0.3 * sd[1, 0], 0.0)
+    found = regions(biased, camp, kcs)
+    assert found, "the one-signed misfit is found"
+    top = found[0]
+    assert (top["component"], top["axis"], top["side"]) == ("F_Y", "delta", "above"), top
+    assert top["lo"] <= 10 and top["hi"] >= 30 and top["hi"] - top["lo"] <= 40, top
+    assert top["same_sign"] == top["tests"] and top["p_value"] < 1e-3
+
+
 def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_x_unexplained():
-    """Issue 15 item 4: on the 29 real HMRI runs the forward force at delta ~ 0 is named (the jet swirl);
-    with the jet swirl taken out of the library nothing else is named for F_X and F_X is reported
-    unexplained as a component."""
+    """Issue 15 item 4: on the 29 real HMRI runs the forward force at delta ~ 0 is localised (the base
+    model lies below the measured F_X over one region of delta that holds delta = 0) and named (the jet
+    swirl); with the jet swirl taken out of the library nothing else is named for F_X and F_X is
+    reported unexplained as a component, at a region that holds delta = 0."""
     ship = rj.load_ship("kvlcc2-hmri")
     camp = rj.load_campaign("builtin:examples/kvlcc2_hmri_rudder_angle.csv")
     rep = discover(ship, camp)
+    f_x = [r for r in rep.regions_base if r["component"] == "F_X"]
+    assert f_x and f_x[0]["axis"] == "delta" and f_x[0]["side"] == "below", rep.regions_base
+    assert f_x[0]["lo"] <= 0 < f_x[0]["hi"] and f_x[0]["share"] > 0.5, f_x[0]
     assert "jet_swirl" in rep.final, rep.final
     assert rep.gap_final < 0.25 * rep.gap_base
     assert not any(u["where"].startswith("F_X") for u in rep.unexplained), rep.unexplained
@@ -148,3 +173,5 @@ def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_x_unexplaine
     assert "jet_swirl" not in without.final
     f_x = [u for u in without.unexplained if u["where"].startswith("F_X")]
     assert f_x and f_x[0]["cv_r2"] < 0.5, without.unexplained
+    region = next(r for r in without.regions_final if r["component"] == "F_X")
+    assert f_x[0]["where"] == f"F_X, {region['where']}" and region["lo"] <= 0 < region["hi"], (f_x, region)

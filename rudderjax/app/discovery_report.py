@@ -79,6 +79,21 @@ def write_discovery_report(report: DiscoveryReport, ship: Ship, out_dir) -> list
     return [out / "report.json", out / "report.md", out / "residual_maps.png"]
 
 
+def _regions_table(rows, title) -> list:
+    """Markdown lines of the systematic regions (:func:`rudderjax.discovery.localise.regions`), if any."""
+    if not rows:
+        return []
+    out = ["", f"## {title}", "",
+           "Runs of consecutive bins along an angle where the residual has one sign, kept where its tests agree in sign more "
+           "often than chance allows (sign test over the tests, p < 0.001).", "",
+           "| component | region | the model lies | mean residual / sd | tests of that sign | share | largest at |",
+           "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for x in rows[:8]:
+        out.append(f"| {x['component']} | {x['where']} | {x['side']} | {x['mean']:+.2f} | {x['same_sign']} of {x['tests']} | "
+                   f"{x['share']:.0%} | {x['peak'].split(' in ', 1)[1]} |")  # fmt: skip
+    return out
+
+
 def _markdown(report: dict) -> str:
     lines = [
         f"# Discrepancy report (ukc {report['ukc']:g})",
@@ -93,6 +108,7 @@ def _markdown(report: dict) -> str:
     ]
     for x in report["localisation_base"][:12]:
         lines.append(f"| {x['component']} | {x['bin']} | {x['share']:.1%} | {x['mean_square']:.3g} | {x['n']} |")
+    lines += _regions_table(report.get("regions_base", []), "Where the base model lies on one side of the measurements")
     cv = report.get("cv", {})
     lines += [
         "",
@@ -138,6 +154,10 @@ def _markdown(report: dict) -> str:
         lines += ["## Unexplained (no library effect helps)", ""]
         lines += [
             f"- {u['where']}: the component as a whole is not explained (cross-validated R² {u['cv_r2']:.2f}); "
+            f"the model lies {u['side']} the measurements here ({u['share']:.0%} of its residual sum of squares, "
+            f"largest at {u['peak'].split(' in ', 1)[1]})"
+            if "side" in u
+            else f"- {u['where']}: the component as a whole is not explained (cross-validated R² {u['cv_r2']:.2f}); "
             f"its residual's largest mean square in this bin ({u['share']:.0%} of it)"
             if "cv_r2" in u
             else f"- {u['where']}: {u['share']:.0%} of the residual, {u['mean_square_over_noise']:.1f} x the noise level"
@@ -149,5 +169,6 @@ def _markdown(report: dict) -> str:
             "squares; with one sample per test that median is the model's error itself, so a misfit shared by "
             f"every test is not seen here: compare the held-out gap, {report['gap_final']:.4f})."
         ]
+    lines += _regions_table(report.get("regions_final", []), "Where the final model lies on one side of the measurements")
     lines += ["", "![residual maps](residual_maps.png)", ""]
     return "\n".join(lines)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+from scipy import stats
 
 from ..campaign import FORCES, Campaign
 from ..kinematics import quadrant
 from ..ship import Ship
 
-__all__ = ["gap", "noise_gap", "localise", "unexplained"]
+__all__ = ["gap", "noise_gap", "localise", "regions", "unexplained"]
 
 
 def gap(pred, meas):
@@ -36,23 +37,41 @@ def noise_gap(pred, meas, test_id):
     return float(np.sqrt(np.mean(terms)))
 
 
+_AXES = (("eps*", 45.0), ("delta", 10.0), ("beta", 30.0), ("gamma", 10.0))
+"""The angles the residuals are binned along, with their bin widths [deg]."""
+
+
+def _angles(sub: Campaign, ship: Ship) -> dict:
+    """Per sample, the angles of :data:`_AXES` [deg] in [-180, 180)."""
+    u, v, r, n = sub.u, sub.v, sub.r, sub.n
+    raw = {
+        "eps*": np.rad2deg(np.arctan2(u, 0.7 * np.pi * n * float(ship.propeller.D_P))),
+        "delta": sub.delta,
+        "beta": np.rad2deg(np.arctan2(-v, u)),
+        "gamma": np.rad2deg(np.arctan2(0.5 * r * float(ship.L_pp), u)),
+    }
+    # +180 deg (e.g. gamma astern at r = 0) into [-180, 180)
+    return {k: (np.asarray(x, float) + 180.0) % 360.0 - 180.0 for k, x in raw.items()}
+
+
+def _edges(step):
+    edges = np.arange(-180.0, 180.0 + step, step)
+    return list(zip(edges[:-1], edges[1:]))
+
+
 def _bins(sub: Campaign, ship: Ship):
     """Named bins of the samples: quadrant, test type, eps*, delta, beta, gamma."""
-    u, v, r, n = sub.u, sub.v, sub.r, sub.n
-    eps = np.rad2deg(np.arctan2(u, 0.7 * np.pi * n * float(ship.propeller.D_P)))
-    beta = np.rad2deg(np.arctan2(-v, u))
-    gamma = np.rad2deg(np.arctan2(0.5 * r * float(ship.L_pp), u))
-    q = np.asarray(quadrant(jnp.asarray(u), jnp.asarray(n)))
+    q = np.asarray(quadrant(jnp.asarray(sub.u), jnp.asarray(sub.n)))
     out = {}
     for k in (1, 2, 3, 4):
         out[f"quadrant {k}"] = q == k
     for t in sorted(set(sub.test_type.tolist())):
         if t:
             out[f"{t} tests"] = sub.test_type == t
-    for name, x, step in (("eps*", eps, 45.0), ("delta", sub.delta, 10.0), ("beta", beta, 30.0), ("gamma", gamma, 10.0)):
-        x = (np.asarray(x, float) + 180.0) % 360.0 - 180.0  # +180 deg (e.g. gamma astern at r = 0) into [-180, 180)
-        edges = np.arange(-180.0, 180.0 + step, step)
-        for lo, hi in zip(edges[:-1], edges[1:]):
+    angles = _angles(sub, ship)
+    for name, step in _AXES:
+        x = angles[name]
+        for lo, hi in _edges(step):
             m = (x >= lo) & (x < hi)
             if m.any():
                 out[f"{name} in [{lo:g}, {hi:g}) deg"] = m
@@ -69,7 +88,10 @@ def _squares(pred, sub: Campaign):
 
 
 def localise(pred, sub: Campaign, ship: Ship, *, top: int = 8):
-    """Bins that carry most of the residual sum of squares, per component (share of that component's SS)."""
+    """Bins that carry most of the residual sum of squares, per component (share of that component's SS).
+
+    A bin that holds every measured sample of its component (the only quadrant or test type of a
+    campaign) localises nothing and is left out."""
     bins = _bins(sub, ship)
     rows = []
     for k, ok, res2 in _squares(pred, sub):
@@ -77,7 +99,7 @@ def localise(pred, sub: Campaign, ship: Ship, *, top: int = 8):
         total = float(res2.sum()) or 1.0
         for name, m in bins.items():
             cnt = int((m & ok).sum())
-            if cnt:
+            if cnt and cnt < ok.sum():
                 rows.append(
                     {
                         "component": k,
@@ -89,6 +111,70 @@ def localise(pred, sub: Campaign, ship: Ship, *, top: int = 8):
                 )
     rows.sort(key=lambda x: -x["share"] * x["mean_square"])
     return rows[: top * 3]
+
+
+REGION_P = 1e-3
+"""Two-sided sign-test p-value (over the tests) below which a run of bins with a one-signed residual is a
+systematic region (:func:`regions`): about 70 runs per component are looked at (four angles)."""
+
+
+def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tests: int = 5) -> list:
+    """Where the model lies systematically on one side of the measurements, per component.
+
+    Along each angle of :data:`_AXES` (eps*, delta, beta, gamma) the samples are binned and every
+    maximal run of consecutive occupied bins whose mean normalised residual (modelled - measured)/sd has
+    one sign is a candidate region; it is kept when its tests' mean residuals in it have that sign more
+    often than chance allows (two-sided sign test over the tests, p < ``p_max``, at least ``min_tests``
+    tests) and it does not hold every measured sample (a global offset is no place). Ranked by the
+    region's share of the component's residual sum of squares.
+
+    A misfit that one sum-of-squares bin cannot show whole (the forward force of the real KVLCC2 runs,
+    one-signed from delta = 0 to 20 deg, largest at 10 deg) comes out as one region with its range.
+
+    Returns:
+        rows of component, axis, lo, hi [deg], where ("delta in [0, 30) deg"), side ("below": the model
+        below the measurements, or "above"), mean (mean normalised residual), tests, same_sign (tests of
+        that sign), p_value, share, peak (the bin of the region with the largest mean square), n (samples).
+    """
+    angles = _angles(sub, ship)
+    test_index = np.unique(sub.test_id, return_inverse=True)[1]
+    rows = []
+    for k, ok, res2 in _squares(pred, sub):
+        i = list(FORCES).index(k)
+        meas = getattr(sub, k)
+        res = np.where(ok, (np.asarray(pred[i]) - np.where(ok, meas, 0.0)) / np.std(meas[ok]), 0.0)
+        total = float(np.where(ok, res2, 0.0).sum()) or 1.0
+        for axis, step in _AXES:
+            x = angles[axis]
+            occupied = [(lo, hi, m) for lo, hi in _edges(step) if (m := ok & (x >= lo) & (x < hi)).any()]
+            signs = [np.sign(res[m].mean()) for _, _, m in occupied]
+            start = 0
+            for j in range(1, len(occupied) + 1):
+                if j < len(occupied) and signs[j] == signs[start]:
+                    continue
+                run = occupied[start:j]
+                side, start = signs[j - 1], j
+                m = np.any([r[2] for r in run], axis=0)
+                if side == 0 or m.sum() == ok.sum():
+                    continue
+                t = np.unique(test_index[m])
+                per_test = np.array([res[m & (test_index == tt)].mean() for tt in t])
+                same = int(np.sum(np.sign(per_test) == side))
+                if t.size < min_tests:
+                    continue
+                p = float(stats.binomtest(same, t.size, 0.5).pvalue)
+                if p >= p_max:
+                    continue
+                peak = max(run, key=lambda r: res2[r[2]].mean())
+                lo, hi = run[0][0], run[-1][1]
+                rows.append({
+                    "component": k, "axis": axis, "lo": float(lo), "hi": float(hi), "where": f"{axis} in [{lo:g}, {hi:g}) deg",
+                    "side": "below" if side < 0 else "above", "mean": float(res[m].mean()), "tests": int(t.size),
+                    "same_sign": same, "p_value": p, "share": float(res2[m].sum() / total),
+                    "peak": f"{axis} in [{peak[0]:g}, {peak[1]:g}) deg", "n": int(m.sum()),
+                })  # fmt: skip
+    rows.sort(key=lambda x: -x["share"])
+    return rows
 
 
 def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05):

@@ -21,6 +21,8 @@ class DiscoveryReport:
             F_Q) of the base and of the final model.
         localisation_base, localisation_final: bins carrying most of the residual (component, bin,
             share, mean_square, n), before and after.
+        regions_base, regions_final: where the model lies systematically on one side of the measurements
+            (:func:`rudderjax.discovery.localise.regions`), before and after.
         steps: per effect named, in order: effect (a pair joined by "+"), description, section, where,
             statistic, df, z, p_value (its score test), cv_before, cv_after (cross-validated error),
             gap_before, gap_after (held-out gap), ambiguous_with (candidates the data do not tell from
@@ -54,6 +56,8 @@ class DiscoveryReport:
     samples: Campaign = dataclasses.field(repr=False)
     cv: dict = dataclasses.field(default_factory=dict)
     partial: list = dataclasses.field(default_factory=list)
+    regions_base: list = dataclasses.field(default_factory=list)
+    regions_final: list = dataclasses.field(default_factory=list)
 
     def to_json(self) -> dict:
         """The report as a JSON-ready dict (everything but the maps and the samples)."""

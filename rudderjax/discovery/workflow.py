@@ -50,7 +50,7 @@ from ..coefficients import Coefficients, null_coefficients
 from ..effects import EFFECTS
 from ..model import select_coefficients
 from ..ship import Ship
-from .localise import gap, localise, unexplained
+from .localise import gap, localise, regions, unexplained
 from .report import DiscoveryReport
 
 __all__ = ["discover", "plain_coefficients"]
@@ -79,6 +79,7 @@ def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_befor
     """One added effect (or pair, ``name`` joined by "+"): where, its score test, the gaps before and after."""
     parts = name.split("+")
     before = localise(current["pred"], sub, ship, top=2)[:2]
+    systematic = regions(current["pred"], sub, ship)[:1]
     first = scores.get(parts[0], {"statistic": float("nan"), "df": 0, "z": float("nan"), "p_value": float("nan")})
     return {
         "effect": name,
@@ -86,7 +87,8 @@ def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_befor
         "section": "; ".join(EFFECTS[p].section for p in parts),
         "where": "; ".join(f"{EFFECTS[p].description} ({EFFECTS[p].where})" for p in parts)
         + "; largest residual share before: "
-        + ", ".join(f"{x['component']} {x['bin']} ({x['share']:.0%})" for x in before),
+        + ", ".join(f"{x['component']} {x['bin']} ({x['share']:.0%})" for x in before)
+        + "".join(f"; the model {x['side']} the measured {x['component']} for {x['where']}" for x in systematic),
         "statistic": first["statistic"],
         "df": first["df"],
         "z": first["z"],
@@ -100,12 +102,18 @@ def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_befor
     }
 
 
-def _component_misfits(cv, pred, sub, ship) -> list:
+def _component_misfits(cv, pred, sub, ship, found) -> list:
     """Components the final model does not explain (cross-validated R^2 below :data:`UNEXPLAINED_R2`),
-    each at the bin where its residual's mean square is largest (of the bins that are not every sample)."""
+    each at its largest systematic region (``found``, :func:`regions`) where it has one, else at the bin
+    where its residual's mean square is largest (of the bins that are not every sample)."""
     rows = []
     for k, r2 in cv["r2"].items():
         if r2 >= UNEXPLAINED_R2:
+            continue
+        region = next((x for x in found if x["component"] == k), None)
+        if region is not None:
+            rows.append({"where": f"{k}, {region['where']}", "share": region["share"], "cv_r2": r2, "side": region["side"],
+                         "peak": region["peak"]})  # fmt: skip
             continue
         bins = [x for x in localise(pred, sub, ship, top=50) if x["component"] == k]
         part = [x for x in bins if x["share"] < 0.999] or bins
@@ -216,8 +224,11 @@ def discover(
     rejected = [{"effect": "+".join(c), "cv_before": h["current"]["error"], "cv_after": r["error"],
                  "statistic": h["scores"].get(c[0], {}).get("statistic", float("nan"))}
                 for h in g.history[-1:] for c, r in h["tried"].items()]  # fmt: skip
+    regions_final = regions(final["pred"], sub, ship)
     return DiscoveryReport(
         ukc=ukc,
+        regions_base=regions(maps[0][1], sub, ship),
+        regions_final=regions_final,
         base=list(base),
         gap_base=gap_base,
         localisation_base=localisation_base,
@@ -225,7 +236,7 @@ def discover(
         rejected=rejected,
         final=named,
         gap_final=final["gap"],
-        unexplained=_component_misfits(cv_named, final["pred"], sub, ship) + unexplained(final["pred"], sub, ship),
+        unexplained=_component_misfits(cv_named, final["pred"], sub, ship, regions_final) + unexplained(final["pred"], sub, ship),
         localisation_final=localise(final["pred"], sub, ship),
         maps=maps,
         samples=sub,
