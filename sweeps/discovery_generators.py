@@ -18,7 +18,7 @@ with" records are kept, so that a mimic named in the effect's place can be told 
 
 Copy and edit. Install:  pip install -e ".[studies]"   (Dask distributed). Run:
 
-    python sweeps/discovery_generators.py --out DIR [--pairs 24] [--size small|paper] [--effects E ...]
+    python sweeps/discovery_generators.py --out DIR [--pairs 24] [--no-singles] [--size small|paper] [--effects E ...]
                                           [--workers W | --serial | --scheduler ADDRESS]
 
 Resumable: finished runs are kept in DIR/runs.jsonl and skipped. Writes DIR/generators.json and
@@ -68,8 +68,10 @@ def run_one(task: dict) -> dict:
             "seconds": time.perf_counter() - t}  # fmt: skip
 
 
-def tasks_for(effects: list, pairs: int, size: str) -> list:
-    singles = [{"effects": [e], "seed": SEED0 + 3 * i + g, "size": size} for i, e in enumerate(effects) for g in range(3)]
+def tasks_for(effects: list, pairs: int, size: str, *, singles: bool = True) -> list:
+    """The tasks: every effect alone in each generator (unless ``singles`` is false), then ``pairs`` random pairs.
+    A task's seed depends on its effects only, not on ``size``: the same campaigns at either size."""
+    single_tasks = [{"effects": [e], "seed": SEED0 + 3 * i + g, "size": size} for i, e in enumerate(effects) for g in range(3)]
     rng = np.random.default_rng(0)
     drawn = set()
     while len(drawn) < min(pairs, len(effects) * (len(effects) - 1) // 2):
@@ -77,7 +79,7 @@ def tasks_for(effects: list, pairs: int, size: str) -> list:
         drawn.add((a, b))
     base = SEED0 + 3 * len(effects)
     pair_tasks = [{"effects": [effects[a], effects[b]], "seed": base + k, "size": size} for k, (a, b) in enumerate(sorted(drawn))]
-    return singles + pair_tasks
+    return (single_tasks if singles else []) + pair_tasks
 
 
 def summary(runs: list) -> list:
@@ -104,11 +106,12 @@ def main(argv=None):
     parser.add_argument("--pairs", type=int, default=24, help="how many random pairs (default 24)")
     parser.add_argument("--size", choices=("small", "paper"), default="small", help="the programme (default small)")
     parser.add_argument("--effects", nargs="*", default=None, help="subset of effects for the singles and pairs (default: all)")
+    parser.add_argument("--no-singles", action="store_true", help="the pairs only")
     add_study_arguments(parser)
     args = parser.parse_args(argv)
     out = Path(args.out)
     log = RunLog(out)
-    tasks = tasks_for(args.effects or list(EFFECTS), args.pairs, args.size)
+    tasks = tasks_for(args.effects or list(EFFECTS), args.pairs, args.size, singles=not args.no_singles)
     describe = lambda r: (f"{' + '.join(r['effects'])} in {r['ship']} (noise {r['noise']:.0%}): named {r['named'] or 'nothing'}"  # noqa: E731
                           f"{' ambiguous with ' + ', '.join(r['ambiguous_with']) if r['ambiguous_with'] else ''}, "
                           f"gap {r['gap_base']:.4f} -> {r['gap_final']:.4f}, excess closed {r['closed']:.0%}: "

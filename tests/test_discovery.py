@@ -155,6 +155,22 @@ def test_regions_find_a_one_signed_misfit_and_nothing_in_noise(kcs):
     assert top["same_sign"] == top["tests"] and top["p_value"] < 1e-3
 
 
+def test_a_mimic_selected_in_place_of_the_hidden_effect_is_reported_ambiguous(kcs):
+    """Issue 15 item 3: k_Hv(beta) hidden (x8) in the paper programme's drift-with-yaw tests and rudder
+    sweeps only (48 tests), where beta and gamma move together: k_Hr(gamma) may be selected in its place,
+    but never silently, always "ambiguous with straightening_drift" (measured: selected first, flagged,
+    and neither confirmed by the held-out tests, so nothing is named)."""
+    truth = rj.CoefficientsByUKC(ukc=(1.0,), sets=(with_effect(plain_coefficients(kcs), "straightening_drift", 8.0),))
+    camp = generate_campaign(kcs, truth, size="paper", noise=0.02, seed=1, ukc=(1.0,), torque_model="combined")
+    rep = discover(kcs, camp.select(np.isin(camp.test_type, ["drift_yaw", "rudder_sweep"])))
+    records = rep.steps + rep.partial
+    assert any("straightening" in r["effect"] for r in records), [r["effect"] for r in records]
+    for r in records:
+        if "straightening_yaw" in r["effect"].split("+") and "straightening_drift" not in r["effect"].split("+"):
+            assert "straightening_drift" in r["ambiguous_with"], r
+    assert "straightening_yaw" not in rep.final or "straightening_drift" in rep.final, rep.final
+
+
 def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_x_unexplained():
     """Issue 15 item 4: on the 29 real HMRI runs the forward force at delta ~ 0 is localised (the base
     model lies below the measured F_X over one region of delta that holds delta = 0) and named (the jet
