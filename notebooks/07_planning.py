@@ -99,3 +99,53 @@ for name, p in summary["programmes"].items():
     print(f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
           f"{p['error_ratio_p90']:.3f}, coverage {100 * p['coverage_2se']:.0f} %, held-out rms ratio "
           f"{np.round(p['heldout_ratio'], 3)}")  # fmt: skip
+
+# %% [markdown]
+# ## The verification at full size: the stored run log
+#
+# `rudderjax plan verify --seeds 20 --randoms 5` of the default plan above (139 tests, criterion V) is
+# hours of fits on a laptop; its run log is kept in the repository
+# (`benchmarks/results/plan-verify-kcs-v139/`: one record per fit, and `targets.json`, the 164 values the
+# full programme's information identifies). Here the same summary is computed from it, over the seeds
+# finished so far, and the plan's median and p90 error ratio are followed as the seeds accumulate: the
+# p90 of a ratio of errors needs many seeds to settle.
+
+# %%
+import gzip
+import json
+
+import matplotlib.pyplot as plt
+
+stored = Path(rj.__file__).resolve().parents[1] / "benchmarks" / "results" / "plan-verify-kcs-v139"
+with gzip.open(stored / "runs.jsonl.gz", "rt") as f:
+    log = [json.loads(line) for line in f]
+stored_targets = json.loads((stored / "targets.json").read_text())
+per_seed = {}
+for r in log:
+    per_seed.setdefault(r["seed"], []).append(r)
+complete = sorted(s for s, rs in per_seed.items() if len(rs) == len({r["programme"] for r in log}))
+print(f"{len(log)} fits; seeds complete: {complete}")
+full_size = verify.summarise([r for r in log if r["seed"] in complete], stored_targets)
+for name, p in full_size["programmes"].items():
+    print(f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
+          f"{p['error_ratio_p90']:.3f}, identifiable {100 * p['identifiable_fraction']:.1f} %, coverage "
+          f"{100 * p['coverage_2se']:.1f} %, held-out rms ratio {np.round(p['heldout_ratio'], 3)}")  # fmt: skip
+print(f"plan better than the random programmes' median ({full_size['random_median_error_ratio']:.3f}) by "
+      f"{100 * full_size['plan_better_than_random_by']:.0f} %")  # fmt: skip
+
+# %%
+seeds_used = range(1, len(complete) + 1)
+cumulative = [verify.summarise([r for r in log if r["seed"] in complete[:k]], stored_targets) for k in seeds_used]
+fig, ax = plt.subplots(figsize=(6, 3.5))
+plan_of = [c["programmes"]["plan"] for c in cumulative]
+ax.plot(seeds_used, [p["error_ratio_median"] for p in plan_of], "o-", label="plan: median")
+ax.plot(seeds_used, [p["error_ratio_p90"] for p in plan_of], "s-", label="plan: p90")
+ax.plot(seeds_used, [c["random_median_error_ratio"] for c in cumulative], "^--", label="random programmes: median")
+for level in (1.1, 1.5):
+    ax.axhline(level, color="grey", lw=0.8, ls=":")
+ax.set_xlabel("seeds (hidden truths) so far")
+ax.set_ylabel("actual error / full programme's")
+ax.set_title("plan verify, 139 of 418 tests, KCS ukc 1.0")
+ax.legend(fontsize=8)
+fig.tight_layout()
+fig

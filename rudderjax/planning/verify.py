@@ -193,7 +193,7 @@ def summarise(runs: list, targets: list) -> dict:
 
     full = rms_errors(by["full"])
     held_full = np.mean([r["heldout_rms"] for r in by["full"]], axis=0)
-    out = {"values": len(targets), "seeds": len(by["full"]), "programmes": {}}
+    out = {"values": len(targets), "targets": list(targets), "seeds": len(by["full"]), "programmes": {}}
     for name, rs in by.items():
         errs = rms_errors(rs)
         ratio = np.asarray([errs[n] / full[n] for n in targets if np.isfinite(errs[n]) and full[n] > 0])
