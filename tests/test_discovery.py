@@ -9,8 +9,7 @@ import pytest
 import rudderjax as rj
 from rudderjax.app.discovery_report import residual_maps, write_discovery_report
 from rudderjax.calibration import start_coefficients
-from rudderjax.discovery import EFFECTS, base_directions, discover, effect_directions, plain_coefficients, with_effect
-from rudderjax.discovery.localise import regions
+from rudderjax.discovery import EFFECTS, base_directions, discover, effect_directions, plain_coefficients, regions, with_effect
 from rudderjax.parameters import parameters
 from rudderjax.synthetic import generate_campaign
 

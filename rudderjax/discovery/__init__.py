@@ -21,6 +21,7 @@ from ..effects import with_effect as with_effect
 from .localise import gap as gap
 from .localise import localise as localise
 from .localise import noise_gap as noise_gap
+from .localise import regions as regions
 from .localise import unexplained as unexplained
 from .report import DiscoveryReport as DiscoveryReport
 from .workflow import discover as discover
