@@ -78,13 +78,19 @@ def _bins(sub: Campaign, ship: Ship):
     return out
 
 
-def _squares(pred, sub: Campaign):
-    """Per measured component: (name, measured mask, squared residual / sd^2, NaN where not measured)."""
+def _residuals(pred, sub: Campaign):
+    """Per measured component: (name, measured mask, (modelled - measured) / sd, NaN where not measured)."""
     for i, k in enumerate(FORCES):
         meas = getattr(sub, k)
         ok = np.isfinite(meas)
         if ok.sum() >= 2:
-            yield k, ok, np.where(ok, ((pred[i] - np.where(ok, meas, 0.0)) / np.std(meas[ok])) ** 2, np.nan)
+            yield k, ok, np.where(ok, (pred[i] - np.where(ok, meas, 0.0)) / np.std(meas[ok]), np.nan)
+
+
+def _squares(pred, sub: Campaign):
+    """Per measured component: (name, measured mask, squared residual / sd^2, NaN where not measured)."""
+    for k, ok, res in _residuals(pred, sub):
+        yield k, ok, res**2
 
 
 def localise(pred, sub: Campaign, ship: Ship, *, top: int = 8):
@@ -139,11 +145,9 @@ def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tes
     angles = _angles(sub, ship)
     test_index = np.unique(sub.test_id, return_inverse=True)[1]
     rows = []
-    for k, ok, res2 in _squares(pred, sub):
-        i = list(FORCES).index(k)
-        meas = getattr(sub, k)
-        res = np.where(ok, (np.asarray(pred[i]) - np.where(ok, meas, 0.0)) / np.std(meas[ok]), 0.0)
-        total = float(np.where(ok, res2, 0.0).sum()) or 1.0
+    for k, ok, res in _residuals(pred, sub):
+        res2 = res**2
+        total = float(np.nansum(res2)) or 1.0
         for axis, step in _AXES:
             x = angles[axis]
             occupied = [(lo, hi, m) for lo, hi in _edges(step) if (m := ok & (x >= lo) & (x < hi)).any()]
@@ -158,10 +162,9 @@ def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tes
                 if side == 0 or m.sum() == ok.sum():
                     continue
                 t = np.unique(test_index[m])
-                per_test = np.array([res[m & (test_index == tt)].mean() for tt in t])
-                same = int(np.sum(np.sign(per_test) == side))
                 if t.size < min_tests:
                     continue
+                same = int(sum(np.sign(res[m & (test_index == tt)].mean()) == side for tt in t))
                 p = float(stats.binomtest(same, t.size, 0.5).pvalue)
                 if p >= p_max:
                     continue

@@ -189,6 +189,7 @@ def discover(
     sufficient = bool(g.final) and closed >= min_excess_share and above_noise
     current = evaluate(g.grower.full(base)[0])
     gap_base, localisation_base = current["gap"], localise(current["pred"], sub, ship)
+    regions_base = regions(current["pred"], sub, ship)
     say(f"base {list(base) or '(plain model)'}: held-out gap {gap_base:.4f}")
     steps, maps, partial, named = [], [("base", current["pred"])], [], list(base)
     for h in g.history:
@@ -227,7 +228,7 @@ def discover(
     regions_final = regions(final["pred"], sub, ship)
     return DiscoveryReport(
         ukc=ukc,
-        regions_base=regions(maps[0][1], sub, ship),
+        regions_base=regions_base,
         regions_final=regions_final,
         base=list(base),
         gap_base=gap_base,
