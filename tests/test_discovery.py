@@ -83,6 +83,12 @@ def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs):
     assert rep.unexplained, "the disagreement is reported"
     assert any(u["where"].startswith("F_Y") for u in rep.unexplained)
     assert all(0 < u["share"] <= 1 for u in rep.unexplained)
+    # the right component only: the tied fit's F_X misfit is collateral (F_X refitted alone loses most of it,
+    # F_Y does not), and F_Y is reported where delta > 0
+    assert not any(u["where"].startswith("F_X") for u in rep.unexplained), rep.unexplained
+    assert rep.attribution["collateral"] == ["F_X"] and rep.attribution["own"] == ["F_Y"], rep.attribution
+    assert any(u["where"] in ("F_Y, delta in [10, 20) deg", "F_Y, delta in [20, 30) deg") for u in rep.unexplained)
+    assert not any(u["where"].startswith("F_Y, delta in [-") for u in rep.unexplained), rep.unexplained
 
 
 def test_report_files(kcs, tmp_path):

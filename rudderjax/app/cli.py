@@ -294,6 +294,9 @@ def _discover(args) -> int:
     print(f"  named: {report.final or 'nothing'}; held-out gap {report.gap_base:.4f} -> {report.gap_final:.4f}")
     for u in report.unexplained:
         print(f"  unexplained: {u['where']} ({u['share']:.0%} of the residual)")
+    for k in report.attribution.get("collateral", []):
+        print(f"  {k} follows {' and '.join(report.attribution['own'])}: fitted alone it loses "
+              f"{report.attribution['removed_alone'][k]:.0%} of its misfit")  # fmt: skip
     return 0
 
 

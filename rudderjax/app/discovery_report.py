@@ -10,6 +10,7 @@ import numpy as np
 
 from ..campaign import FORCES
 from ..discovery import DiscoveryReport
+from ..discovery.workflow import OWN_SHARE
 from ..ship import Ship
 
 if TYPE_CHECKING:
@@ -163,7 +164,18 @@ def _markdown(report: dict) -> str:
             else f"- {u['where']}: {u['share']:.0%} of the residual, {u['mean_square_over_noise']:.1f} x the noise level"
             for u in report["unexplained"]
         ]
-    else:
+    att = report.get("attribution") or {}
+    if att.get("collateral"):
+        shares = "; ".join(f"{k} {v:.0%}" for k, v in att["removed_alone"].items())
+        lines += ["", f"Not reported as unexplained: {', '.join(att['collateral'])}, whose misfit follows "
+                  f"{' and '.join(att['own'])}'s: refitting the final model to one component alone removes this share "
+                  f"of its mean squared residual ({shares}); at least {OWN_SHARE:.0%} means the joint fit traded the "
+                  "component against the others through the coefficients they share."]  # fmt: skip
+    elif att and not att["own"]:
+        lines += ["", "Each unexplained component fits alone (refitting the final model to one component removes at "
+                  f"least {OWN_SHARE:.0%} of its mean squared residual): one set of coefficients cannot fit them "
+                  "together."]  # fmt: skip
+    if not report["unexplained"]:
         lines += [
             "No bin's mean squared residual is above 5 x the noise level (the median of the tests' own mean "
             "squares; with one sample per test that median is the model's error itself, so a misfit shared by "

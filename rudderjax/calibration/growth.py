@@ -229,6 +229,21 @@ class _Grower:
         self._fits[key] = min(fits, key=lambda f: f[1])
         return self._fits[key]
 
+    def alone(self, active, component: int):
+        """The mean squared (normalised) residual of one component (index into F_X, F_Y, F_Q) at the
+        model's fit on all samples, and after refitting that model to that component alone (the other
+        components' weights 0), warm-started from the fit: how much of its misfit is its own."""
+        P = self.directions(active)
+        z_all, _ = self.full(active)
+        d, problem = self.all, self.problems[-1]
+        w = np.array(d.w, copy=True)
+        w[np.arange(w.shape[0]) != component] = 0.0
+        args = lambda f: tuple(jnp.asarray(a) for a in (d.pts, d.meas, w, d.scale, f))  # noqa: E731
+        z, _ = graduated_fit(problem, z_all, P, args, solve=levenberg_marquardt, max_iter=self.max_iter, steps=(1.0,),
+                             tol=SELECTION_TOL)  # fmt: skip
+        return tuple(float(np.sum(w[component] * (np.asarray(problem.model(x, d.pts))[component] - d.meas[component]) ** 2)
+                           / max(w[component].sum(), 1e-300)) for x in (z_all, z))  # fmt: skip
+
     def cv(self, active, smooth=1.0) -> dict:
         """Cross-validated error of the model with the ``active`` effects: held-out SS / SS about the
         mean per measured component, their mean, and 1 - that per component (cached)."""

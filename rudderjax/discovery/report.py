@@ -31,6 +31,11 @@ class DiscoveryReport:
             cv_before, cv_after, statistic).
         final: the effects of the final model (base included); unexplained: bins whose residual stays
             well above the noise.
+        attribution: where more than one component was unexplained: per component the share of its
+            mean squared residual that refitting the final model to it alone removes ("removed_alone"),
+            the components whose misfit is another's and left the unexplained list ("collateral") and
+            those whose misfit refitting alone does not halve ("own"; none: each fits alone, so one set
+            of coefficients cannot fit them together, and all stay unexplained); empty otherwise.
         cv: the cross-validated error of the base model ("base"), of the grown one ("grown") and of the
             named one ("final"), the noise floor and the share of the base model's excess over the floor
             the grown one closes ("closed").
@@ -58,6 +63,7 @@ class DiscoveryReport:
     partial: list = dataclasses.field(default_factory=list)
     regions_base: list = dataclasses.field(default_factory=list)
     regions_final: list = dataclasses.field(default_factory=list)
+    attribution: dict = dataclasses.field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The report as a JSON-ready dict (everything but the maps and the samples)."""

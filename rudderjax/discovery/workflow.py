@@ -65,6 +65,9 @@ zeta(eps*) for 7 % of an error 10.6 % above the floor (a systematic misfit far b
 AMBIGUOUS_Z = 2.0
 """Paired z (:func:`rudderjax.calibration.growth.paired_z`) below which two candidates that both pass are
 not told apart by the data."""
+OWN_SHARE = 0.5
+"""Where several components are unexplained, the share of one's mean squared residual that refitting
+the final model to it alone must remove for its misfit to count as another component's (collateral)."""
 
 
 def plain_coefficients(ship: Ship, ukc: float = 1.0, *, K_m: float = 0.605, zeta: float = 0.956, k_H: float = 0.5):
@@ -120,6 +123,25 @@ def _component_misfits(cv, pred, sub, ship, found) -> list:
         top = max(part, key=lambda x: x["mean_square"]) if part else {"bin": "everywhere", "share": 1.0, "mean_square": 0.0}
         rows.append({"where": f"{k}, {top['bin']}", "share": top["share"], "cv_r2": r2})
     return rows
+
+
+def _attribute(grower, active, rows) -> tuple[list, dict]:
+    """(the unexplained rows kept, the attribution) where more than one component is unexplained: each
+    refitted alone (:meth:`rudderjax.calibration.growth._Grower.alone`); a component whose misfit that
+    removes by at least :data:`OWN_SHARE` while another's stays is *collateral* (the joint fit traded it
+    against the other's, through the coefficients they share) and leaves the unexplained list. Where
+    every component fits alone, all stay: one set of coefficients cannot fit them together."""
+    flagged = [k for k in FORCES if any(r["where"].startswith(f"{k},") for r in rows)]
+    if len(flagged) < 2:
+        return rows, {}
+    removed = {}
+    for k in flagged:
+        joint, alone = grower.alone(active, FORCES.index(k))
+        removed[k] = 1.0 - alone / joint if joint > 0 else 0.0
+    own = [k for k in flagged if removed[k] < OWN_SHARE]
+    collateral = [k for k in flagged if k not in own] if own else []
+    kept = [r for r in rows if r["where"].split(",")[0] not in collateral]
+    return kept, {"removed_alone": removed, "collateral": collateral, "own": own}
 
 
 def _split(campaign, ukc, heldout_fraction, seed):
@@ -226,6 +248,8 @@ def discover(
                  "statistic": h["scores"].get(c[0], {}).get("statistic", float("nan"))}
                 for h in g.history[-1:] for c, r in h["tried"].items()]  # fmt: skip
     regions_final = regions(final["pred"], sub, ship)
+    misfits = _component_misfits(cv_named, final["pred"], sub, ship, regions_final) + unexplained(final["pred"], sub, ship)
+    misfits, attribution = _attribute(g.grower, named, misfits)
     return DiscoveryReport(
         ukc=ukc,
         regions_base=regions_base,
@@ -237,7 +261,8 @@ def discover(
         rejected=rejected,
         final=named,
         gap_final=final["gap"],
-        unexplained=_component_misfits(cv_named, final["pred"], sub, ship, regions_final) + unexplained(final["pred"], sub, ship),
+        unexplained=misfits,
+        attribution=attribution,
         localisation_final=localise(final["pred"], sub, ship),
         maps=maps,
         samples=sub,
