@@ -106,3 +106,31 @@ def test_worker_processes_run_in_float64_on_one_xla_thread(tmp_path):
     (run,) = run_study([{"x": 0}], precision, RunLog(tmp_path), workers=1)
     assert run["dtype"] == "float64"
     assert "--xla_cpu_multi_thread_eigen=false" in run["xla_flags"]
+
+
+def test_the_outside_effect_sweep_hides_one_component_on_one_side_and_judges_component_and_side():
+    """sweeps/discovery_outside.py: the hidden shape touches only its component where its angle is positive;
+    a run passes only with nothing named, that component alone unexplained and no bin of its angle on the
+    other side (rows of other bins do not count against it)."""
+    import numpy as np
+    from discovery_outside import hide, judge
+
+    import rudderjax as rj
+
+    n = 5
+    camp = rj.Campaign(test_id=np.array([f"t{i}" for i in range(n)]), test_type=np.full(n, ""), ukc=np.ones(n), u=np.ones(n),
+                       v=np.array([-0.1, 0.1, 0, 0, 0]),
+                       r=np.zeros(n), n=np.full(n, 5.0), delta=np.array([-10.0, 0.0, 10.0, 20.0, -20.0]), F_X=np.full(n, 2.0),
+                       F_Y=np.full(n, 4.0), F_Q=np.full(n, 1.0), T_P=None)  # fmt: skip
+    y = hide(camp, "F_Y, delta > 0")
+    np.testing.assert_array_equal(y.F_Y, [4.0, 4.0, 4.6, 4.6, 4.0])
+    assert np.array_equal(y.F_X, camp.F_X) and np.array_equal(y.F_Q, camp.F_Q)
+    x = hide(camp, "F_X, beta > 0")  # beta = atan2(-v, u): positive where v < 0
+    np.testing.assert_allclose(x.F_X, [2.3, 2.0, 2.0, 2.0, 2.0])
+    right = ["F_Y, delta in [10, 20) deg", "F_Y, yaw tests", "F_Y, beta in [-30, 0) deg"]
+    assert judge("F_Y, delta > 0", [], right)["passed"]
+    assert not judge("F_Y, delta > 0", ["separate_xy"], right)["passed"]
+    assert not judge("F_Y, delta > 0", [], [*right, "F_X, quadrant 1"])["passed"]
+    assert not judge("F_Y, delta > 0", [], [*right, "F_Y, delta in [-20, -10) deg"])["passed"]
+    assert not judge("F_X, beta > 0", [], ["F_X, beta in [-30, 0) deg"])["passed"]
+    assert not judge("F_Y, delta > 0", [], [])["passed"]
