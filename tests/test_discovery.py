@@ -74,7 +74,7 @@ def test_two_hidden_effects_are_both_found(kcs):
     assert rep.gap_final < 0.25 * rep.gap_base
 
 
-def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs):
+def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs, tmp_path):
     """An invented delta-asymmetry of the lateral force (+15 % for delta > 0) that no library effect has."""
     camp = _campaign(kcs, plain_coefficients(kcs))
     camp = dataclasses.replace(camp, F_Y=camp.F_Y * (1 + 0.15 * (camp.delta > 0)))
@@ -89,6 +89,10 @@ def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs):
     assert rep.attribution["collateral"] == ["F_X"] and rep.attribution["own"] == ["F_Y"], rep.attribution
     assert any(u["where"] in ("F_Y, delta in [10, 20) deg", "F_Y, delta in [20, 30) deg") for u in rep.unexplained)
     assert not any(u["where"].startswith("F_Y, delta in [-") for u in rep.unexplained), rep.unexplained
+    write_discovery_report(rep, kcs, tmp_path)
+    md = (tmp_path / "report.md").read_text()
+    assert "Not reported as unexplained: F_X, whose misfit follows F_Y's" in md, md
+    assert json.loads((tmp_path / "report.json").read_text())["attribution"]["collateral"] == ["F_X"]
 
 
 def test_report_files(kcs, tmp_path):
