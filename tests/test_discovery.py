@@ -9,7 +9,17 @@ import pytest
 import rudderjax as rj
 from rudderjax.app.discovery_report import residual_maps, write_discovery_report
 from rudderjax.calibration import start_coefficients
-from rudderjax.discovery import EFFECTS, base_directions, discover, effect_directions, plain_coefficients, regions, with_effect
+from rudderjax.discovery import (
+    EFFECTS,
+    base_directions,
+    discover,
+    effect_directions,
+    plain_coefficients,
+    regions,
+    unexplained,
+    with_effect,
+)
+from rudderjax.discovery.localise import _bins
 from rudderjax.parameters import parameters
 from rudderjax.synthetic import generate_campaign
 
@@ -162,6 +172,28 @@ def test_regions_find_a_one_signed_misfit_and_nothing_in_noise(kcs):
     assert (top["component"], top["axis"], top["side"]) == ("F_Y", "delta", "above"), top
     assert top["lo"] <= 10 and top["hi"] >= 30 and top["hi"] - top["lo"] <= 40, top
     assert top["same_sign"] == top["tests"] and top["p_value"] < 1e-3
+
+
+def test_a_bin_of_few_samples_needs_more_than_the_noise_reaches_there_to_be_unexplained(kcs):
+    """The same mean square, 5.8 x the noise level, is unexplained in a bin of 48 samples (the drift tests) and
+    not in a bin of four, where the noise alone passes 5.8 x once in some 8,000 bins and a campaign looks at ~200."""
+    camp = generate_campaign(kcs, size="small", noise=0.0, seed=3, ukc=(1.0,))
+    meas = np.stack([camp.F_X, camp.F_Y, camp.F_Q])
+    sd = np.std(meas, axis=1, keepdims=True)
+    pred = meas + 0.05 * sd * np.random.default_rng(5).standard_normal(meas.shape)
+    assert unexplained(pred, camp, kcs) == []
+    per_test = [np.mean(((pred[1] - meas[1]) / sd[1, 0])[camp.test_id == t] ** 2) for t in np.unique(camp.test_id)]
+    level = np.sqrt(5.8 * np.median(per_test)) * sd[1, 0]
+    bins = _bins(camp, kcs)
+    small = next(m for name, m in bins.items() if name.startswith("beta") and m.sum() == 4)
+    big = bins["drift tests"]
+    assert big.sum() > 40
+    for m, flagged in ((small, False), (big, True)):
+        p = pred.copy()
+        p[1, m] = meas[1, m] + level
+        rows = [u for u in unexplained(p, camp, kcs) if u["where"].startswith("F_Y")]
+        assert bool(rows) == flagged, rows
+        assert all(5.0 < u["mean_square_over_noise"] < 6.5 for u in rows), rows
 
 
 def test_a_mimic_selected_in_place_of_the_hidden_effect_is_reported_ambiguous(kcs):

@@ -180,20 +180,26 @@ def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tes
     return rows
 
 
-def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05):
-    """Bins whose mean squared residual is above ``factor`` x the median per-test mean square."""
-    rows = []
+def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05, alpha: float = 0.01):
+    """Bins whose mean squared residual is above ``factor`` x the median per-test mean square (the noise
+    level), and above what the noise alone would reach in a bin of that many samples once in ``1/alpha``
+    campaigns over every bin looked at (its mean square over the level a chi-squared variate with n degrees
+    of freedom over n; Bonferroni over the bins and components): in a bin of three samples the noise
+    reaches 5 x its level once in 550 bins, and a campaign looks at a few hundred, so with 300 bins looked
+    at a bin of 3 samples needs 7.8 x, of 4 samples 6.5 x, of 6 or more the 5 x."""
+    looked = []
     for k, ok, res2 in _squares(pred, sub):
         per_test = [np.nanmean(res2[sub.test_id == t]) for t in np.unique(sub.test_id)]
         ref = float(np.nanmedian(per_test))
         total = float(np.nansum(res2)) or 1.0
         for name, m in _bins(sub, ship).items():
             mm = m & ok
-            if mm.sum() < 3:
-                continue
-            ms = float(np.nanmean(res2[mm]))
-            share = float(np.nansum(res2[mm]) / total)
-            if ms > factor * ref and share > min_share:
-                rows.append({"where": f"{k}, {name}", "share": share, "mean_square_over_noise": ms / max(ref, 1e-300)})
+            if mm.sum() >= 3:
+                looked.append((k, name, int(mm.sum()), float(np.nanmean(res2[mm])), float(np.nansum(res2[mm]) / total), ref))
+    rows = []
+    for k, name, n, ms, share, ref in looked:
+        level = max(factor, float(stats.chi2.isf(alpha / len(looked), n)) / n)
+        if ms > level * ref and share > min_share:
+            rows.append({"where": f"{k}, {name}", "share": share, "mean_square_over_noise": ms / max(ref, 1e-300)})
     rows.sort(key=lambda x: -x["share"])
     return rows
