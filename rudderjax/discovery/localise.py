@@ -187,12 +187,12 @@ def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_sha
     of freedom over n; Bonferroni over the bins and components): in a bin of three samples the noise
     reaches 5 x its level once in 550 bins, and a campaign looks at a few hundred, so with 300 bins looked
     at a bin of 3 samples needs 7.8 x, of 4 samples 6.5 x, of 6 or more the 5 x."""
-    looked = []
+    bins, looked = _bins(sub, ship), []
     for k, ok, res2 in _squares(pred, sub):
         per_test = [np.nanmean(res2[sub.test_id == t]) for t in np.unique(sub.test_id)]
         ref = float(np.nanmedian(per_test))
         total = float(np.nansum(res2)) or 1.0
-        for name, m in _bins(sub, ship).items():
+        for name, m in bins.items():
             mm = m & ok
             if mm.sum() >= 3:
                 looked.append((k, name, int(mm.sum()), float(np.nanmean(res2[mm])), float(np.nansum(res2[mm]) / total), ref))

@@ -131,7 +131,8 @@ def _attribute(grower, active, rows) -> tuple[list, dict]:
     removes by at least :data:`OWN_SHARE` while another's stays is *collateral* (the joint fit traded it
     against the other's, through the coefficients they share) and leaves the unexplained list. Where
     every component fits alone, all stay: one set of coefficients cannot fit them together."""
-    flagged = [k for k in FORCES if any(r["where"].startswith(f"{k},") for r in rows)]
+    component = lambda r: r["where"].split(",", 1)[0]  # noqa: E731  (rows are "F_Y, delta in [10, 20) deg")
+    flagged = [k for k in FORCES if any(component(r) == k for r in rows)]
     if len(flagged) < 2:
         return rows, {}
     removed = {}
@@ -140,7 +141,7 @@ def _attribute(grower, active, rows) -> tuple[list, dict]:
         removed[k] = 1.0 - alone / joint if joint > 0 else 0.0
     own = [k for k in flagged if removed[k] < OWN_SHARE]
     collateral = [k for k in flagged if k not in own] if own else []
-    kept = [r for r in rows if r["where"].split(",")[0] not in collateral]
+    kept = [r for r in rows if component(r) not in collateral]
     return kept, {"removed_alone": removed, "collateral": collateral, "own": own}
 
 
