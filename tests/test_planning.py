@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import jax
 import jax.numpy as jnp
@@ -99,6 +100,59 @@ def test_the_verifications_programmes_share_the_noise_of_their_common_tests(kcs,
     assert np.all(b.F_Y != a.F_Y)  # ... with noise of its own
     rnd, n_rnd, _ = verify._campaign(by["random-0"], ship, truth, noise)
     assert n_rnd == 4 and np.isin(rnd.test_id, full.test_id).all()
+
+
+def test_a_second_plan_reuses_the_fits_that_do_not_depend_on_the_plan(tmp_path, monkeypatch, capsys):
+    """``plan verify --reuse DIR``: the full programme's fits, and the random and stratified programmes' of the
+    same size, come from another verification's run log; only what depends on the plan is fitted."""
+    import json
+
+    from rudderjax.app import plan_verify
+    from rudderjax.app.cli import main
+
+    monkeypatch.setenv("RUDDERJAX_NO_CACHE", "1")
+    fitted, target = [], []
+
+    def identifiable(info):  # the first value only; the stand-in fits report it
+        target[:] = [info.names[0]]
+        return [True] + [False] * (len(info.names) - 1)
+
+    def fake_fit(spec):  # a stand-in for the growth fit: its record says which spec it fitted
+        fitted.append((spec["plan"], spec["seed"], spec["programme"]))
+        return {"tests": 2 if spec["programme"] != "full" else 30, "names": target, "error": [0.1 * (1 + spec["seed"])],
+                "stderr": [0.1], "identifiable": [True], "heldout_rms": [1.0, 1.0, 1.0], "fit_seconds": 0.0}  # fmt: skip
+
+    monkeypatch.setattr(plan_verify, "_run", fake_fit)
+    monkeypatch.setattr("rudderjax.planning.design.reference_identifiable", identifiable)
+    names = types.SimpleNamespace(names=["lateral.K_m@+0deg", "lateral.zeta@+0deg"])  # the information's names only
+    monkeypatch.setattr("rudderjax.planning.information.candidate_information", lambda *a, **k: names)
+    pool = programme("small")
+    for name, tests in (("a", [pool[1], pool[2]]), ("b", [pool[3], pool[3]]), ("c", [pool[4]])):
+        write_plan(tmp_path / f"{name}.csv", {1.0: tests})
+    common = ["plan", "verify", "--pool", "small", "--seeds", "2", "--randoms", "1", "--workers", "0"]
+    assert main([*common, "--plan", str(tmp_path / "a.csv"), "--out", str(tmp_path / "va")]) == 0
+    assert len(fitted) == 8  # 2 seeds x (full, plan, stratified, random-0)
+    fitted.clear()
+    assert main([*common, "--plan", str(tmp_path / "b.csv"), "--reuse", str(tmp_path / "va"), "--out", str(tmp_path / "vb")]) == 0
+    assert sorted(p for _, _, p in fitted) == ["plan", "plan"]  # a plan of the same size: only its own fits
+    assert "6 fits taken from" in capsys.readouterr().out
+    runs = [json.loads(x) for x in (tmp_path / "vb" / "runs.jsonl").read_text().splitlines()]
+    assert {r["plan"] for r in runs} == {str((tmp_path / "b.csv").resolve())}  # kept as this verification's
+    assert sum("reused_from" in r for r in runs) == 6
+    fitted.clear()
+    assert main([*common, "--plan", str(tmp_path / "b.csv"), "--reuse", str(tmp_path / "va"), "--out", str(tmp_path / "vb")]) == 0
+    assert fitted == []  # resumed: nothing to fit, nothing taken twice
+    assert len((tmp_path / "vb" / "runs.jsonl").read_text().splitlines()) == 8
+    assert main([*common, "--plan", str(tmp_path / "c.csv"), "--reuse", str(tmp_path / "vb"), "--out", str(tmp_path / "vc")]) == 0
+    assert sorted(p for _, _, p in fitted) == ["plan"] * 2 + ["random-0"] * 2 + ["stratified"] * 2  # another size
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "runs.jsonl").write_text('{"programme": "full"}\nnot json\n')
+    for reuse, message in (("missing", "no run log"), ("bad", "runs.jsonl, line 2"), ("vd", "is --out itself")):
+        (tmp_path / "vd").mkdir(exist_ok=True)
+        argv = [*common, "--plan", str(tmp_path / "c.csv"), "--reuse", str(tmp_path / reuse), "--out", str(tmp_path / "vd")]
+        assert main(argv) == 2
+        assert message in capsys.readouterr().err
+    assert list((tmp_path / "vd").iterdir()) == []  # nothing written
 
 
 @pytest.mark.parametrize(

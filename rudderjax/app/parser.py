@@ -246,6 +246,9 @@ def _plan_options(sub, fmt) -> None:
     pl.add_argument("--workers", type=number(integer=True, low=0), default=None,
                     help="verify: Dask LocalCluster workers (default: one per core; 0: in this process)")  # fmt: skip
     pl.add_argument("--scheduler", default=None, help="verify: address of an existing Dask scheduler (tcp://host:8786)")
+    pl.add_argument("--reuse", default=None, metavar="DIR",
+                    help="verify: take the fits that do not depend on the plan (the full programme's; the random and "
+                    "stratified programmes' of the same size) from another verification's --out")  # fmt: skip
     pl.add_argument("--out", required=True, help="output folder")
 
 

@@ -33,7 +33,7 @@ def verify_command(args) -> int:
             ) from None
     from ..planning.design import reference_identifiable
     from ..planning.information import candidate_information
-    from ..planning.verify import summarise, verification_tasks
+    from ..planning.verify import shared_runs, summarise, verification_tasks
     from ..runlog import RunLog, run_study
     from ..ship import load_ship
 
@@ -43,6 +43,7 @@ def verify_command(args) -> int:
     prior = load_coefficients(args.prior) if args.prior else None
     noise = list(args.noise_newtons) if args.noise_newtons else None
     doc = {"plan": str(args.plan), "ship": ship.name, "ukc": {}}
+    reused = _reuse_log(args.reuse, out) if args.reuse else None
     log = RunLog(out)
     for u, tests in plan.items():
         print(f"rudderjax plan verify: ukc {u:g}, {len(tests)} planned tests against the {args.pool} programme, {args.seeds} "
@@ -54,6 +55,11 @@ def verify_command(args) -> int:
             prior=None if not args.prior else str(Path(args.prior).resolve()),
             noise=None if noise is None else [*noise, _thrust_noise(ship, prior, u)],
         )  # fmt: skip
+        if reused is not None:
+            shared = [r for r in shared_runs(tasks, reused, len(tests)) if log.find({k: r[k] for k in tasks[0]}) is None]
+            for r in shared:
+                log.add(r)
+            print(f"  {len(shared)} fits taken from {Path(args.reuse) / 'runs.jsonl'} (--reuse)", flush=True)
         runs = run_study(tasks, _run, log, workers=args.workers, scheduler=args.scheduler, describe=_describe,
                          resume_hint=f"run the same command (--out {args.out})")  # fmt: skip
         doc["ukc"][f"{u:g}"] = summarise(runs, targets)
@@ -65,6 +71,24 @@ def verify_command(args) -> int:
         print(f"  ukc {u}: plan error / full programme's: median {p['error_ratio_median']:.3f}, p90 {p['error_ratio_p90']:.3f}; "
               f"coverage {100 * p['coverage_2se']:.1f} %; random median {rnd:.3f}")  # fmt: skip
     return 0
+
+
+def _reuse_log(folder, out) -> list:
+    """The runs of the verification in ``folder`` (``--reuse``), read whole before anything is written."""
+    path = Path(folder) / "runs.jsonl"
+    if Path(folder).resolve() == out.resolve():
+        raise InputError(f"--reuse {folder}: is --out itself (its fits are reused anyway)")
+    if not path.is_file():
+        raise InputError(f"--reuse {folder}: no run log {path} (the --out of an earlier 'rudderjax plan verify')")
+    runs = []
+    for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        try:
+            runs.append(json.loads(line))
+        except json.JSONDecodeError as e:
+            raise InputError(f"{path}, line {i}: not a run of a verification ({e.msg})") from None
+        if not isinstance(runs[-1], dict) or "programme" not in runs[-1]:
+            raise InputError(f"{path}, line {i}: not a run of a verification (no 'programme')")
+    return runs
 
 
 def _describe(r) -> str:

@@ -36,7 +36,7 @@ import json
 
 import numpy as np
 
-__all__ = ["verification_tasks", "run_task", "summarise", "DEFAULT_EFFECTS", "PERTURBATION"]
+__all__ = ["verification_tasks", "run_task", "summarise", "shared_runs", "DEFAULT_EFFECTS", "PERTURBATION"]
 
 DEFAULT_EFFECTS = ("cp_loading", "straightening_drift", "jet_swirl")
 PERTURBATION = 0.15
@@ -54,6 +54,32 @@ def verification_tasks(*, ship: str, plan: str, ukc: float, seeds: int, randoms:
                   schedule=schedule)  # fmt: skip
     names = ["full", "plan", *(["stratified"] if stratified else []), *(f"random-{k}" for k in range(randoms))]
     return [{**common, "seed": s, "programme": p} for s in range(seeds) for p in names]
+
+
+def shared_runs(tasks: list, runs: list, size: int) -> list:
+    """The runs of another verification (``runs``, its run log) that are tasks of this one (``tasks``) for any
+    plan: the full programme's fits, and the random and stratified programmes' where that verification's
+    plan had this one's ``size`` (tests at the task's ukc) - they depend on the plan only through its size.
+    Everything else of the spec (ship, ukc, pool, prior, effects, perturbation, noise, schedule, seed,
+    programme) must be equal. Returned as runs of ``tasks`` (their ``plan`` this one's, ``reused_from`` the
+    other's); a task of the plan itself is never shared."""
+    from ..runlog import _freeze
+
+    def key(spec):
+        return _freeze({k: v for k, v in spec.items() if k != "plan"})
+
+    fields = [k for k in tasks[0] if k != "plan"] if tasks else []
+    other = {}
+    for r in runs:
+        if r.get("programme") == "plan" or (r.get("programme") != "full" and r.get("tests") != size):
+            continue
+        other.setdefault(_freeze({k: r.get(k) for k in fields}), r)
+    out = []
+    for t in tasks:
+        r = other.get(key(t)) if t["programme"] != "plan" else None
+        if r is not None:
+            out.append({**r, "plan": t["plan"], "reused_from": r.get("reused_from", r.get("plan"))})
+    return out
 
 
 def _setup(spec):
