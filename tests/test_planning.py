@@ -298,6 +298,26 @@ def test_repeats_costs_and_budget():
         criterion(info, "Ds")
 
 
+def test_a_cap_on_repeated_runs_holds_in_the_plan_and_its_certificate():
+    info = _random_info(seed=7)
+    free = select_tests(info, 40, repeats=True, reference=info)
+    assert free.counts.max() > 2  # unlimited repeats concentrate: the cap below binds
+    capped = select_tests(info, 40, repeats=True, max_runs=2, reference=info)
+    assert capped.counts.sum() == 40 and capped.counts.max() == 2
+    cert = relaxed(info, 40, capped.counts, repeats=True, max_runs=2, reference=info, iterations=200)
+    assert cert["bound"] <= cert["plan"] + 1e-12 and 0 < cert["efficiency"] <= 1
+    crit = criterion(info, "V")
+    rng = np.random.default_rng(1)
+    for _ in range(30):  # no plan with at most two runs of a test beats the capped bound
+        counts = np.zeros(len(info.tests))
+        np.add.at(counts, rng.choice(2 * len(info.tests), 40, replace=False) % len(info.tests), 1)
+        assert counts.max() <= 2 and _value(info, crit, counts) >= cert["bound"] - 1e-12
+    with pytest.raises(ValueError, match="allow more runs of a test"):
+        select_tests(info, 49, repeats=True, max_runs=2, reference=info)
+    with pytest.raises(ValueError, match="max_runs needs repeats"):
+        select_tests(info, 10, max_runs=2, reference=info)
+
+
 def test_stratified_fills_the_budget_in_the_papers_proportions():
     tests = programme("paper")
     counts = stratified_design(tests, 139)

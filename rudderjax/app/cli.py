@@ -359,6 +359,8 @@ def _plan(args) -> int:
     costs = _parse_costs(args.cost)
     if args.criterion == "Ds" and not args.targets:
         raise InputError("--criterion Ds needs --targets (the coefficients of interest, e.g. --targets lateral.K_m)")
+    if args.max_runs is not None and not args.repeats:
+        raise InputError("--max-runs applies with --repeats only (without it every test runs once)")
     if args.targets and args.criterion != "Ds":
         raise InputError(f"--targets applies to --criterion Ds only (got --criterion {args.criterion})")
     inputs = (_file_input(args.ship), args.prior)
@@ -372,7 +374,8 @@ def _plan(args) -> int:
     try:
         result = plan_tests(
             ship, args.budget, prior=prior, ukc=tuple(args.ukc), criterion=args.criterion, targets=args.targets or None,
-            pool=args.pool, reference=args.reference, repeats=args.repeats, costs=costs, robust=args.robust,
+            pool=args.pool, reference=args.reference, repeats=args.repeats, max_runs=args.max_runs, costs=costs,
+            robust=args.robust,
             noise=args.noise_newtons, exchange_passes=args.exchange_passes, random_programmes=args.random, seed=args.seed,
             torque_model=args.torque_model, progress=lambda m: print("  " + m, flush=True),
         )  # fmt: skip

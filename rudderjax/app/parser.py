@@ -230,6 +230,8 @@ def _plan_options(sub, fmt) -> None:
     pl.add_argument("--pool", default="paper", choices=["paper", "dense", "small"], help="candidates: 418, ~2000 or 30 tests")
     pl.add_argument("--reference", default="paper", choices=["paper", "pool"], help="the full programme compared with")
     pl.add_argument("--repeats", action="store_true", help="allow a test to be run more than once")
+    pl.add_argument("--max-runs", type=number(integer=True, low=1), default=None, metavar="N",
+                    help="with --repeats, run no test more than N times (default: no limit)")  # fmt: skip
     pl.add_argument("--ukc", type=number(low=0, low_open=True), nargs="+", default=[1.0], help="under-keel clearances to plan")
     pl.add_argument("--cost", action="append", default=[], metavar="TYPE=COST",
                     help="cost of a test type relative to 1 (yaw=2); repeatable")  # fmt: skip

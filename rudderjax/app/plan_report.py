@@ -37,6 +37,12 @@ def write_plan_report(result, ship_name: str, folder, *, history: str = "") -> l
     return [folder / f for f in PLAN_FILES]
 
 
+def _repeats(r) -> str:
+    if not r["repeats"]:
+        return "not allowed"
+    return "allowed" if r.get("max_runs") is None else f"allowed, at most {r['max_runs']} runs of a test"
+
+
 def _markdown(doc) -> str:
     out = [f"# Test plan for {doc['ship']}", "", f"`{doc['history']}`" if doc["history"] else "", ""]
     for u, r in doc["ukc"].items():
@@ -47,7 +53,7 @@ def _markdown(doc) -> str:
             f"criterion {r['criterion']}" + (f" on {', '.join(r['targets'])}" if r["targets"] else ""),
             "",
             f"Noise: F_X {n['F_X']:.4g} N, F_Y {n['F_Y']:.4g} N, F_Q {n['F_Q']:.4g} N m (the same for every programme "
-            f"below). Repeats {'allowed' if r['repeats'] else 'not allowed'} ({r['repeated_runs']} repeated runs); "
+            f"below). Repeats {_repeats(r)} ({r['repeated_runs']} repeated runs); "
             f"robust over {r['robust']} prior draws; {r['exchanges']} tests replaced in {r['exchange_passes']} exchange passes.",
             "",
             f"Predicted standard errors over the {p['reference_identifiable']} values the full programme "

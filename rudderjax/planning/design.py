@@ -17,11 +17,11 @@ unit cost, the gain exact by a block (Woodbury) update of C on the test's suppor
 K = I + R_t C_SS R_t^T, C <- C - C_:S R_t^T K^-1 R_t C_S:); then exchange passes (each test of the plan
 taken out in turn and the best affordable test put in its place, Fedorov's exchange one test at a time)
 until a pass changes nothing. ``repeats=True`` lets a test be chosen again (a repeated run: independent
-noise, its information added twice). ``robust``: the criterion averaged over several prior sets
-(:func:`rudderjax.planning.prior_draws`), each with its own C.
+noise, its information added twice), ``max_runs`` caps the runs of any one test. ``robust``: the
+criterion averaged over several prior sets (:func:`rudderjax.planning.prior_draws`), each with its own C.
 
-Certificate (:func:`relaxed`): the continuous relaxation (weights 0 <= w_t <= 1, or w_t >= 0 with
-repeats, sum c_t w_t <= budget) is convex in w; Frank-Wolfe from the plan gives a lower bound on its
+Certificate (:func:`relaxed`): the continuous relaxation (weights 0 <= w_t <= 1, or 0 <= w_t <= max_runs
+with repeats, sum c_t w_t <= budget) is convex in w; Frank-Wolfe from the plan gives a lower bound on its
 optimum from the duality gap, which is also a lower bound on every plan of that budget. The plan's
 efficiency is phi_bound / phi_plan for A-rel and V, and exp(-(phi_plan - phi_bound) / q) for D and Ds (q the
 number of values the criterion counts): 1 would be optimal, 0.95 is within 5 % of any plan.
@@ -213,6 +213,17 @@ class Design:
     passes: int = 0
 
 
+def run_cap(repeats: bool, max_runs: int | None) -> float:
+    """The most runs of one test: 1 without repeats, ``max_runs`` (default unlimited) with them."""
+    if max_runs is None:
+        return np.inf if repeats else 1
+    if not repeats:
+        raise ValueError("max_runs needs repeats")
+    if isinstance(max_runs, bool) or int(max_runs) != max_runs or max_runs < 1:
+        raise ValueError(f"max_runs must be a whole number >= 1, got {max_runs!r}")
+    return int(max_runs)
+
+
 def select_tests(
     infos,
     budget: float,
@@ -220,6 +231,7 @@ def select_tests(
     kind: str = "V",
     targets=None,
     repeats: bool = False,
+    max_runs: int | None = None,
     costs=None,
     exchange: bool = True,
     max_passes: int = 10,
@@ -232,7 +244,8 @@ def select_tests(
         infos: one :class:`Information`, or several (the robust criterion: the same candidates at
             several prior sets; the criterion averaged over them).
         budget: the total cost allowed (with unit costs, the number of tests).
-        kind, targets: the criterion (:func:`criterion`); repeats: allow a test more than once.
+        kind, targets: the criterion (:func:`criterion`); repeats: allow a test more than once;
+        max_runs: with repeats, the most runs of any one test (default: no limit).
         costs: per candidate, its cost (default 1 each); exchange: run the exchange passes.
         reference: the programme whose identifiable values A-rel targets (default: every candidate).
         progress: a callable given a line now and then.
@@ -244,8 +257,10 @@ def select_tests(
         raise ValueError("costs must be one finite number > 0 per candidate test")
     if not (np.isfinite(budget) and budget >= costs.min()):
         raise ValueError(f"budget {budget!r} is below the cheapest test's cost {costs.min():g}")
-    if not repeats and budget > costs.sum():
-        raise ValueError(f"budget {budget:g} exceeds the cost of every candidate together ({costs.sum():g}); allow repeats")
+    cap = run_cap(repeats, max_runs)
+    if budget > cap * costs.sum():
+        more = "allow repeats" if cap == 1 else "allow more runs of a test"
+        raise ValueError(f"budget {budget:g} exceeds the cost of every candidate together ({cap * costs.sum():g}); {more}")
     crits = [criterion(i, kind, targets=targets, reference=reference) for i in infos]
     groups = [_Groups(i) for i in infos]
     Cs = [np.linalg.inv(i.prior) for i in infos]
@@ -276,9 +291,7 @@ def select_tests(
         is still the largest bound."""
         bound = all_gains() / costs
         while True:
-            ok = costs <= budget - spent + 1e-9
-            if not repeats:
-                ok &= counts == 0
+            ok = (costs <= budget - spent + 1e-9) & (counts < cap)
             if not ok.any():
                 return
             b = np.where(ok, bound, -np.inf)
@@ -310,9 +323,7 @@ def select_tests(
             for pos in range(len(order)):
                 t_out = order[pos]
                 remove(t_out)
-                ok = costs <= budget - spent + 1e-9
-                if not repeats:
-                    ok &= counts == 0
+                ok = (costs <= budget - spent + 1e-9) & (counts < cap)
                 g = np.where(ok, all_gains(), -np.inf)
                 t_in = int(np.argmax(g))
                 if t_in != t_out and g[t_in] > g[t_out] * (1 + 1e-9) + 1e-15:
@@ -342,6 +353,7 @@ def relaxed(
     kind: str = "V",
     targets=None,
     repeats: bool = False,
+    max_runs: int | None = None,
     costs=None,
     iterations: int = 60,
     reference: Information | None = None,
@@ -351,6 +363,7 @@ def relaxed(
     crit = criterion(info, kind, targets=targets, reference=reference)
     n = len(info.tests)
     costs = np.ones(n) if costs is None else np.asarray(costs, float)
+    cap = run_cap(repeats, max_runs)
     groups = _Groups(info)
     w = np.asarray(counts, float)
 
@@ -376,15 +389,11 @@ def relaxed(
     def vertex(g):
         s = np.zeros(n)
         ratio = g / costs
-        if repeats:
-            t = int(np.argmin(ratio))
-            s[t] = budget / costs[t]
-            return s
-        room = budget
+        room = budget  # the best vertex of {0 <= w <= cap, c.w <= budget}: the best gains per cost first
         for t in np.argsort(ratio):
             if ratio[t] >= 0 or room <= 0:
                 break
-            s[t] = min(1.0, room / costs[t])
+            s[t] = min(cap, room / costs[t])
             room -= s[t] * costs[t]
         return s
 

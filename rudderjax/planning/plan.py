@@ -23,7 +23,7 @@ import numpy as np
 
 from ..io import InputError, finite_cell, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
-from .design import _identifiable, evaluate_design, random_design, relaxed, select_tests, stratified_design
+from .design import _identifiable, evaluate_design, random_design, relaxed, run_cap, select_tests, stratified_design
 from .information import candidate_information, prior_draws
 
 __all__ = ["PlanResult", "plan_tests", "write_plan", "read_plan", "PLAN_COLUMNS"]
@@ -52,6 +52,7 @@ def plan_tests(
     pool: str = "paper",
     reference: str = "paper",
     repeats: bool = False,
+    max_runs: int | None = None,
     costs: dict | None = None,
     robust: int = 0,
     noise=None,
@@ -74,7 +75,7 @@ def plan_tests(
             "dense" (about 2,000) or "small" (30).
         reference: the full programme the plan is compared with and whose identifiable values A-rel
             targets: "paper" (default) or "pool" (every candidate once).
-        repeats: allow a test to be run more than once.
+        repeats: allow a test to be run more than once; max_runs: with repeats, the most runs of one test.
         costs: cost per test type (e.g. ``{"yaw": 2.0}``; the others 1).
         robust: 0, or the number of prior draws (:func:`rudderjax.planning.prior_draws`) the criterion is
             averaged over.
@@ -94,12 +95,12 @@ def plan_tests(
         raise ValueError(f"costs: unknown test type(s) {unknown}; choose from {list(TEST_TYPES)}")
     if any(not (math.isfinite(v) and v > 0) for v in costs.values()):
         raise ValueError(f"costs must be finite numbers > 0, got {costs}")
+    cap = run_cap(repeats, max_runs)
     candidates = programme(pool)
-    total = sum(costs.get(t.test_type, 1.0) for t in candidates)
-    if not repeats and budget > total:
-        raise ValueError(
-            f"budget {budget:g} exceeds the cost of every test of the {pool} pool together ({total:g}); allow repeats"
-        )
+    total = cap * sum(costs.get(t.test_type, 1.0) for t in candidates)
+    if budget > total:
+        more = "allow repeats" if cap == 1 else "allow more runs of a test"
+        raise ValueError(f"budget {budget:g} exceeds the cost of every test of the {pool} pool together ({total:g}); {more}")
     options = dict(torque_model=torque_model, knot_step_deg=knot_step_deg, smoothness=smoothness)
     out_tests, out_report, infos = {}, {}, {}
     for u in ukc:
@@ -113,14 +114,15 @@ def plan_tests(
             for k, c in enumerate(prior_draws(info.coefficients, robust, seed=seed)):
                 say(f"ukc {u:g}: prior draw {k + 1} of {robust}")
                 members.append(candidate_information(ship, info.tests, prior=c, ukc=u, noise=info.noise, **options))
-        kw = dict(kind=criterion, targets=targets, repeats=repeats, costs=cost, reference=ref)
+        kw = dict(kind=criterion, targets=targets, repeats=repeats, max_runs=max_runs, costs=cost, reference=ref)
         d = select_tests(members, budget, exchange=exchange_passes > 0, max_passes=max(exchange_passes, 1), progress=say, **kw)
         say(f"ukc {u:g}: {int(d.counts.sum())} tests chosen; certificate (relaxed design)")
         cert = relaxed(info, budget, d.counts, **kw)
         report = _compare(info, ref, d, budget, cost, random_programmes, seed)
         report.update(
             ukc=float(u), budget=float(budget), criterion=criterion, targets=list(targets or []), pool=pool,
-            repeats=bool(repeats), robust=int(robust), costs={t: costs.get(t, 1.0) for t in TEST_TYPES},
+            repeats=bool(repeats), max_runs=None if max_runs is None else int(max_runs), robust=int(robust),
+            costs={t: costs.get(t, 1.0) for t in TEST_TYPES},
             noise_newtons={"F_X": float(info.noise[0]), "F_Y": float(info.noise[1]), "F_Q": float(info.noise[2])},
             certificate=cert, exchanges=d.exchanges, exchange_passes=d.passes,
         )  # fmt: skip
