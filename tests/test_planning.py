@@ -306,14 +306,20 @@ def test_a_cap_on_repeated_runs_holds_in_the_plan_and_its_certificate():
     assert capped.counts.sum() == 40 and capped.counts.max() == 2
     cert = relaxed(info, 40, capped.counts, repeats=True, max_runs=2, reference=info, iterations=200)
     assert cert["bound"] <= cert["plan"] + 1e-12 and 0 < cert["efficiency"] <= 1
+    # the capped relaxation lies above the uncapped plan here (0.301 against 0.219): a bound that ignored the
+    # cap could not, as it would bound the uncapped plans too
+    assert cert["bound"] > free.value
     crit = criterion(info, "V")
     rng = np.random.default_rng(1)
     for _ in range(30):  # no plan with at most two runs of a test beats the capped bound
         counts = np.zeros(len(info.tests))
         np.add.at(counts, rng.choice(2 * len(info.tests), 40, replace=False) % len(info.tests), 1)
         assert counts.max() <= 2 and _value(info, crit, counts) >= cert["bound"] - 1e-12
-    with pytest.raises(ValueError, match="allow more runs of a test"):
+    with pytest.raises(ValueError, match=r"together run 2 times \(48\); allow more runs of a test"):
         select_tests(info, 49, repeats=True, max_runs=2, reference=info)
+    for bad in (0, 1.5, float("inf"), float("nan"), True, "2"):
+        with pytest.raises(ValueError, match="max_runs must be a whole number"):
+            select_tests(info, 10, repeats=True, max_runs=bad, reference=info)
     with pytest.raises(ValueError, match="max_runs needs repeats"):
         select_tests(info, 10, max_runs=2, reference=info)
 

@@ -40,7 +40,8 @@ def write_plan_report(result, ship_name: str, folder, *, history: str = "") -> l
 def _repeats(r) -> str:
     if not r["repeats"]:
         return "not allowed"
-    return "allowed" if r.get("max_runs") is None else f"allowed, at most {r['max_runs']} runs of a test"
+    n = r.get("max_runs")
+    return "allowed" if n is None else f"allowed, at most {n} run{'s' if n != 1 else ''} of a test"
 
 
 def _markdown(doc) -> str:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import fnmatch
+import math
 
 import numpy as np
 
@@ -219,9 +220,20 @@ def run_cap(repeats: bool, max_runs: int | None) -> float:
         return np.inf if repeats else 1
     if not repeats:
         raise ValueError("max_runs needs repeats")
-    if isinstance(max_runs, bool) or int(max_runs) != max_runs or max_runs < 1:
+    try:
+        whole = not isinstance(max_runs, (bool, np.bool_)) and math.isfinite(max_runs) and int(max_runs) == max_runs
+    except TypeError:
+        whole = False
+    if not whole or max_runs < 1:
         raise ValueError(f"max_runs must be a whole number >= 1, got {max_runs!r}")
     return int(max_runs)
+
+
+def budget_error(budget: float, total: float, cap: float, repeats: bool, what: str) -> str:
+    """The message for a budget above every candidate's cost, ``cap`` runs each."""
+    runs = "" if cap == 1 else f" run {cap:g} times"
+    more = "allow more runs of a test (--max-runs)" if repeats else "allow repeats"
+    return f"budget {budget:g} exceeds the cost of every {what} together{runs} ({cap * total:g}); {more}"
 
 
 def select_tests(
@@ -259,8 +271,7 @@ def select_tests(
         raise ValueError(f"budget {budget!r} is below the cheapest test's cost {costs.min():g}")
     cap = run_cap(repeats, max_runs)
     if budget > cap * costs.sum():
-        more = "allow repeats" if cap == 1 else "allow more runs of a test"
-        raise ValueError(f"budget {budget:g} exceeds the cost of every candidate together ({cap * costs.sum():g}); {more}")
+        raise ValueError(budget_error(budget, costs.sum(), cap, repeats, "candidate"))
     crits = [criterion(i, kind, targets=targets, reference=reference) for i in infos]
     groups = [_Groups(i) for i in infos]
     Cs = [np.linalg.inv(i.prior) for i in infos]

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..io import InputError, finite_cell, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
-from .design import _identifiable, evaluate_design, random_design, relaxed, run_cap, select_tests, stratified_design
+from .design import _identifiable, budget_error, evaluate_design, random_design, relaxed, run_cap, select_tests, stratified_design
 from .information import candidate_information, prior_draws
 
 __all__ = ["PlanResult", "plan_tests", "write_plan", "read_plan", "PLAN_COLUMNS"]
@@ -97,10 +97,9 @@ def plan_tests(
         raise ValueError(f"costs must be finite numbers > 0, got {costs}")
     cap = run_cap(repeats, max_runs)
     candidates = programme(pool)
-    total = cap * sum(costs.get(t.test_type, 1.0) for t in candidates)
-    if budget > total:
-        more = "allow repeats" if cap == 1 else "allow more runs of a test"
-        raise ValueError(f"budget {budget:g} exceeds the cost of every test of the {pool} pool together ({total:g}); {more}")
+    total = sum(costs.get(t.test_type, 1.0) for t in candidates)
+    if budget > cap * total:
+        raise ValueError(budget_error(budget, total, cap, repeats, f"test of the {pool} pool"))
     options = dict(torque_model=torque_model, knot_step_deg=knot_step_deg, smoothness=smoothness)
     out_tests, out_report, infos = {}, {}, {}
     for u in ukc:
