@@ -149,3 +149,29 @@ ax.set_title("plan verify, 139 of 418 tests, KCS ukc 1.0")
 ax.legend(fontsize=8)
 fig.tight_layout()
 fig
+
+# %% [markdown]
+# ## With repeated runs: the stretch target
+#
+# `rudderjax plan --budget 139 --repeats` (criterion V) may run a test more than once; it predicts a median
+# standard error below the full programme's (a subset never can: repeats can), and so does the same plan with
+# `--max-runs 2`. Their verifications (`benchmarks/results/plan-verify-kcs-v139-repeats/` and
+# `...-max2/`) ran with `--reuse` of the run log above: the full programme's fits of each seed are the same
+# ones, so only each plan's own fits were run and are stored; a repeated run gets noise of its own.
+
+# %%
+variants = {"plan, repeats": "plan-verify-kcs-v139-repeats", "plan, max 2 runs": "plan-verify-kcs-v139-max2"}
+logs = {}
+for name, folder in variants.items():
+    with gzip.open(stored.parent / folder / "runs.jsonl.gz", "rt") as f:
+        logs[name] = [r for r in map(json.loads, f) if r["programme"] == "plan"]  # the plan's own fits
+seeds_rep = sorted(set(complete).intersection(*({r["seed"] for r in v} for v in logs.values())))
+both = [r for r in log if r["seed"] in seeds_rep and r["programme"] in ("full", "plan")]
+both += [{**r, "programme": name} for name, v in logs.items() for r in v if r["seed"] in seeds_rep]
+with_rep = verify.summarise(both, stored_targets)
+print(f"seeds {seeds_rep}")
+for name in ("plan", *variants):
+    p = with_rep["programmes"][name]
+    print(f"{name:>16}: {p['tests']:3d} runs, error / full's median {p['error_ratio_median']:.3f}, p90 "
+          f"{p['error_ratio_p90']:.3f}, identifiable {100 * p['identifiable_fraction']:.1f} %, coverage "
+          f"{100 * p['coverage_2se']:.1f} %, held-out rms ratio {np.round(p['heldout_ratio'], 3)}")  # fmt: skip
