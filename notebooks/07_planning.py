@@ -107,7 +107,7 @@ for name, p in summary["programmes"].items():
 # hours of fits on a laptop; its run log is kept in the repository
 # (`benchmarks/results/plan-verify-kcs-v139/`: one record per fit, and `targets.json`, the 164 values the
 # full programme's information identifies). Here the same summary is computed from it, over the seeds
-# finished so far, and the plan's median and p90 error ratio are followed as the seeds accumulate: the
+# finished (all 20), and the plan's median and p90 error ratio are followed as the seeds accumulate: the
 # p90 of a ratio of errors needs many seeds to settle.
 
 # %%
