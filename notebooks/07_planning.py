@@ -143,7 +143,7 @@ ax.plot(seeds_used, [p["error_ratio_p90"] for p in plan_of], "s-", label="plan: 
 ax.plot(seeds_used, [c["random_median_error_ratio"] for c in cumulative], "^--", label="random programmes: median")
 for level in (1.1, 1.5):
     ax.axhline(level, color="grey", lw=0.8, ls=":")
-ax.set_xlabel("seeds (hidden truths) so far")
+ax.set_xlabel("seeds (hidden truths)")
 ax.set_ylabel("actual error / full programme's")
 ax.set_title("plan verify, 139 of 418 tests, KCS ukc 1.0")
 ax.legend(fontsize=8)
