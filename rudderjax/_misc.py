@@ -63,8 +63,10 @@ def safe_norm(x, y):
     """
     s = _underflow_scale(jnp.maximum(jnp.abs(x), jnp.abs(y)))
     xs, ys = x * s, y * s
-    # two branches, so that a normal-sized case is the plain expression, op for op (its gradient too)
-    return jnp.where(s == 1, safe_sqrt(x * x + y * y), safe_sqrt(xs * xs + ys * ys) / s)
+    # one expression for both: where s = 1 the products and the division by s are exact, so a
+    # normal-sized case gives the plain expression's value and gradient bit for bit (checked against
+    # the two-branch form on 4000 magnitudes from 1e-320 to 1e5), in half the operations
+    return safe_sqrt(xs * xs + ys * ys) / s
 
 
 # Cephes atan (S. L. Moshier): atan(x) = x + x^3 P(x^2)/Q(x^2) on [0, 0.66], relative error ~1e-16.
@@ -96,8 +98,24 @@ def _atan_unit(t):
     return jnp.where(big, 0.25 * jnp.pi + r, r)
 
 
+@jax.custom_jvp
+def _ratio(a, b):
+    """``a / b`` whose derivative is ``(da - (a / b) db) / b``: no ``b**2``, which underflows for |b| below
+    about 1e-154 in float64 (and overflows as ``b**-2``, the form of JAX's own rule), so the derivative
+    of a ratio of two tiny numbers stays finite and right."""
+    return a / b
+
+
+@_ratio.defjvp
+def _ratio_jvp(primals, tangents):
+    a, b = primals
+    ta, tb = tangents
+    out = a / b
+    return out, (ta - out * tb) / b
+
+
 def _atan2(y, x):
-    """The Cephes four-quadrant atan2 of :func:`safe_atan2` (its value, and its derivative off the underflow range)."""
+    """The Cephes four-quadrant atan2 of :func:`safe_atan2`."""
     # |x|, |y| through signbit, so that the derivative at -0 has the right sign (d|y|/dy = -1 there)
     ax = jnp.where(jnp.signbit(x), -x, x)
     ay = jnp.where(jnp.signbit(y), -y, y)
@@ -106,13 +124,12 @@ def _atan2(y, x):
     mx = jnp.where(steep, ay, ax)
     mn = jnp.where(steep, ax, ay)
     nonzero = mx != 0  # NaN != 0: a NaN argument propagates
-    a = _atan_unit(jnp.where(nonzero, mn / jnp.where(nonzero, mx, 1.0), 0.0))
+    a = _atan_unit(jnp.where(nonzero, _ratio(mn, jnp.where(nonzero, mx, 1.0)), 0.0))
     a = jnp.where(steep, 0.5 * jnp.pi - a, a)
     a = jnp.where(x < 0, jnp.pi - a, a)
     return jnp.where(jnp.signbit(y), -a, a)
 
 
-@jax.custom_jvp
 def safe_atan2(y, x):
     """Four-quadrant ``arctan2(y, x)`` in [-pi, pi]; 0 with zero gradient at ``x = y = 0``.
 
@@ -121,24 +138,13 @@ def safe_atan2(y, x):
     element). The sign of a zero ``y`` is respected (``arctan2(-0., -1) = -pi``), as numpy does;
     both ends of the range are the same direction and every table in the package is periodic.
 
-    The derivative is that of the same expression, except where ``x`` and ``y`` are so small that
-    their squares underflow (below about 1e-123 in float64): there the derivative of ``mn / mx`` would
-    be inf or NaN, and it is taken on the pair rescaled by a power of two (:func:`_underflow_scale`,
-    the same angle) instead. The value itself is computed as without that rule, bit for bit.
+    The octant's ratio ``min / max`` has a derivative without squares (:func:`_ratio`), so where ``x`` and
+    ``y`` are so small that their squares underflow (1e-300) the derivative is finite and right. An
+    earlier form rescaled such inputs by a power of two first; the data-dependent scale made XLA repeat
+    the loading angle's chain in every pass of the calibration's probe Jacobian, 3x slower
+    (docs/performance.md, "Probe Jacobian").
     """
     return _atan2(y, x)
-
-
-@safe_atan2.defjvp
-def _safe_atan2_jvp(primals, tangents):
-    y, x = jnp.broadcast_arrays(*(jnp.asarray(p, jnp.result_type(*primals, float)) for p in primals))
-    ty, tx = (jnp.broadcast_to(jnp.asarray(t, y.dtype), y.shape) for t in tangents)
-    s = _underflow_scale(jnp.maximum(jnp.abs(x), jnp.abs(y)))
-    small = s != 1
-    # double where: each branch sees inputs where its derivative is finite
-    value, plain = jax.jvp(_atan2, (jnp.where(small, 1.0, y), jnp.where(small, 1.0, x)), (ty, tx))
-    _, scaled = jax.jvp(lambda a, b: _atan2(a * s, b * s), (jnp.where(small, y, 1.0), jnp.where(small, x, 1.0)), (ty, tx))
-    return _atan2(y, x), jnp.where(small, scaled, plain)
 
 
 def wrap_angle(x):

@@ -224,3 +224,20 @@ def test_angle_and_norm_gradients_stay_right_at_tiny_scales():
         assert float(speed(u_R, v_R)) == pytest.approx(np.hypot(u_R, v_R), rel=1e-14)
         g = np.array(jax.grad(speed, argnums=(0, 1))(u_R, v_R))
         np.testing.assert_allclose(g, np.array([u_R, v_R]) / np.hypot(u_R, v_R), rtol=1e-12)
+
+
+def test_atan2_derivative_is_the_analytic_one_at_every_scale():
+    """d atan2(y, x) = (x dy - y dx) / (x^2 + y^2), written without squares: the library's atan2 gives it to
+    round-off for magnitudes from 1e-300 (squares underflow) to 1e5, mixed scales and signed zeros included."""
+    from rudderjax._misc import safe_atan2
+
+    rng = np.random.default_rng(3)
+    mags = 10.0 ** rng.uniform(-300, 5, (2, 2000))
+    y, x = mags * rng.choice([-1.0, 1.0], mags.shape)
+    gy, gx = jax.vmap(jax.grad(safe_atan2, argnums=(0, 1)))(jnp.asarray(y), jnp.asarray(x))
+    m = np.maximum(np.abs(x), np.abs(y))
+    yn, xn = y / m, x / m  # scaled to 1: the analytic derivative without underflow
+    norm2 = xn**2 + yn**2
+    np.testing.assert_allclose(np.asarray(gy) * m, xn / norm2, rtol=1e-13, atol=1e-300)
+    np.testing.assert_allclose(np.asarray(gx) * m, -yn / norm2, rtol=1e-13, atol=1e-300)
+    assert float(jax.grad(safe_atan2)(0.0, 1.0)) == 1.0 and float(jax.grad(safe_atan2)(-0.0, -1.0)) == -1.0

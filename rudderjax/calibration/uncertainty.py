@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+from scipy import sparse
 
 from ..effects import EFFECTS, effect_directions
 from .score import directions_matrix
@@ -87,20 +88,33 @@ def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: st
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {list(ESTIMATORS)}, got {estimator!r}")
     p = A_data.shape[1]
-    Hinv = _inverse(A_data.T @ A_data + A_smooth.T @ A_smooth)
+    Hinv = _inverse(_dense(A_data.T @ A_data + A_smooth.T @ A_smooth))
     dof = max(n_data - p, 1)
     s2 = float(r_data @ r_data) / dof
     if estimator.startswith("gauss-newton"):
         cov = Hinv * s2
     else:
+        A_data = _dense(A_data)
         codes = np.arange(A_data.shape[0]) if clusters is None else np.unique(np.asarray(clusters), return_inverse=True)[1]
         S = np.zeros((int(codes.max()) + 1 if codes.size else 0, p))
         np.add.at(S, codes, A_data * r_data[:, None])
         G = int(np.count_nonzero(np.any(S != 0, axis=1)))
         factor = G / max(G - 1, 1) * max(n_data - 1, 1) / dof
-        cov = Hinv @ ((S.T @ S) * factor + A_smooth.T @ A_smooth * s2) @ Hinv
-    bias = Hinv @ (A_smooth.T @ r_smooth) if estimator.endswith("+bias") else np.zeros(p)
+        cov = Hinv @ ((S.T @ S) * factor + _dense(A_smooth.T @ A_smooth) * s2) @ Hinv
+    bias = Hinv @ np.asarray(A_smooth.T @ r_smooth).ravel() if estimator.endswith("+bias") else np.zeros(p)
     return cov, bias
+
+
+def _dense(a) -> np.ndarray:
+    """A NumPy array of a dense or a SciPy sparse matrix."""
+    return a.toarray() if sparse.issparse(a) else np.asarray(a)
+
+
+def _zero_columns(J) -> np.ndarray:
+    """Per column of a dense or sparse (CSC) matrix, whether every entry is 0 (stored zeros included)."""
+    if sparse.issparse(J):
+        return np.asarray(abs(J).max(axis=0).toarray()).ravel() == 0
+    return np.all(J == 0, axis=0)
 
 
 def representation_bias(index, theta) -> np.ndarray:
@@ -160,11 +174,12 @@ def standard_errors(problem, z, free, args, rows: int, *, estimator: str = "gaus
     held = np.zeros(len(free), bool) if omitted is None or not estimator.endswith("+bias") else np.asarray(omitted) & ~free
     if held.any():
         problem.set_pattern(np.asarray(args[0]), free | held)
-    J = np.asarray(problem.jacobian(jnp.asarray(z), *args))
+    J = problem.jacobian_sparse(jnp.asarray(z), *args)  # sparse: the dense products took 1 s at paper size
     r = np.asarray(problem.residuals(jnp.asarray(z), *args))
     dtheta_dz = problem.dtheta_dz(z)
-    conv_J = J / np.where(dtheta_dz == 0, 1.0, dtheta_dz)[None, :]
-    J_data, J_reg = conv_J[:rows][:, free], conv_J[rows:][:, free]
+    conv_J = (J @ sparse.diags(1.0 / np.where(dtheta_dz == 0, 1.0, dtheta_dz))).tocsc()
+    cols = np.flatnonzero(free)
+    J_data, J_reg = conv_J[:rows][:, cols], conv_J[rows:][:, cols]
     n_data = int(np.asarray(args[2]).sum())
     cov, bias = covariance(J_data, J_reg, r[:rows], r[rows:], n_data=n_data, estimator=estimator,
                            clusters=_row_clusters(clusters, rows))  # fmt: skip
@@ -176,7 +191,7 @@ def standard_errors(problem, z, free, args, rows: int, *, estimator: str = "gaus
     stderr = np.full(len(free), np.nan)
     stderr[free] = np.sqrt(np.clip(np.diag(cov), 0, None) + bias**2)
     no_gradient = np.zeros(len(free), bool)
-    no_gradient[free] = np.all(J_data == 0, axis=0)
+    no_gradient[free] = _zero_columns(J_data)
     return stderr, no_gradient
 
 
@@ -193,7 +208,7 @@ def selection_bias(J, r, P, omitted, dtheta_dz) -> np.ndarray:
     if omitted is None or np.shape(omitted)[1] == 0:
         return np.zeros(np.shape(P)[0])
     directions = np.hstack([P, omitted])
-    A = J @ directions
+    A = np.asarray(J @ directions)
     step = -_inverse(A.T @ A) @ (A.T @ r)
     return dtheta_dz * (directions @ step)
 
@@ -211,9 +226,9 @@ def direction_errors(problem, z, P, args, rows: int, *, estimator: str = "gauss-
     Returns:
         (stderr, no_gradient): per parameter, and whether no sample reaches it (its data column is zero).
     """
-    J = np.asarray(problem.jacobian(jnp.asarray(z), *args))
+    J = problem.jacobian_sparse(jnp.asarray(z), *args)
     r = np.asarray(problem.residuals(jnp.asarray(z), *args))
-    A = J @ P
+    A = np.asarray(J @ P)
     n_data = int(np.asarray(args[2]).sum())
     cov_y, bias_y = covariance(A[:rows], A[rows:], r[:rows], r[rows:], n_data=n_data, estimator=estimator,
                                clusters=_row_clusters(clusters, rows))  # fmt: skip
@@ -225,7 +240,7 @@ def direction_errors(problem, z, P, args, rows: int, *, estimator: str = "gauss-
         var = var + selection_bias(J, r, P, omitted, dtheta) ** 2
     moved = np.any(P != 0, axis=1)
     stderr = np.where(moved, np.sqrt(np.clip(var, 0, None)), np.nan)
-    no_gradient = np.all(J[:rows] == 0, axis=0)
+    no_gradient = _zero_columns(J[:rows])
     return stderr, no_gradient
 
 
