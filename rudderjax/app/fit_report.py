@@ -170,7 +170,11 @@ def fit_tables(fit, truth=None) -> Figure:
         ax.set_xlim(-180, 180)
         ax.set_xticks([-180, -90, 0, 90, 180])
         ax.tick_params(labelsize=7)
-    axes.ravel()[0].legend(fontsize=7)
+    if groups:
+        axes.ravel()[0].legend(fontsize=7)
+    else:  # a plain or small model: no table has an identifiable knot, said instead of an empty panel
+        msg = "no table value is identifiable in this fit\n(report.md gives the fitted values and why each is not identifiable)"
+        axes.ravel()[0].text(0.02, 0.5, msg, fontsize=9, va="center")
     fig.suptitle("fitted tables (knot in deg), +-2 standard errors where identifiable, x: not identifiable", fontsize=10)
     fig.tight_layout()
     return fig
