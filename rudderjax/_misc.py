@@ -43,10 +43,10 @@ def _underflow_scale(m):
     """A power of two ``s`` for magnitudes ``m >= 0``: exactly 1 where ``m * m`` is a normal number, and
     about ``1 / m`` where it would underflow (``m`` below 2^-408, about 1e-123, in float64; 2^-50 in float32).
 
-    Multiplying by a power of two is exact, so ``(a s) / (b s) == a / b`` and ``sqrt((a s)^2) / s == |a|``
-    bit for bit. Where the squares would underflow to 0 (XLA on a CPU also flushes subnormals to 0), their
-    reverse-mode derivatives such as ``-a / b**2`` are inf or NaN; scaled to about 1 they are not, and the
-    chain rule's factors stay normal numbers.
+    Multiplying by a power of two is exact, so ``sqrt((a s)^2 + (b s)^2) / s`` is the norm bit for bit.
+    Where the squares would underflow to 0 (XLA on a CPU also flushes subnormals to 0), the norm's
+    derivative ``a / sqrt(a^2 + b^2)`` would be inf or NaN; scaled to about 1 it is not, and the chain rule's
+    factors stay normal numbers. Used by :func:`safe_norm` only (:func:`safe_atan2` needs no scale).
     """
     fi = jnp.finfo(jnp.result_type(m))
     small = m < 2.0 ** int(0.4 * fi.minexp)

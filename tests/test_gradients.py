@@ -227,8 +227,9 @@ def test_angle_and_norm_gradients_stay_right_at_tiny_scales():
 
 
 def test_atan2_derivative_is_the_analytic_one_at_every_scale():
-    """d atan2(y, x) = (x dy - y dx) / (x^2 + y^2), written without squares: the library's atan2 gives it to
-    round-off for magnitudes from 1e-300 (squares underflow) to 1e5, mixed scales and signed zeros included."""
+    """d atan2(y, x) = (x dy - y dx) / (x^2 + y^2), written without squares: the library's atan2 gives it in
+    reverse mode to round-off for random magnitudes from 1e-300 (squares underflow) to 1e5 in both arguments
+    (so also of very different scales), and at two signed-zero points."""
     from rudderjax._misc import safe_atan2
 
     rng = np.random.default_rng(3)

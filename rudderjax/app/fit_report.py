@@ -174,7 +174,7 @@ def fit_tables(fit, truth=None) -> Figure:
         axes.ravel()[0].legend(fontsize=7)
     else:  # a plain or small model: no table has an identifiable knot, said instead of an empty panel
         msg = "no table value is identifiable in this fit\n(report.md gives the fitted values and why each is not identifiable)"
-        axes.ravel()[0].text(0.02, 0.5, msg, fontsize=9, va="center")
+        axes.ravel()[0].text(0.02, 0.5, msg, fontsize=9, va="center", transform=axes.ravel()[0].transAxes)
     fig.suptitle("fitted tables (knot in deg), +-2 standard errors where identifiable, x: not identifiable", fontsize=10)
     fig.tight_layout()
     return fig

@@ -113,6 +113,8 @@ def _dense(a) -> np.ndarray:
 def _zero_columns(J) -> np.ndarray:
     """Per column of a dense or sparse (CSC) matrix, whether every entry is 0 (stored zeros included)."""
     if sparse.issparse(J):
+        if J.shape[0] == 0:  # no rows: every column is zero (as np.all of an empty column says)
+            return np.ones(J.shape[1], bool)
         return np.asarray(abs(J).max(axis=0).toarray()).ravel() == 0
     return np.all(J == 0, axis=0)
 
@@ -174,7 +176,7 @@ def standard_errors(problem, z, free, args, rows: int, *, estimator: str = "gaus
     held = np.zeros(len(free), bool) if omitted is None or not estimator.endswith("+bias") else np.asarray(omitted) & ~free
     if held.any():
         problem.set_pattern(np.asarray(args[0]), free | held)
-    J = problem.jacobian_sparse(jnp.asarray(z), *args)  # sparse: the dense products took 1 s at paper size
+    J = problem.jacobian_sparse(jnp.asarray(z), *args)  # sparse: the dense products took about 0.5 s a ukc at paper size
     r = np.asarray(problem.residuals(jnp.asarray(z), *args))
     dtheta_dz = problem.dtheta_dz(z)
     conv_J = (J @ sparse.diags(1.0 / np.where(dtheta_dz == 0, 1.0, dtheta_dz))).tocsc()
