@@ -114,22 +114,6 @@ def _ratio_jvp(primals, tangents):
     return out, (ta - out * tb) / b
 
 
-def _atan2(y, x):
-    """The Cephes four-quadrant atan2 of :func:`safe_atan2`."""
-    # |x|, |y| through signbit, so that the derivative at -0 has the right sign (d|y|/dy = -1 there)
-    ax = jnp.where(jnp.signbit(x), -x, x)
-    ay = jnp.where(jnp.signbit(y), -y, y)
-    steep = ay > ax
-    # one branch each, so that on the diagonal |x| = |y| the gradient is not split between max and min
-    mx = jnp.where(steep, ay, ax)
-    mn = jnp.where(steep, ax, ay)
-    nonzero = mx != 0  # NaN != 0: a NaN argument propagates
-    a = _atan_unit(jnp.where(nonzero, _ratio(mn, jnp.where(nonzero, mx, 1.0)), 0.0))
-    a = jnp.where(steep, 0.5 * jnp.pi - a, a)
-    a = jnp.where(x < 0, jnp.pi - a, a)
-    return jnp.where(jnp.signbit(y), -a, a)
-
-
 def safe_atan2(y, x):
     """Four-quadrant ``arctan2(y, x)`` in [-pi, pi]; 0 with zero gradient at ``x = y = 0``.
 
@@ -142,9 +126,20 @@ def safe_atan2(y, x):
     ``y`` are so small that their squares underflow (1e-300) the derivative is finite and right. An
     earlier form rescaled such inputs by a power of two first; the data-dependent scale made XLA repeat
     the loading angle's chain in every pass of the calibration's probe Jacobian, 3x slower
-    (docs/performance.md, "Probe Jacobian").
+    (docs/performance.md, "The probe Jacobian lost 3.5× and got it back").
     """
-    return _atan2(y, x)
+    # |x|, |y| through signbit, so that the derivative at -0 has the right sign (d|y|/dy = -1 there)
+    ax = jnp.where(jnp.signbit(x), -x, x)
+    ay = jnp.where(jnp.signbit(y), -y, y)
+    steep = ay > ax
+    # one branch each, so that on the diagonal |x| = |y| the gradient is not split between max and min
+    mx = jnp.where(steep, ay, ax)
+    mn = jnp.where(steep, ax, ay)
+    nonzero = mx != 0  # NaN != 0: a NaN argument propagates
+    a = _atan_unit(jnp.where(nonzero, _ratio(mn, jnp.where(nonzero, mx, 1.0)), 0.0))
+    a = jnp.where(steep, 0.5 * jnp.pi - a, a)
+    a = jnp.where(x < 0, jnp.pi - a, a)
+    return jnp.where(jnp.signbit(y), -a, a)
 
 
 def wrap_angle(x):

@@ -3,6 +3,7 @@ missing components, the model-growth default, ``predict`` and bad settings."""
 
 import importlib.util
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -187,8 +188,6 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
     write_fit_report(fit, hmri, kvlcc2, tmp_path)
     md = (tmp_path / "report.md").read_text()
     assert "did NOT reach the same loss" in md and f"no two of the {fit_module.MAX_STARTS + RESTARTS}" in md
-    import warnings
-
     from rudderjax.app.fit_report import fit_tables
 
     with warnings.catch_warnings():  # no identifiable table: a sentence in the panel, not an empty legend's warning

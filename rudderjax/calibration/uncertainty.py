@@ -111,12 +111,9 @@ def _dense(a) -> np.ndarray:
 
 
 def _zero_columns(J) -> np.ndarray:
-    """Per column of a dense or sparse (CSC) matrix, whether every entry is 0 (stored zeros included)."""
-    if sparse.issparse(J):
-        if J.shape[0] == 0:  # no rows: every column is zero (as np.all of an empty column says)
-            return np.ones(J.shape[1], bool)
-        return np.asarray(abs(J).max(axis=0).toarray()).ravel() == 0
-    return np.all(J == 0, axis=0)
+    """Per column of a sparse (or dense) matrix, whether every entry is 0 (stored zeros included; a
+    matrix without rows: all True)."""
+    return np.asarray(abs(J).sum(axis=0)).ravel() == 0
 
 
 def representation_bias(index, theta) -> np.ndarray:
