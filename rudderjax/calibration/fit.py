@@ -8,7 +8,8 @@ Per under-keel clearance:
    layout (constant K_m = 0.6, zeta = 1, w_T = 0, one k_H = 0.5, no uplift, no torque terms,
    eta = D_P/b, delta0 = 0): a deliberately poor start.
 2. **w_T from the thrust identity** where the campaign has ``T_P`` (:func:`wake_from_thrust`); the
-   knots the thrust identifies are then held. Without ``T_P`` w_T is fitted with the forces.
+   knots the thrust identifies start at its values and are fitted with the forces, the thrust's information
+   on them as prior rows (:func:`rudderjax.calibration.wake.thrust_prior`). Without ``T_P`` w_T is fitted with the forces.
 3. **Staged Levenberg-Marquardt** (:data:`SCHEDULES`, :func:`levenberg_marquardt`).
 4. **Second start.** The whole fit is repeated from a second start (the ship's coefficients if the
    first was the null model, the null model otherwise). The lower loss is kept, and the result says
@@ -46,7 +47,7 @@ from .starts import MAX_STARTS as MAX_STARTS  # the most starts of the default f
 from .starts import grown_starts
 from .statistics import heldout_mask, regression_stats
 from .uncertainty import DEFAULT_ESTIMATOR, direction_errors, identifiability, omitted_directions, standard_errors
-from .wake import wake_from_thrust
+from .wake import thrust_prior, wake_from_thrust
 
 __all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign", "GROWTH"]
 
@@ -154,16 +155,17 @@ def _run_start(problem, c, stages, stage_args, base_free, *, max_iter, tol):
 
 
 def _wake(ship, sub, problem, c_start, wake, smoothness, base_free):
-    """w_T from the thrust identity where the campaign has T_P: (table or None, info); ``base_free``
-    is cleared (in place) for the knots the thrust identifies."""
+    """w_T from the thrust identity where the campaign has T_P: (table or None, info); the problem gets
+    the thrust's information on the knots it identifies as prior rows."""
     has_thrust = sub.T_P is not None and np.isfinite(sub.T_P).any()
     if wake == "thrust" and not has_thrust:
         raise ValueError("wake='thrust' needs a campaign with measured T_P")
     if not (wake == "thrust" or (wake == "auto" and has_thrust)):
         return None, {"source": "fitted"}
     table, info = wake_from_thrust(ship, sub, c_start.w_T, smoothness=smoothness)
-    wi = problem.index("w_T")
-    base_free[wi[info["identified"]]] = False  # held at the thrust-identity value; the others are fitted
+    # the knots the thrust identifies start at its values and are fitted with the forces, the thrust's
+    # information on them as prior rows (thrust_prior); ``base_free`` is left as it is
+    problem.set_prior(*thrust_prior(table, info, problem.index("w_T")))
     return table, {"source": "thrust identity (4.1)", **info}
 
 
@@ -289,9 +291,6 @@ def _uncertainty(problem, z, free, args, wake_info, unused, torque_model, cluste
     rows = 3 * np.shape(args[0])[1]
     stderr, no_gradient = standard_errors(problem, z, free, args, rows, estimator=DEFAULT_ESTIMATOR, clusters=clusters,
                                           omitted=held)  # fmt: skip
-    if "identified" in wake_info:
-        ok = wake_info["identified"]
-        stderr[problem.index("w_T")[ok]] = wake_info["stderr"][ok]
     identifiable, reasons = identifiability(problem.index, theta, stderr, no_gradient, unused, torque_model)
     return stderr, identifiable, reasons
 

@@ -56,7 +56,7 @@ from .problem import Problem
 from .schedule import torque_tables_used
 from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
-from .wake import wake_from_thrust
+from .wake import thrust_prior, wake_from_thrust
 
 __all__ = ["CONFIRM_BATCH", "MIN_Z", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z",
            "SMOOTHNESS_FACTORS", "SELECTION_TOL"]  # fmt: skip
@@ -114,7 +114,8 @@ class Growth:
         smoothness: the smoothness weight chosen; folds: the number of folds.
         z, P: the final fit (unconstrained parameters) and its directions; fitted_values: the rank of
             the data Jacobian along P (the values the data fix).
-        loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces.
+        loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces (all:
+            those the thrust identifies with the thrust's information as prior rows).
         history: per forward step: the effects in the model ("active"), its cross-validation
             ("current", :func:`_cv_summary`), every candidate's score test ("scores"), the models
             cross-validated ("tried", by tuple of effects) and the one added (None at the last step).
@@ -189,15 +190,18 @@ class _Grower:
         self._cv: dict = {}
 
     def _wake(self, theta0, layout, smoothness):
-        """The w_T knots fitted with the forces (those the thrust does not fix); ``theta0`` takes the
-        thrust identity's values at the others (in place)."""
+        """The w_T knots fitted with the forces: all of them. Where the campaign has T_P, ``theta0`` takes
+        the thrust fit's values at the knots it identifies (in place) and every problem gets the thrust's
+        information on them as prior rows (:func:`thrust_prior`), instead of holding them."""
         index, sub = self.index, self.sub
-        if sub.T_P is None or not np.isfinite(sub.T_P).any():
-            return np.arange(index("w_T").size)
-        table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
-        wi, ok = index("w_T"), info["identified"]
-        theta0[wi[ok]] = np.asarray(table.values)[ok]
-        return np.flatnonzero(~ok)
+        if sub.T_P is not None and np.isfinite(sub.T_P).any():
+            table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
+            wi, ok = index("w_T"), info["identified"]
+            theta0[wi[ok]] = np.asarray(table.values)[ok]
+            prior = thrust_prior(table, info, wi)
+            for p in self.problems:
+                p.set_prior(*prior)
+        return np.arange(index("w_T").size)
 
     def directions(self, active) -> np.ndarray:
         separate = "separate_xy" in active

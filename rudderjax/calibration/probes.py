@@ -86,14 +86,15 @@ def hat_weights(knots, x):
     return np.stack([j, (j + 1) % m]), np.stack([1.0 - t, t])
 
 
-def sparsity(index: ParameterIndex, pts, ship, smooth) -> np.ndarray:
+def sparsity(index: ParameterIndex, pts, ship, smooth, prior=()) -> np.ndarray:
     """Which residual rows each parameter can change: a table value only the samples whose argument
     (delta, eps*, beta or gamma: data, not parameters) lies between its neighbouring knots, in the
     components its set feeds (longitudinal: F_X; lateral: F_Y, F_Q; torque: F_Q; w_T: all); c_P(alpha),
     whose argument moves with the parameters, and the scalars every sample of their components."""
     args = _table_arguments(pts, ship)
     N = np.shape(pts)[1]
-    S = np.zeros((3 * N + len(smooth), index.n), bool)
+    prior = np.asarray(prior, int)
+    S = np.zeros((3 * N + len(smooth) + prior.size, index.n), bool)
     for coefficient, idx in index.groups.items():
         argument = _TABLE_ARGUMENT.get(coefficient.split(".")[-1])
         knots = index.knots(coefficient)
@@ -109,6 +110,7 @@ def sparsity(index: ParameterIndex, pts, ship, smooth) -> np.ndarray:
                 S[c * N : (c + 1) * N, i] = support
     for row, idx in enumerate(smooth):
         S[3 * N + row, idx] = True
+    S[3 * N + len(smooth) :, prior] = True  # the prior rows: a dense block in the prior's columns
     return S
 
 
@@ -146,8 +148,8 @@ class ProbePattern:
         its column is computed (the others are zero).
     """
 
-    def __init__(self, index: ParameterIndex, layout, pts, ship, smooth, columns):
-        S = sparsity(index, pts, ship, smooth)
+    def __init__(self, index: ParameterIndex, layout, pts, ship, smooth, columns, prior=()):
+        S = sparsity(index, pts, ship, smooth, prior)
         S[:, ~np.asarray(columns, bool)] = False
         N = np.shape(pts)[1]
         self.N, self.shape = N, S.shape
@@ -176,6 +178,10 @@ class ProbePattern:
         rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
         pos, keep = self._positions(smooth.ravel(), rr, np.ones(rr.size))
         self.smooth = (pos, np.tile([1.0, -2.0, 1.0], len(smooth))[keep], smooth.ravel()[keep])
+        prior = np.asarray(prior, int)
+        rp = 3 * N + len(smooth) + np.repeat(np.arange(prior.size), prior.size)
+        pos, keep = self._positions(np.tile(prior, prior.size), rp, np.ones(rp.size))
+        self.prior = (pos, keep, prior)
         self.seeds = (jnp.asarray(seeds[:, : widths[0]]), jnp.asarray(seeds[:, widths[0] :]))
 
     def _entries(self, index, layout, args, probes, passes, seeds):
@@ -208,7 +214,7 @@ class ProbePattern:
             raise RuntimeError("Jacobian entry outside the sparsity pattern (a bug: the pattern is too narrow)")
         return pos[found], found
 
-    def assemble(self, data, g, alpha, dtheta_dz, smooth_factor, smoothness) -> sparse.csc_matrix:
+    def assemble(self, data, g, alpha, dtheta_dz, smooth_factor, smoothness, prior_U=None) -> sparse.csc_matrix:
         """The sparse Jacobian (in z): ``data`` (at least the stored entries long, writable) holds
         the entries of the data-argument probes (zero elsewhere); the c_P(alpha) entries come from
         the probe derivatives g (passes x 3 x N) at alpha (N), the smoothness rows from the
@@ -225,6 +231,9 @@ class ProbePattern:
                     data[pos] = (g[k, c] * ww * dtheta_dz[idx[jj]])[keep]
         pos, coef, col = self.smooth
         data[pos] = smoothness * smooth_factor * coef * dtheta_dz[col]
+        pos, keep, idx = self.prior
+        if idx.size:  # the prior rows U (theta[idx] - mu): U times d theta / d z of its columns
+            data[pos] = (np.asarray(prior_U) * dtheta_dz[idx][None, :]).ravel()[keep]
         # the index arrays are copied: the matrix is the caller's to change (the normal equations drop zeros in place)
         return sparse.csc_matrix((data, self.rows.copy(), self.indptr.copy()), shape=self.shape)
 

@@ -81,7 +81,20 @@ class Problem:
         self.smoothness, self.torque_model, self.huber = float(smoothness), torque_model, huber
         self._static = dict(rebuild=Rebuild.of(layout), torque_model=torque_model, smoothness=self.smoothness, huber=huber)
         self._kind, self._smooth = jnp.asarray(self.kind), jnp.asarray(self.smooth)
+        self.set_prior(np.zeros(0, int), np.zeros((0, 0)), np.zeros(0))
         self.pattern = None
+
+    def set_prior(self, idx, U, mu):
+        """Prior rows ``U (theta[idx] - mu)`` after the smoothness rows (the thrust's information on the
+        w_T knots it identifies, :func:`rudderjax.calibration.wake.thrust_prior`); none by default. Set
+        it before :meth:`set_pattern`."""
+        self.prior_idx, self.prior_U, self.prior_mu = np.asarray(idx, int), np.asarray(U, float), np.asarray(mu, float)
+        self._prior = (jnp.asarray(self.prior_idx), jnp.asarray(self.prior_U), jnp.asarray(self.prior_mu))
+
+    @property
+    def n_prior(self) -> int:
+        """The number of prior rows (after the data and smoothness rows)."""
+        return int(self.prior_U.shape[0])
 
     @property
     def names(self) -> list:
@@ -110,15 +123,15 @@ class Problem:
         )
 
     def residuals(self, z, *args):
-        return residuals(self.ship, jnp.asarray(z), self._kind, self._smooth, *args, **self._static)
+        return residuals(self.ship, jnp.asarray(z), self._kind, self._smooth, self._prior, *args, **self._static)
 
     def jacobian_dense(self, z, *args):
         """The residual Jacobian in z by ``jax.jacfwd`` (the reference for :meth:`jacobian_sparse`)."""
-        return dense_jacobian(self.ship, jnp.asarray(z), self._kind, self._smooth, *args, **self._static)
+        return dense_jacobian(self.ship, jnp.asarray(z), self._kind, self._smooth, self._prior, *args, **self._static)
 
     def set_pattern(self, pts, columns):
         """Prepare the Jacobian for the operating points ``pts`` (5 x N): only ``columns`` (bool) are computed."""
-        self.pattern = ProbePattern(self.index, self.layout, pts, self.ship, self.smooth, columns)
+        self.pattern = ProbePattern(self.index, self.layout, pts, self.ship, self.smooth, columns, prior=self.prior_idx)
 
     def jacobian_sparse(self, z, *args) -> sparse.csc_matrix:
         """The residual Jacobian (rows x parameters) in z, sparse (CSC), from the probes of
@@ -128,7 +141,7 @@ class Problem:
             self.ship, jnp.asarray(z), self._kind, pr.seeds, pr.fixed, *args[:4],
             rebuild=s["rebuild"], torque_model=s["torque_model"], huber=s["huber"], groups=pr.groups,
         )  # fmt: skip
-        return pr.assemble(np.array(data), g, alpha, np.asarray(dtheta_dz), float(args[-1]), self.smoothness)
+        return pr.assemble(np.array(data), g, alpha, np.asarray(dtheta_dz), float(args[-1]), self.smoothness, self.prior_U)
 
     def jacobian(self, z, *args) -> np.ndarray:
         """:meth:`jacobian_sparse` as a dense array."""

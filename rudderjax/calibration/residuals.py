@@ -1,4 +1,4 @@
-"""The calibration's residuals: (model - measured) / sd per component, then the smoothness rows.
+"""The calibration's residuals: (model - measured) / sd per component, the smoothness rows, then the prior rows.
 
 Module-level compiled functions of (ship, z, ...): the layout's structure (:class:`Rebuild`), the
 torque model, the smoothness weight and the Huber threshold are static arguments.
@@ -33,7 +33,7 @@ def forces(ship, z, kind, pts, *, rebuild, torque_model):
     return jnp.stack([out.F_X, out.F_Y, out.F_Q])
 
 
-def _residuals_fn(ship, z, kind, smooth, pts, meas, w, scale, smooth_factor, *, rebuild, torque_model, smoothness, huber):
+def _residuals_fn(ship, z, kind, smooth, prior, pts, meas, w, scale, smooth_factor, *, rebuild, torque_model, smoothness, huber):
     theta = constrain(z, kind)
     out = evaluate(ship, rebuild(theta), *pts, torque_model=torque_model)
     r = normalised_rows(jnp.stack([out.F_X, out.F_Y, out.F_Q]), meas, w, scale, huber)
@@ -41,7 +41,8 @@ def _residuals_fn(ship, z, kind, smooth, pts, meas, w, scale, smooth_factor, *, 
         reg = smoothness * smooth_factor * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]])
     else:
         reg = jnp.zeros(0)
-    return jnp.concatenate([r.ravel(), reg])
+    idx, U, mu = prior  # the thrust's information on the w_T knots it identifies: U (theta[idx] - mu)
+    return jnp.concatenate([r.ravel(), reg, U @ (theta[idx] - mu)])
 
 
 _STATIC = ("rebuild", "torque_model", "smoothness", "huber")

@@ -71,7 +71,8 @@ def _inverse(H):
     return (evecs / np.maximum(evals, floor)) @ evecs.T
 
 
-def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: str = "gauss-newton", clusters=None):
+def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: str = "gauss-newton", clusters=None,
+               A_prior=None):  # fmt: skip
     """The covariance of the fitted values in the parameterisation of the columns of A, and the smoothing bias.
 
     Args:
@@ -82,13 +83,17 @@ def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: st
         clusters: per data row, its test (any labels; rows of weight zero may carry any); the
             sandwich needs them (None: every row its own cluster, the heteroscedasticity-robust form).
 
+        A_prior: None, or the Jacobian of the prior rows (the thrust's information on w_T knots,
+            :func:`rudderjax.calibration.wake.thrust_prior`): information like the data's, no smoothing bias.
+
     Returns:
         (cov, bias): p x p, and the smoothing bias b_s (p; zero unless the estimator is bias-aware).
     """
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {list(ESTIMATORS)}, got {estimator!r}")
     p = A_data.shape[1]
-    Hinv = _inverse(_dense(A_data.T @ A_data + A_smooth.T @ A_smooth))
+    prior_info = 0.0 if A_prior is None or A_prior.shape[0] == 0 else _dense(A_prior.T @ A_prior)
+    Hinv = _inverse(_dense(A_data.T @ A_data + A_smooth.T @ A_smooth) + prior_info)
     dof = max(n_data - p, 1)
     s2 = float(r_data @ r_data) / dof
     if estimator.startswith("gauss-newton"):
@@ -100,7 +105,7 @@ def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: st
         np.add.at(S, codes, A_data * r_data[:, None])
         G = int(np.count_nonzero(np.any(S != 0, axis=1)))
         factor = G / max(G - 1, 1) * max(n_data - 1, 1) / dof
-        cov = Hinv @ ((S.T @ S) * factor + _dense(A_smooth.T @ A_smooth) * s2) @ Hinv
+        cov = Hinv @ ((S.T @ S) * factor + (_dense(A_smooth.T @ A_smooth) + prior_info) * s2) @ Hinv
     bias = Hinv @ np.asarray(A_smooth.T @ r_smooth).ravel() if estimator.endswith("+bias") else np.zeros(p)
     return cov, bias
 
@@ -181,10 +186,11 @@ def standard_errors(problem, z, free, args, rows: int, *, estimator: str = "gaus
     dtheta_dz = problem.dtheta_dz(z)
     conv_J = (J @ sparse.diags(1.0 / np.where(dtheta_dz == 0, 1.0, dtheta_dz))).tocsc()
     cols = np.flatnonzero(free)
-    J_data, J_reg = conv_J[:rows][:, cols], conv_J[rows:][:, cols]
+    end = J.shape[0] - problem.n_prior  # data rows, smoothness rows, then the prior rows
+    J_data, J_reg, J_prior = conv_J[:rows][:, cols], conv_J[rows:end][:, cols], conv_J[end:][:, cols]
     n_data = int(np.asarray(args[2]).sum())
-    cov, bias = covariance(J_data, J_reg, r[:rows], r[rows:], n_data=n_data, estimator=estimator,
-                           clusters=_row_clusters(clusters, rows))  # fmt: skip
+    cov, bias = covariance(J_data, J_reg, r[:rows], r[rows:end], n_data=n_data, estimator=estimator,
+                           clusters=_row_clusters(clusters, rows), A_prior=J_prior)  # fmt: skip
     if estimator.endswith("+bias"):
         bias = np.hypot(bias, representation_bias(problem.index, problem.forward(z))[free])
         if held.any():
@@ -231,9 +237,10 @@ def direction_errors(problem, z, P, args, rows: int, *, estimator: str = "gauss-
     J = problem.jacobian_sparse(jnp.asarray(z), *args)
     r = np.asarray(problem.residuals(jnp.asarray(z), *args))
     A = np.asarray(J @ P)
+    end = A.shape[0] - problem.n_prior  # data rows, smoothness rows, then the prior rows
     n_data = int(np.asarray(args[2]).sum())
-    cov_y, bias_y = covariance(A[:rows], A[rows:], r[:rows], r[rows:], n_data=n_data, estimator=estimator,
-                               clusters=_row_clusters(clusters, rows))  # fmt: skip
+    cov_y, bias_y = covariance(A[:rows], A[rows:end], r[:rows], r[rows:end], n_data=n_data, estimator=estimator,
+                               clusters=_row_clusters(clusters, rows), A_prior=A[end:])  # fmt: skip
     dtheta = problem.dtheta_dz(z)
     theta = problem.forward(z)
     var = dtheta**2 * (np.einsum("ij,jk,ik->i", P, cov_y, P) + (P @ bias_y) ** 2)

@@ -14,7 +14,7 @@ from ..ship import Ship
 from ..tables import Table
 from .arrays import bucket
 
-__all__ = ["wake_from_thrust"]
+__all__ = ["wake_from_thrust", "thrust_prior"]
 
 
 @jax.jit
@@ -161,8 +161,29 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         "residual": r,
         "stderr": stderr,
         "identified": stderr < 0.05 * np.maximum(np.abs(theta), 0.05),
+        "information": G,
         "used": int(T.size),
         "inverted": int(inv.sum()),
         "excluded": {k: v for k, v in excluded.items() if v},
     }
     return Table(knots=knots, values=np.asarray(theta)), info
+
+
+def thrust_prior(table: Table, info: dict, w_T_index) -> tuple:
+    """The prior rows of the force fit from the thrust (:meth:`rudderjax.calibration.Problem.set_prior`):
+    ``(idx, U, mu)`` with ``U^T U`` the thrust's information on the knots it identifies (``info["information"]``
+    of :func:`wake_from_thrust`, in the force fit's units: thrust residuals over the spread of the measured
+    thrust, as the force rows are over the spread of each force) and ``mu`` the thrust fit's values there.
+
+    The force fit then moves those knots as far as the forces and the thrust together support, instead of
+    holding them at the thrust's values: a held knot is known only to its thrust standard error, and at low
+    noise the forces resolve that error, which zeta(eps*), nearly confounded with w_T(eps*), then absorbed
+    (docs/guides/discovery.md, "False alarms")."""
+    ok = np.asarray(info["identified"], bool)
+    idx = np.asarray(w_T_index)[ok]
+    if not ok.any():
+        return idx, np.zeros((0, 0)), np.zeros(0)
+    G = np.asarray(info["information"])[np.ix_(ok, ok)]
+    G = 0.5 * (G + G.T)
+    U = np.linalg.cholesky(G + 1e-12 * max(float(np.max(np.diag(G))), 1e-300) * np.eye(ok.sum())).T
+    return idx, U, np.asarray(table.values, float)[ok]
