@@ -41,6 +41,7 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
     import numpy as np
 
     from rudderjax import calibration as cal
+    from rudderjax.calibration.wake import thrust_prior
     from rudderjax.effects import base_directions, effect_directions
 
     problem = cal.Problem(ship, res.coefficients, torque_model=torque_model, smoothness=smoothness)
@@ -55,10 +56,11 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
     fixed = {}
     if schedule == "growth":
         layout = cal.start_coefficients(ship, "null", ukc=ukc, knot_step_deg=knot_step)
-        _, info = cal.wake_from_thrust(ship, sub, layout.w_T, smoothness=smoothness)
+        table, info = cal.wake_from_thrust(ship, sub, layout.w_T, smoothness=smoothness)
+        problem.set_prior(*thrust_prior(table, info, wi))  # the thrust's information on the knots it identifies
         effects = res.model["effects"]
         separate = "separate_xy" in effects
-        pairs = base_directions(index, separate=separate, w_T_knots=np.flatnonzero(~info["identified"]))
+        pairs = base_directions(index, separate=separate, w_T_knots=np.arange(wi.size))  # every w_T knot fitted
         for name in effects:
             pairs += effect_directions(name, index, separate=separate)
         P = cal.directions_matrix(pairs, index.n)
@@ -66,10 +68,10 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
         problem.set_pattern(pts, np.ones(index.n, bool))
     else:
         free = ~unused & ~index.matches(["swirl"])  # the full-table schedules hold the jet swirl at its start value
-        ok = res.wake.get("identified")
-        if ok is not None:
-            free[wi[ok]] = False
-            fixed = {int(i): float(s) for i, s in zip(wi[ok], np.asarray(res.wake["stderr"])[ok])}
+        if res.wake.get("identified") is not None:  # the thrust's information on the knots it identifies
+            table = cal.wake_from_thrust(ship, sub, cal.start_coefficients(ship, None, ukc=ukc, knot_step_deg=knot_step).w_T,
+                                         smoothness=smoothness)[0]  # fmt: skip
+            problem.set_prior(*thrust_prior(table, res.wake, wi))
         P = np.eye(index.n)[:, free]
         factor = 1.0
         problem.set_pattern(pts, free)

@@ -216,7 +216,8 @@ def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
 @pytest.mark.parametrize("torque_model, huber", [("5.3", None), ("5.12", 0.05), ("combined", None), ("2.9", 0.05)])
 def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     """The sparse Jacobian the fit uses (looked-up-value probes, hat weights) equals jax.jacfwd,
-    padded rows, columns left out and c_P(alpha) (looked up at a parameter-dependent angle) included."""
+    padded rows, columns left out, prior rows and c_P(alpha) (looked up at a parameter-dependent angle)
+    included."""
     import jax.numpy as jnp
 
     c = cal.start_coefficients(kcs, None)
@@ -226,7 +227,10 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     args = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 3.0))
     z = prob.inverse(np.asarray(parameters(c)[0])) + 0.1 * np.random.default_rng(0).standard_normal(len(prob.names))
     columns = np.ones(len(prob.names), bool)
-    columns[::7] = False  # some knots of a table held, as the thrust identity does for w_T
+    columns[::7] = False  # some knots of a table held
+    wi = prob.index("w_T")[[3, 7, 8, 15]]  # prior rows on w_T knots (the thrust's information), one held
+    U = np.triu(np.random.default_rng(1).uniform(0.5, 2.0, (4, 4)))
+    prob.set_prior(wi, U, prob.forward(z)[wi] + 0.01)
     prob.set_pattern(pts, columns)
     assert prob.pattern.n_passes <= 13  # far fewer forward passes than parameters
     dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args)) * columns[None, :]
@@ -324,3 +328,23 @@ def test_problems_of_the_same_structure_share_one_compilation_and_see_their_own_
     )  # fmt: skip  (forces scale with rho)
     huber = cal.Problem(kcs, c, torque_model="5.3", smoothness=0.01, huber=0.05)
     assert not np.allclose(np.asarray(huber.residuals(z, *args)), r_a)
+
+
+def test_the_thrust_knots_are_fitted_with_the_thrust_as_prior_rows(kcs, small_1):
+    """The w_T knots the thrust identifies are not held: their prior rows carry the thrust's information
+    (U^T U = its Gauss-Newton matrix there), and the fit moves them from the thrust's values by no more
+    than a few of the thrust's standard errors."""
+    from rudderjax.calibration.wake import thrust_prior
+
+    layout = cal.start_coefficients(kcs, "null")
+    table, info = cal.wake_from_thrust(kcs, small_1, layout.w_T)
+    ok = info["identified"]
+    assert ok.sum() >= 2
+    idx, U, mu = thrust_prior(table, info, np.arange(ok.size))
+    np.testing.assert_allclose(U.T @ U, info["information"][np.ix_(ok, ok)], rtol=1e-9, atol=1e-9 * np.abs(U.T @ U).max())
+    assert np.array_equal(idx, np.flatnonzero(ok)) and np.array_equal(mu, np.asarray(table.values)[ok])
+    res = rj.fit_ukc(kcs, small_1, ukc=1.0, start="null", second_start=False, schedule="graduated", max_iter=30)
+    wT = res.theta[res.index("w_T")][ok]
+    assert np.any(wT != mu)  # fitted, not held
+    assert np.all(np.abs(wT - mu) < 5 * info["stderr"][ok])
+    assert np.all(np.isfinite(res.stderr[res.index("w_T")][ok]))

@@ -6,8 +6,9 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
 
 1. **The plain model**: one constant K_m, one constant zeta, one k_H shared by k_Hv and k_Hr, the
    longitudinal and lateral sets tied, eta = D_P/b, delta0 = 0, no uplift, no torque terms, no
-   swirl; w_T from the thrust identity where T_P is measured (:func:`wake_from_thrust`), its other
-   knots fitted. These are the directions of :func:`rudderjax.effects.base_directions`.
+   swirl; every w_T knot fitted, those the measured thrust identifies starting at its values with the
+   thrust's information on them as prior rows (:func:`wake_from_thrust`, :func:`thrust_prior`). These are
+   the directions of :func:`rudderjax.effects.base_directions`.
 2. **Candidates**: the effects of :data:`rudderjax.effects.EFFECTS` (each a block of parameter
    directions with a null that is the model without it) whose force components are measured and
    whose tables the torque model reads.

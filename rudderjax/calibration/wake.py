@@ -62,7 +62,8 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     noise of T_P is magnified and the solutions beyond |w_T| = 1 are cut off on one side only): by up
     to 0.05 at knots the force fit then held. A knot is *identified by the thrust* when less
     than 1 % of its value comes from that pull and its standard error is below 5 % of
-    max(|value|, 0.05); the force fit holds those and fits the others.
+    max(|value|, 0.05); the force fit gets the thrust's information on those as prior rows
+    (:func:`thrust_prior`) and fits the others with the forces alone.
 
     Returns:
         (table, info): the fitted w_T table and a dict with the per-sample ``eps_star`` and ``w_T`` of
