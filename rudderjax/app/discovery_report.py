@@ -10,7 +10,7 @@ import numpy as np
 
 from ..campaign import FORCES
 from ..discovery import DiscoveryReport
-from ..discovery.workflow import OWN_SHARE
+from ..discovery.workflow import OWN_SHARE, THRUST_PRIOR_REASON
 from ..ship import Ship
 
 if TYPE_CHECKING:
@@ -146,6 +146,11 @@ def _markdown(report: dict) -> str:
         elif part:
             gaps = ", ".join(f"{s['effect']} (gap {s['gap_before']:.4f} -> {s['gap_after']:.4f})" for s in part)
             lines += ["", f"Not named, not confirmed by the held-out tests (the gap did not shrink by 5 %): {gaps}."]
+    unconfirmed = [s["effect"] for s in report.get("partial", []) if s.get("not_named") == THRUST_PRIOR_REASON]
+    if unconfirmed:
+        lines += ["", f"Not named: {', '.join(unconfirmed)}: selected with the thrust-identified w_T knots held at the "
+                  "thrust's values, not with them fitted within the thrust's information (their standard errors); "
+                  "the forces saw the thrust fit's error, not a missing effect."]  # fmt: skip
     if report["rejected"]:
         lines += ["", "Cross-validated at the last step, none earning its place:", ""]
         for r in report["rejected"]:

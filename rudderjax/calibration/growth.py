@@ -6,8 +6,10 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
 
 1. **The plain model**: one constant K_m, one constant zeta, one k_H shared by k_Hv and k_Hr, the
    longitudinal and lateral sets tied, eta = D_P/b, delta0 = 0, no uplift, no torque terms, no
-   swirl; w_T from the thrust identity where T_P is measured (:func:`wake_from_thrust`), its other
-   knots fitted. These are the directions of :func:`rudderjax.effects.base_directions`.
+   swirl; every w_T knot fitted, those the measured thrust identifies starting at its values with the
+   thrust's information on them as prior rows (:func:`wake_from_thrust`, :func:`thrust_prior`; the
+   discovery holds them at the thrust's values instead, ``thrust="hold"``). These are the directions of
+   :func:`rudderjax.effects.base_directions`.
 2. **Candidates**: the effects of :data:`rudderjax.effects.EFFECTS` (each a block of parameter
    directions with a null that is the model without it) whose force components are measured and
    whose tables the torque model reads.
@@ -56,7 +58,7 @@ from .problem import Problem
 from .schedule import torque_tables_used
 from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
-from .wake import wake_from_thrust
+from .wake import thrust_prior, wake_from_thrust
 
 __all__ = ["CONFIRM_BATCH", "MIN_Z", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z",
            "SMOOTHNESS_FACTORS", "SELECTION_TOL"]  # fmt: skip
@@ -114,7 +116,8 @@ class Growth:
         smoothness: the smoothness weight chosen; folds: the number of folds.
         z, P: the final fit (unconstrained parameters) and its directions; fitted_values: the rank of
             the data Jacobian along P (the values the data fix).
-        loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces.
+        loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces (all:
+            those the thrust identifies with the thrust's information as prior rows).
         history: per forward step: the effects in the model ("active"), its cross-validation
             ("current", :func:`_cv_summary`), every candidate's score test ("scores"), the models
             cross-validated ("tried", by tuple of effects) and the one added (None at the last step).
@@ -165,7 +168,7 @@ class _Grower:
     improvement of ``SELECTION_TOL`` per iteration, the final one at 1e-10.
     """
 
-    def __init__(self, ship, campaign, sel, layout, *, torque_model, smoothness, folds, seed, max_iter):
+    def __init__(self, ship, campaign, sel, layout, *, torque_model, smoothness, folds, seed, max_iter, thrust="prior"):
         self.ship, self.max_iter, self.torque_model = ship, max_iter, torque_model
         sub = campaign.select(sel)
         self.sub, self.folds = sub, folds
@@ -180,7 +183,7 @@ class _Grower:
         self.problems = [Problem(ship, layout, torque_model=torque_model, smoothness=smoothness) for _ in range(folds + 1)]
         self.index = self.problems[0].index
         theta0 = np.array(parameters(layout)[0])
-        self.w_T_free = self._wake(theta0, layout, smoothness)
+        self.w_T_free = self._wake(theta0, layout, smoothness, thrust)
         self.z0 = self.problems[0].inverse(theta0)
         for p, d in zip(self.problems, [*self.train, self.all]):
             p.set_pattern(d.pts, np.ones(self.index.n, bool))
@@ -188,16 +191,24 @@ class _Grower:
         self._fits: dict = {}  # (frozenset of effects, smoothness multiplier) -> (z, loss) on all samples
         self._cv: dict = {}
 
-    def _wake(self, theta0, layout, smoothness):
-        """The w_T knots fitted with the forces (those the thrust does not fix); ``theta0`` takes the
-        thrust identity's values at the others (in place)."""
+    def _wake(self, theta0, layout, smoothness, thrust):
+        """The w_T knots fitted with the forces. Where the campaign has T_P, ``theta0`` takes the thrust
+        fit's values at the knots it identifies (in place); with ``thrust="prior"`` every knot is fitted
+        and every problem gets the thrust's information on those as prior rows (:func:`thrust_prior`),
+        with ``"hold"`` they are held at the thrust's values and the others fitted."""
         index, sub = self.index, self.sub
+        every = np.arange(index("w_T").size)
         if sub.T_P is None or not np.isfinite(sub.T_P).any():
-            return np.arange(index("w_T").size)
+            return every
         table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
         wi, ok = index("w_T"), info["identified"]
         theta0[wi[ok]] = np.asarray(table.values)[ok]
-        return np.flatnonzero(~ok)
+        if thrust == "hold":
+            return np.flatnonzero(~ok)
+        prior = thrust_prior(table, info, wi)
+        for p in self.problems:
+            p.set_prior(*prior)
+        return every
 
     def directions(self, active) -> np.ndarray:
         separate = "separate_xy" in active
@@ -336,6 +347,7 @@ def grow(
     max_iter: int = 40,
     min_z: float = MIN_Z,
     min_excess_share: float | None = None,
+    thrust: str = "prior",
     progress=None,
 ) -> Growth:
     """Grow the model at one ukc (module docstring) on the samples ``ukc_mask`` of the campaign.
@@ -353,10 +365,15 @@ def grow(
         min_z: the signed-rank score an addition's gain must also reach (:data:`MIN_Z`; 0 or less: the gain alone).
         min_excess_share: None, or the share of the current error above its noise floor an addition must
             close (:func:`_passes`; the discovery's rule for naming an effect).
+        thrust: where T_P is measured, the w_T knots the thrust identifies get its information as prior
+            rows ("prior", the calibration's) or are held at its values ("hold", the discovery's: a model
+            that lacks an effect cannot then bend w_T away from the thrust to hide it).
     """
+    if thrust not in ("prior", "hold"):
+        raise ValueError(f"thrust must be 'prior' or 'hold', not {thrust!r}")
     say = progress or (lambda m: None)
     g = _Grower(ship, campaign, ukc_mask, layout, torque_model=torque_model, smoothness=smoothness, folds=folds, seed=seed,
-                max_iter=max_iter)  # fmt: skip
+                max_iter=max_iter, thrust=thrust)  # fmt: skip
     pool = [c for c in _candidates(g.sub, torque_model, candidates) if c not in base]
     active, steps, rejected, history, last = list(base), [], [], [], ()
     current = start = g.cv(active)

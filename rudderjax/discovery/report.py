@@ -41,8 +41,10 @@ class DiscoveryReport:
             the grown one closes ("closed").
         partial: additions the selection made that are not named (records as in ``steps``, with
             "not_named": "a partial explanation" when together they closed less than the required share,
-            "within the noise" when the base model was already within 25 % of the noise floor, or "not
-            confirmed by the held-out tests").
+            "within the noise" when the base model was already within 25 % of the noise floor, "not
+            confirmed by the held-out tests", or :data:`rudderjax.discovery.workflow.THRUST_PRIOR_REASON`
+            when a growth with the thrust-identified w_T knots fitted within the thrust's information
+            does not select it).
         maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
         samples: the fitting samples.
     """

@@ -153,6 +153,9 @@ def _split(campaign, ukc, heldout_fraction, seed):
     return sel & ~held, held
 
 
+THRUST_PRIOR_REASON = "not confirmed with w_T fitted within the thrust's information"
+
+
 def discover(
     ship: Ship,
     campaign: Campaign,
@@ -170,6 +173,7 @@ def discover(
     min_gain: float = 0.05,
     min_excess_share: float = 0.5,
     folds: int = 5,
+    thrust: str = "hold",
     progress=None,
 ) -> DiscoveryReport:
     """Run the workflow (module docstring) at one ukc (default: the largest in the campaign).
@@ -183,6 +187,10 @@ def discover(
         min_gain: the relative drop of the cross-validated error an addition must bring.
         min_excess_share: the share of the base model's cross-validated error above the noise floor the
             selected effects must close together to be named.
+        thrust: where T_P is measured, "hold" (default): the selection holds the w_T knots the thrust
+            identifies at its values, and an effect is named only if the same workflow with those knots
+            fitted within the thrust's information ("prior", :func:`rudderjax.calibration.wake.thrust_prior`),
+            given the effects named as its only candidates, names it too; "prior": that workflow alone.
         progress: a callable given a line per step (e.g. ``print``).
     """
     ukc = max(float(x) for x in campaign.ukc) if ukc is None else float(ukc)
@@ -195,8 +203,8 @@ def discover(
     layout = start_coefficients(ship, "null", ukc=ukc)
     g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model="combined", smoothness=smoothness,
              candidates=candidates, base=tuple(base), folds=folds, seed=seed, min_gain=min_gain, confirm_top=confirm_top,
-             confirm_batch=None,
-             max_steps=max_steps, max_iter=max_iter, min_z=min_z, min_excess_share=min_excess_share, progress=say)  # fmt: skip
+             confirm_batch=None, max_steps=max_steps, max_iter=max_iter, min_z=min_z, min_excess_share=min_excess_share,
+             thrust=thrust, progress=say)  # fmt: skip
     pts, _, _, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
     hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
     hmeas = np.stack([getattr(hsub, k) for k in FORCES])
@@ -239,6 +247,25 @@ def discover(
     removed = {s["effect"] for s in g.steps if s["action"] == "remove"}
     named = [e for e in named if e not in removed]
     steps = [s for s in steps if all(e not in removed for e in s["effect"].split("+"))]
+    unconfirmed = []
+    new = [e for e in named if e not in base]
+    if thrust == "hold" and new and campaign.T_P is not None and np.isfinite(campaign.T_P[fit_mask]).any():
+        # the held knots are known only to their thrust standard error: at low noise the forces resolve that
+        # error and zeta(eps*), nearly confounded with w_T(eps*), takes it up (docs/guides/discovery.md,
+        # "False alarms"); a named effect must also be named with the knots fitted within the thrust's information
+        again = discover(ship, campaign, base=base, candidates=new, ukc=ukc, heldout_fraction=heldout_fraction, seed=seed,
+                         min_z=min_z, smoothness=smoothness, max_iter=max_iter, confirm_top=confirm_top, min_gain=min_gain,
+                         min_excess_share=min_excess_share, folds=folds, thrust="prior")  # fmt: skip
+        unconfirmed = [e for e in new if e not in again.final]
+        if unconfirmed:
+            say(f"not named with w_T fitted within the thrust's information: {unconfirmed}")
+    if unconfirmed:
+        named = [e for e in named if e not in unconfirmed]
+        for s in [s for s in steps if any(e in unconfirmed for e in s["effect"].split("+"))]:
+            steps.remove(s)
+            partial.append({**s, "not_named": THRUST_PRIOR_REASON})
+    gone = removed | set(unconfirmed)
+    maps = [m for m in maps if m[0] == "base" or all(e not in gone for e in m[0].split("+"))]
     if set(named) == set(base) | set(g.final):
         final, cv_named = evaluate(g.z), g.cv_final
     else:  # a model the growth did not end with: fitted and cross-validated on the same samples
