@@ -124,6 +124,38 @@ def test_report_files(kcs, tmp_path):
     assert {"Q1", "Q2", "Q3", "Q4"} <= texts
 
 
+def test_an_effect_the_thrust_prior_does_not_name_is_not_named(kcs, tmp_path, monkeypatch):
+    """The thrust check of step 5: the selection (w_T knots the thrust identifies held) names eta_free, and
+    the same workflow with those knots fitted within the thrust's information, stood in for by one that
+    names nothing, does not: eta_free is then reported, not named, and the final model is the base."""
+    from rudderjax.discovery import workflow
+
+    real, calls = workflow.discover, []
+
+    def prior_names_nothing(ship, campaign, **kw):
+        if kw.get("thrust") == "prior":
+            calls.append(kw["candidates"])
+            return dataclasses.replace(real(ship, campaign, **kw), final=[])
+        return real(ship, campaign, **kw)
+
+    monkeypatch.setattr(workflow, "discover", prior_names_nothing)
+    camp = _campaign(kcs, with_effect(plain_coefficients(kcs), "eta_free"))
+    rep = real(kcs, camp)
+    assert calls == [["eta_free"]]  # asked once, with the named effect as its only candidate
+    assert rep.final == [] and rep.steps == [], rep.final
+    assert [(p["effect"], p["not_named"]) for p in rep.partial] == [("eta_free", workflow.THRUST_PRIOR_REASON)]
+    assert rep.gap_final == pytest.approx(rep.gap_base, rel=1e-9)
+    assert [m[0] for m in rep.maps] == ["base"]
+    write_discovery_report(rep, kcs, tmp_path)
+    assert "Not named: eta_free: selected with the thrust-identified w_T knots held" in (tmp_path / "report.md").read_text()
+    # without T_P there is nothing to check: the selection alone names it, and the check is not asked
+    calls.clear()
+    rep = real(kcs, dataclasses.replace(camp, T_P=None))
+    assert rep.final == ["eta_free"] and calls == []
+    with pytest.raises(ValueError, match="thrust must be"):
+        real(kcs, camp, thrust="held")
+
+
 def test_discover_command(kcs, tmp_path):
     from rudderjax.app.cli import main
     from rudderjax.campaign import write_campaign

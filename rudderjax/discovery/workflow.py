@@ -31,7 +31,10 @@ type) then measures the gap each addition closes.
    noise"). Then each
    addition, in order, must shrink the held-out gap (tests outside the whole selection) by
    ``min_gain``; one that does not is reported, not named, and the named effects are refitted
-   without it.
+   without it. Where T_P is measured, the selection holds the w_T knots the thrust identifies at its
+   values (``thrust="hold"``) and an effect is named only if the same workflow with those knots fitted
+   within the thrust's information (``thrust="prior"``), given the named effects as its only
+   candidates, names it too (:data:`THRUST_PRIOR_REASON` otherwise).
 6. **Mimics.** A candidate that, at the step an effect was added, brings at least half its gain in
    cross-validated error and whose held-out errors do not differ significantly from the added one's
    (signed-rank z < 2, :func:`rudderjax.calibration.growth.paired_z`) is reported with it: "ambiguous
