@@ -18,6 +18,7 @@ from rudderjax.discovery import (
     regions,
     unexplained,
     with_effect,
+    workflow,
 )
 from rudderjax.discovery.localise import _bins
 from rudderjax.parameters import parameters
@@ -105,6 +106,38 @@ def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs, tmp_path):
     assert json.loads((tmp_path / "report.json").read_text())["attribution"]["collateral"] == ["F_X"]
 
 
+class _Grower:
+    """A stand-in for the growth's refits (mean squared residuals of F_X, F_Y, F_Q): the joint fit's, the
+    noise level, and per set of components fitted the refit's."""
+
+    def __init__(self, joint, noise, refits):
+        self.joint, self.noise, self.refits = np.array(joint), np.array(noise), refits
+
+    def refit(self, active, components):
+        return self.joint, np.array(self.refits[tuple(components)])
+
+    def noise_level(self, active):
+        return self.noise
+
+
+def test_a_misfit_that_dropping_another_component_clears_is_collateral():
+    """F_X's own misfit pulls the shared coefficients away from where F_Q needs them and F_Q alone cannot pull
+    them back (refitting F_Q alone removes 30 % of its mean square): dropping F_X removes all of F_Q's excess
+    over its noise level, dropping F_Q almost none of F_X's, so F_Q is collateral. Where each clears the
+    other (no way to tell which is the cause), both stay."""
+    rows = [{"where": "F_X, beta in [0, 30) deg"}, {"where": "F_Q, beta in [90, 120) deg"}]
+    joint, noise = [4.0, 1.0, 2.0], [1.0, 1.0, 1.0]
+    alone = {(0,): [3.5, 1.0, 2.0], (2,): [4.0, 1.0, 1.4]}  # 12.5 % of F_X's, 30 % of F_Q's
+    one_way = _Grower(joint, noise, {**alone, (1, 2): [4.0, 1.0, 1.0], (0, 1): [3.8, 1.0, 2.0]})
+    kept, att = workflow._attribute(one_way, [], rows)
+    assert att["collateral"] == ["F_Q"] and att["own"] == ["F_X"], att
+    assert att["removed_without"] == {"F_X": {"F_Q": pytest.approx(1.0)}, "F_Q": {"F_X": pytest.approx(0.2 / 3)}}
+    assert [r["where"] for r in kept] == ["F_X, beta in [0, 30) deg"]
+    both_ways = _Grower(joint, noise, {**alone, (1, 2): [4.0, 1.0, 1.0], (0, 1): [1.0, 1.0, 2.0]})
+    kept, att = workflow._attribute(both_ways, [], rows)
+    assert att["collateral"] == [] and att["own"] == ["F_X", "F_Q"] and kept == rows, att
+
+
 def test_report_files(kcs, tmp_path):
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), "neutral_angle")))
     files = write_discovery_report(rep, kcs, tmp_path)
@@ -128,8 +161,6 @@ def test_an_effect_the_thrust_prior_does_not_name_is_not_named(kcs, tmp_path, mo
     """The thrust check of step 5: the selection (w_T knots the thrust identifies held) names eta_free, and
     the same workflow with those knots fitted within the thrust's information, stood in for by one that
     names nothing, does not: eta_free is then reported, not named, and the final model is the base."""
-    from rudderjax.discovery import workflow
-
     real, calls = workflow.discover, []
 
     def prior_names_nothing(ship, campaign, **kw):

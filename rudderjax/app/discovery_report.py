@@ -171,11 +171,20 @@ def _markdown(report: dict) -> str:
         ]
     att = report.get("attribution") or {}
     if att.get("collateral"):
+        by_alone = [k for k in att["collateral"] if att["removed_alone"][k] >= OWN_SHARE]
         shares = "; ".join(f"{k} {v:.0%}" for k, v in att["removed_alone"].items())
-        lines += ["", f"Not reported as unexplained: {', '.join(att['collateral'])}, whose misfit follows "
-                  f"{' and '.join(att['own'])}'s: refitting the final model to one component alone removes this share "
-                  f"of its mean squared residual ({shares}); at least {OWN_SHARE:.0%} means the joint fit traded the "
-                  "component against the others through the coefficients they share."]  # fmt: skip
+        if by_alone:
+            lines += ["", f"Not reported as unexplained: {', '.join(by_alone)}, whose misfit follows "
+                      f"{' and '.join(att['own'])}'s: refitting the final model to one component alone removes this share "
+                      f"of its mean squared residual ({shares}); at least {OWN_SHARE:.0%} means the joint fit traded the "
+                      "component against the others through the coefficients they share."]  # fmt: skip
+        without = att.get("removed_without", {})
+        for j in [k for k in att["collateral"] if k not in by_alone]:
+            k = next(k for k, d in without.items() if d.get(j, 0.0) >= OWN_SHARE)
+            lines += ["", f"Not reported as unexplained: {j}, whose misfit follows {k}'s: refitting {j} alone removes only "
+                      f"{att['removed_alone'][j]:.0%} of its mean squared residual, but refitting without {k} removes "
+                      f"{without[k][j]:.0%} of its excess over its noise level (over 100 %: below the level, a median over "
+                      f"the tests), while refitting without {j} removes {without[j][k]:.0%} of {k}'s."]  # fmt: skip
     elif att and not att["own"]:
         lines += ["", "Each unexplained component fits alone (refitting the final model to one component removes at "
                   f"least {OWN_SHARE:.0%} of its mean squared residual): one set of coefficients cannot fit them "

@@ -244,16 +244,44 @@ class _Grower:
         """The mean squared (normalised) residual of one component (index into F_X, F_Y, F_Q) at the
         model's fit on all samples, and after refitting that model to that component alone (the other
         components' weights 0), warm-started from the fit: how much of its misfit is its own."""
+        joint, refit = self.refit(active, [component])
+        return joint[component], refit[component]
+
+    def refit(self, active, components):
+        """The mean squared (normalised) residual of every component at the model's fit on all samples,
+        and after refitting that model to ``components`` only (indices into F_X, F_Y, F_Q; the others'
+        weights 0), warm-started from the fit: two arrays of 3 (NaN where a component is not measured).
+        :meth:`noise_level` gives the noise's share of the first."""
         P = self.directions(active)
         z_all, _ = self.full(active)
         d, problem = self.all, self.problems[-1]
         w = np.array(d.w, copy=True)
-        w[np.arange(w.shape[0]) != component] = 0.0
+        w[~np.isin(np.arange(w.shape[0]), components)] = 0.0
         args = lambda f: tuple(jnp.asarray(a) for a in (d.pts, d.meas, w, d.scale, f))  # noqa: E731
         z, _ = graduated_fit(problem, z_all, P, args, solve=levenberg_marquardt, max_iter=self.max_iter, steps=(1.0,),
                              tol=SELECTION_TOL)  # fmt: skip
-        return tuple(float(np.sum(w[component] * (np.asarray(problem.model(x, d.pts))[component] - d.meas[component]) ** 2)
-                           / max(w[component].sum(), 1e-300)) for x in (z_all, z))  # fmt: skip
+        n = d.w.sum(axis=1)
+
+        def ms(x):
+            ss = np.sum(d.w * (np.asarray(problem.model(x, d.pts)) - d.meas) ** 2, axis=1)
+            return np.where(n > 0, ss / np.maximum(n, 1e-300), np.nan)
+
+        return ms(z_all), ms(z)
+
+    def noise_level(self, active):
+        """Per component the median over tests of each test's mean squared (normalised) residual at the
+        model's fit on all samples (:func:`rudderjax.discovery.unexplained`'s noise level; NaN where not
+        measured): a misfit confined to some tests leaves it near the noise's."""
+        z_all, _ = self.full(active)
+        d, problem = self.all, self.problems[-1]
+        r2 = np.asarray(d.w * (np.asarray(problem.model(z_all, d.pts)) - d.meas) ** 2)[:, : d.n]
+        w, t = np.asarray(d.w)[:, : d.n], self.test_index
+        out = np.full(r2.shape[0], np.nan)
+        for i in range(r2.shape[0]):
+            counts = np.bincount(t, w[i] > 0, t.max() + 1)
+            if counts.sum():
+                out[i] = float(np.median(np.bincount(t, r2[i], t.max() + 1)[counts > 0] / counts[counts > 0]))
+        return out
 
     def cv(self, active, smooth=1.0) -> dict:
         """Cross-validated error of the model with the ``active`` effects: held-out SS / SS about the

@@ -129,23 +129,40 @@ def _component_misfits(cv, pred, sub, ship, found) -> list:
 
 
 def _attribute(grower, active, rows) -> tuple[list, dict]:
-    """(the unexplained rows kept, the attribution) where more than one component is unexplained: each
-    refitted alone (:meth:`rudderjax.calibration.growth._Grower.alone`); a component whose misfit that
-    removes by at least :data:`OWN_SHARE` while another's stays is *collateral* (the joint fit traded it
-    against the other's, through the coefficients they share) and leaves the unexplained list. Where
-    every component fits alone, all stay: one set of coefficients cannot fit them together."""
+    """(the unexplained rows kept, the attribution) where more than one component is unexplained.
+
+    Each is refitted alone (:meth:`rudderjax.calibration.growth._Grower.refit`); a component whose misfit
+    that removes by at least :data:`OWN_SHARE` while another's stays is *collateral* (the joint fit traded it
+    against the other's, through the coefficients they share) and leaves the unexplained list. Of those
+    left ("own"), where more than one, each is also dropped from the fit (the others refitted without it):
+    a component whose mean squared residual above its noise level (:meth:`~rudderjax.calibration.growth._Grower.noise_level`)
+    dropping another removes by at least :data:`OWN_SHARE`, while dropping it does not remove the other's,
+    is collateral to that one (a misfit in F_X that pulls the shared coefficients away from where F_Q at
+    large drift needs them, and that F_Q alone cannot pull back). Where every
+    component fits alone, all stay: one set of coefficients cannot fit them together."""
     component = lambda r: r["where"].split(",", 1)[0]  # noqa: E731  (rows are "F_Y, delta in [10, 20) deg")
     flagged = [k for k in FORCES if any(component(r) == k for r in rows)]
     if len(flagged) < 2:
         return rows, {}
-    removed = {}
+    removed, share = {}, lambda before, after: 1.0 - after / before if before > 0 else 0.0  # noqa: E731
     for k in flagged:
-        joint, alone = grower.alone(active, FORCES.index(k))
-        removed[k] = 1.0 - alone / joint if joint > 0 else 0.0
+        joint, alone = grower.refit(active, [FORCES.index(k)])
+        removed[k] = share(joint[FORCES.index(k)], alone[FORCES.index(k)])
     own = [k for k in flagged if removed[k] < OWN_SHARE]
     collateral = [k for k in flagged if k not in own] if own else []
+    attribution = {"removed_alone": removed}
+    if len(own) > 1:
+        without, noise = {}, grower.noise_level(active)
+        for k in own:
+            joint, rest = grower.refit(active, [FORCES.index(j) for j in FORCES if j != k])
+            without[k] = {j: share(joint[i] - noise[i], rest[i] - noise[i]) for j in own if j != k for i in [FORCES.index(j)]}
+        follows = [j for j in own if any(without[k][j] >= OWN_SHARE > without[j][k] for k in own if k != j)]
+        if len(follows) < len(own):
+            collateral += follows
+            own = [k for k in own if k not in follows]
+        attribution["removed_without"] = without
     kept = [r for r in rows if component(r) not in collateral]
-    return kept, {"removed_alone": removed, "collateral": collateral, "own": own}
+    return kept, {**attribution, "collateral": collateral, "own": own}
 
 
 def _split(campaign, ukc, heldout_fraction, seed):
