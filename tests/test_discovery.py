@@ -106,6 +106,28 @@ def test_effect_outside_the_library_is_unexplained_not_misnamed(kcs, tmp_path):
     assert json.loads((tmp_path / "report.json").read_text())["attribution"]["collateral"] == ["F_X"]
 
 
+def test_a_large_bin_is_unexplained_from_3_times_the_noise_level(kcs):
+    """Step 7's levels: residuals of unit variance everywhere but one delta bin of F_Y. A bin of at least 20
+    samples at 3.6 x the noise level is unexplained (3 x, LARGE_BIN), the same bin at 2.4 x is not, and at
+    3.6 x it would not be under the 5 x of smaller bins."""
+    from rudderjax.discovery.localise import LARGE_BIN
+
+    sub = _campaign(kcs, plain_coefficients(kcs))
+    where = "F_Y, delta in [20, 30) deg"
+    mask = _bins(sub, kcs)["delta in [20, 30) deg"]
+    assert mask.sum() >= LARGE_BIN[0] and LARGE_BIN == (20, 3.0)
+    rng = np.random.default_rng(3)
+    meas = np.stack([sub.F_X, sub.F_Y, sub.F_Q])
+    r = rng.standard_normal(meas.shape)
+    r[1, mask] /= np.sqrt(np.mean(r[1, mask] ** 2))  # exactly unit mean square in the bin
+    sd = np.array([np.std(m[np.isfinite(m)]) for m in meas])[:, None]
+    for ratio, large, found in ((3.6, LARGE_BIN, True), (2.4, LARGE_BIN, False), (3.6, (20, 5.0), False)):
+        rr = r.copy()
+        rr[1, mask] *= np.sqrt(ratio)
+        rows = unexplained(meas + 1e-3 * sd * rr, sub, kcs, large=large)
+        assert (where in [x["where"] for x in rows]) == found, (ratio, large, rows)
+
+
 class _Grower:
     """A stand-in for the growth's refits (mean squared residuals of F_X, F_Y, F_Q): the joint fit's, the
     noise level, and per set of components fitted the refit's."""

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..campaign import FORCES
 from ..discovery import DiscoveryReport
+from ..discovery.localise import LARGE_BIN
 from ..discovery.workflow import OWN_SHARE, THRUST_PRIOR_REASON
 from ..ship import Ship
 
@@ -191,7 +192,8 @@ def _markdown(report: dict) -> str:
                   "together."]  # fmt: skip
     if not report["unexplained"]:
         lines += [
-            "No bin's mean squared residual is above 5 x the noise level (the median of the tests' own mean "
+            f"No bin's mean squared residual is above 5 x the noise level ({LARGE_BIN[1]:g} x in bins of {LARGE_BIN[0]} samples "
+            "or more; the noise level is the median of the tests' own mean "
             "squares; with one sample per test that median is the model's error itself, so a misfit shared by "
             f"every test is not seen here: compare the held-out gap, {report['gap_final']:.4f})."
         ]

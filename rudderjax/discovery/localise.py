@@ -180,13 +180,22 @@ def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tes
     return rows
 
 
-def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05, alpha: float = 0.01):
+LARGE_BIN = (20, 3.0)
+"""(samples, factor): a bin of at least this many samples is unexplained from this factor x the noise level
+on (:func:`unexplained`). Over 100 effect-free controls (seeds 100-199, the final model) the largest such bin
+reached 2.25 x (bins of 6-19 samples: 4.34 x, hence 5 x below this size); the F_Y asymmetry of the
+outside-effect study at 3 % noise on 30 tests sits at 3.2-4.9 x in bins of 24-51 samples."""
+
+
+def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05, alpha: float = 0.01,
+                large: tuple = LARGE_BIN):  # fmt: skip
     """Bins whose mean squared residual is above ``factor`` x the median per-test mean square (the noise
-    level), and above what the noise alone would reach in a bin of that many samples once in ``1/alpha``
-    campaigns over every bin looked at (its mean square over the level a chi-squared variate with n degrees
-    of freedom over n; Bonferroni over the bins and components): in a bin of three samples the noise
-    reaches 5 x its level once in 550 bins, and a campaign looks at a few hundred, so with 300 bins looked
-    at a bin of 3 samples needs 7.8 x, of 4 samples 6.5 x, of 6 or more the 5 x."""
+    level; ``large[1]`` x in a bin of at least ``large[0]`` samples, :data:`LARGE_BIN`), and above what the
+    noise alone would reach in a bin of that many samples once in ``1/alpha`` campaigns over every bin
+    looked at (its mean square over the level a chi-squared variate with n degrees of freedom over n;
+    Bonferroni over the bins and components): in a bin of three samples the noise reaches 5 x its level
+    once in 550 bins, and a campaign looks at a few hundred, so with 300 bins looked at a bin of 3 samples
+    needs 7.8 x, of 4 samples 6.5 x, of 6 to 19 the 5 x, of 20 or more the 3 x."""
     bins, looked = _bins(sub, ship), []
     for k, ok, res2 in _squares(pred, sub):
         per_test = [np.nanmean(res2[sub.test_id == t]) for t in np.unique(sub.test_id)]
@@ -198,7 +207,7 @@ def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_sha
                 looked.append((k, name, int(mm.sum()), float(np.nanmean(res2[mm])), float(np.nansum(res2[mm]) / total), ref))
     rows = []
     for k, name, n, ms, share, ref in looked:
-        level = max(factor, float(stats.chi2.isf(alpha / len(looked), n)) / n)
+        level = max(factor if n < large[0] else large[1], float(stats.chi2.isf(alpha / len(looked), n)) / n)
         if ms > level * ref and share > min_share:
             rows.append({"where": f"{k}, {name}", "share": share, "mean_square_over_noise": ms / max(ref, 1e-300)})
     rows.sort(key=lambda x: -x["share"])
