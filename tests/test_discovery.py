@@ -278,7 +278,9 @@ def test_a_bin_of_few_samples_needs_more_than_the_noise_reaches_there_to_be_unex
         p[1, m] = meas[1, m] + level
         rows = [u for u in unexplained(p, camp, kcs) if u["where"].startswith("F_Y")]
         assert bool(rows) == flagged, rows
-        assert all(5.0 < u["mean_square_over_noise"] < 6.5 for u in rows), rows
+        # the planted bin at its 5.8 x; bins that overlap it (eps* in [90, 135): 3.4 x) pass the 3 x of large bins
+        assert not flagged or any(u["where"] == "F_Y, drift tests" and 5.0 < u["mean_square_over_noise"] < 6.5 for u in rows)
+        assert all(u["mean_square_over_noise"] > 3.0 for u in rows), rows
 
 
 def test_a_mimic_selected_in_place_of_the_hidden_effect_is_reported_ambiguous(kcs):
