@@ -33,8 +33,8 @@ type) then measures the gap each addition closes.
    ``min_gain``; one that does not is reported, not named, and the named effects are refitted
    without it. Where T_P is measured, the selection holds the w_T knots the thrust identifies at its
    values (``thrust="hold"``) and an effect is named only if the same workflow with those knots fitted
-   within the thrust's information (``thrust="prior"``), given the named effects as its only
-   candidates, names it too (:data:`THRUST_PRIOR_REASON` otherwise).
+   within the thrust's information (``thrust="prior"``), given the effects the selection added (named
+   or not) as its only candidates, names it too (:data:`THRUST_PRIOR_REASON` otherwise).
 6. **Mimics.** A candidate that, at the step an effect was added, brings at least half its gain in
    cross-validated error and whose held-out errors do not differ significantly from the added one's
    (signed-rank z < 2, :func:`rudderjax.calibration.growth.paired_z`) is reported with it: "ambiguous
@@ -210,7 +210,8 @@ def discover(
         thrust: where T_P is measured, "hold" (default): the selection holds the w_T knots the thrust
             identifies at its values, and an effect is named only if the same workflow with those knots
             fitted within the thrust's information ("prior", :func:`rudderjax.calibration.wake.thrust_prior`),
-            given the effects named as its only candidates, names it too; "prior": that workflow alone.
+            given the effects the selection added (named or not) as its only candidates, names it too;
+            "prior": that workflow alone.
         progress: a callable given a line per step (e.g. ``print``).
     """
     ukc = max(float(x) for x in campaign.ukc) if ukc is None else float(ukc)
@@ -272,8 +273,10 @@ def discover(
     if thrust == "hold" and new and campaign.T_P is not None and np.isfinite(campaign.T_P[fit_mask]).any():
         # the held knots are known only to their thrust standard error: at low noise the forces resolve that
         # error and zeta(eps*), nearly confounded with w_T(eps*), takes it up (docs/guides/discovery.md,
-        # "False alarms"); a named effect must also be named with the knots fitted within the thrust's information
-        again = discover(ship, campaign, base=base, candidates=new, ukc=ukc, heldout_fraction=heldout_fraction, seed=seed,
+        # "False alarms"); a named effect must also be named with the knots fitted within the thrust's
+        # information, from the effects the selection found (named or not: a named one may need another beside it)
+        selected = [e for e in dict.fromkeys([*g.final, *new]) if e not in base]
+        again = discover(ship, campaign, base=base, candidates=selected, ukc=ukc, heldout_fraction=heldout_fraction, seed=seed,
                          min_z=min_z, smoothness=smoothness, max_iter=max_iter, confirm_top=confirm_top, min_gain=min_gain,
                          min_excess_share=min_excess_share, folds=folds, thrust="prior")  # fmt: skip
         unconfirmed = [e for e in new if e not in again.final]
