@@ -21,6 +21,7 @@ differences of every periodic table, and an optional Huber loss against outliers
 from .arrays import bucket as bucket
 from .arrays import campaign_arrays as campaign_arrays
 from .arrays import component_scales as component_scales
+from .crossval import fold_ids as fold_ids
 from .fit import GROWTH as GROWTH
 from .fit import CampaignFit as CampaignFit
 from .fit import FitResult as FitResult
@@ -28,7 +29,6 @@ from .fit import fit_campaign as fit_campaign
 from .fit import fit_ukc as fit_ukc
 from .fit import start_coefficients as start_coefficients
 from .growth import Growth as Growth
-from .growth import fold_ids as fold_ids
 from .growth import grow as grow
 from .probes import ProbePattern as ProbePattern
 from .problem import Problem as Problem

@@ -44,16 +44,15 @@ of :data:`SELECTION_TOL` per iteration (docs/performance.md, "Model growth": the
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 
 import jax.numpy as jnp
 import numpy as np
-from scipy import stats
 
-from ..campaign import FORCES, Campaign
+from ..campaign import Campaign
 from ..effects import EFFECTS, base_directions, effect_directions
 from ..parameters import parameters
 from .arrays import campaign_arrays, component_scales
+from .crossval import cv_summary, fold_ids, median_over_tests, paired_z
 from .problem import Problem
 from .schedule import torque_tables_used
 from .score import directions_matrix, score_tests
@@ -87,22 +86,6 @@ _TORQUE_EFFECTS = {
 }
 
 
-def fold_ids(campaign: Campaign, folds: int = 5, seed: int = 0) -> np.ndarray:
-    """Per sample, its fold 0..folds-1: whole tests, stratified by test type and ukc (within each, the
-    tests in the order of a seeded hash of their id, dealt round-robin)."""
-    out = np.zeros(len(campaign), int)
-    groups: dict = {}
-    for tid, tt, u in zip(campaign.test_id, campaign.test_type, campaign.ukc):
-        groups.setdefault((tt, float(u)), set()).add(tid)
-    offset = 0
-    for key in sorted(groups, key=str):
-        tids = sorted(groups[key], key=lambda t: hashlib.sha256(f"{seed}:{t}".encode()).hexdigest())
-        for i, tid in enumerate(tids):
-            out[campaign.test_id == tid] = (offset + i) % folds
-        offset += len(tids)  # the next type starts where this one stopped: folds of even size
-    return out
-
-
 @dataclasses.dataclass
 class Growth:
     """The model chosen by :func:`grow` and its final fit.
@@ -119,7 +102,7 @@ class Growth:
         loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces (all:
             those the thrust identifies with the thrust's information as prior rows).
         history: per forward step: the effects in the model ("active"), its cross-validation
-            ("current", :func:`_cv_summary`), every candidate's score test ("scores"), the models
+            ("current", :func:`rudderjax.calibration.crossval.cv_summary`), every candidate's score test ("scores"), the models
             cross-validated ("tried", by tuple of effects) and the one added (None at the last step).
         cv_final: the final model's cross-validation; grower: the (cached) fits and cross-validation of
             any model on the same samples (``grower.full(effects)``, ``grower.cv(effects)``; base effects
@@ -240,13 +223,6 @@ class _Grower:
         self._fits[key] = min(fits, key=lambda f: f[1])
         return self._fits[key]
 
-    def alone(self, active, component: int):
-        """The mean squared (normalised) residual of one component (index into F_X, F_Y, F_Q) at the
-        model's fit on all samples, and after refitting that model to that component alone (the other
-        components' weights 0), warm-started from the fit: how much of its misfit is its own."""
-        joint, refit = self.refit(active, [component])
-        return joint[component], refit[component]
-
     def refit(self, active, components):
         """The mean squared (normalised) residual of every component at the model's fit on all samples,
         and after refitting that model to ``components`` only (indices into F_X, F_Y, F_Q; the others'
@@ -275,13 +251,8 @@ class _Grower:
         z_all, _ = self.full(active)
         d, problem = self.all, self.problems[-1]
         r2 = np.asarray(d.w * (np.asarray(problem.model(z_all, d.pts)) - d.meas) ** 2)[:, : d.n]
-        w, t = np.asarray(d.w)[:, : d.n], self.test_index
-        out = np.full(r2.shape[0], np.nan)
-        for i in range(r2.shape[0]):
-            counts = np.bincount(t, w[i] > 0, t.max() + 1)
-            if counts.sum():
-                out[i] = float(np.median(np.bincount(t, r2[i], t.max() + 1)[counts > 0] / counts[counts > 0]))
-        return out
+        ok = np.asarray(d.w)[:, : d.n] > 0
+        return np.array([median_over_tests(r2[i], ok[i], self.test_index) if ok[i].any() else np.nan for i in range(len(ok))])
 
     def cv(self, active, smooth=1.0) -> dict:
         """Cross-validated error of the model with the ``active`` effects: held-out SS / SS about the
@@ -298,7 +269,7 @@ class _Grower:
             te = self.test[k]
             pred = np.asarray(self.problems[k].model(z, te.pts))
             sq[:, self.fold == k] = (te.w * (pred - te.meas) ** 2)[:, : te.n]
-        self._cv[key] = _cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index)
+        self._cv[key] = cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index)
         return self._cv[key]
 
     def ranked(self, active, candidates):
@@ -309,27 +280,6 @@ class _Grower:
         z, _ = self.full(active)
         scores = score_tests(problem, z, P, candidates, self.index, self.all.args(1.0), separate="separate_xy" in active)
         return sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"]), scores
-
-
-def _cv_summary(sq, meas, ok, test_index) -> dict:
-    """The cross-validated error of held-out squared residuals ``sq`` (3 x samples; 0 where not measured).
-
-    Per measured component the held-out SS over the SS about the mean; "error" their mean and "r2" 1 -
-    each. "per_test": each test's share of "error" (they sum to it), to compare two models test by test.
-    "floor": the error the noise alone would leave (per component the median over tests of the mean
-    squared held-out residual, times the samples, over the SS about the mean; then the mean)."""
-    sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
-    measured = np.flatnonzero(sst > 0)
-    tests = test_index.max() + 1
-    per_test, floor, err = np.zeros(tests), [], {}
-    for i in measured:
-        per_test += np.bincount(test_index, sq[i], tests) / sst[i] / measured.size
-        counts = np.bincount(test_index[ok[i]], minlength=tests)
-        ms = np.bincount(test_index, sq[i], tests)[counts > 0] / counts[counts > 0]
-        floor.append(float(np.median(ms)) * ok[i].sum() / sst[i])
-        err[FORCES[i]] = float(sq[i].sum() / sst[i])
-    return {"error": float(np.mean(list(err.values()))), "r2": {k: 1.0 - e for k, e in err.items()}, "per_test": per_test,
-            "floor": float(np.mean(floor))}  # fmt: skip
 
 
 def graduated_fit(problem, z, P, args_at, *, solve, max_iter, steps=_STEPS, tol=1e-10):
@@ -469,22 +419,6 @@ def _passes(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None, *, key
         if current["error"] - best["error"] < min_excess_share * (current["error"] - current["floor"]):
             return False
     return min_z <= 0 or paired_z(current, best) >= min_z
-
-
-def paired_z(a: dict, b: dict) -> float:
-    """How surely model b's held-out errors lie below model a's, test by test: the normal score of
-    Wilcoxon's signed-rank statistic of the per-test differences (a - b; zero differences left out, ties
-    corrected). Ranks, not sizes: an effect that acts in a few tests (quadrant 4, the bollard tests)
-    scores as surely as one that acts everywhere, and one large test does not decide it."""
-    d = np.asarray(a["per_test"]) - np.asarray(b["per_test"])
-    d = d[d != 0]
-    n = d.size
-    if n == 0:
-        return 0.0
-    ranks = stats.rankdata(np.abs(d))
-    _, counts = np.unique(ranks, return_counts=True)
-    var = n * (n + 1) * (2 * n + 1) / 24.0 - np.sum(counts**3 - counts) / 48.0
-    return float((ranks[d > 0].sum() - n * (n + 1) / 4.0) / np.sqrt(var)) if var > 0 else 0.0
 
 
 def _backward(g, active, current, steps, min_gain, say, *, keep):

@@ -37,7 +37,7 @@ type) then measures the gap each addition closes.
    or not) as its only candidates, names it too (:data:`THRUST_PRIOR_REASON` otherwise).
 6. **Mimics.** A candidate that, at the step an effect was added, brings at least half its gain in
    cross-validated error and whose held-out errors do not differ significantly from the added one's
-   (signed-rank z < 2, :func:`rudderjax.calibration.growth.paired_z`) is reported with it: "ambiguous
+   (signed-rank z < 2, :func:`rudderjax.calibration.crossval.paired_z`) is reported with it: "ambiguous
    between A and B" (e.g. k_Hv(beta) and k_Hr(gamma) in a campaign of drift and yaw tests at one
    speed).
 """
@@ -47,7 +47,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..calibration import campaign_arrays, heldout_mask, start_coefficients
-from ..calibration.growth import MIN_Z, grow, paired_z
+from ..calibration.crossval import paired_z
+from ..calibration.growth import MIN_Z, grow
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, null_coefficients
 from ..effects import EFFECTS
@@ -66,7 +67,7 @@ MIN_EXCESS = 0.25
 named (a fraction of the floor): on a paper-size effect-free control at 1 % noise the growth added
 zeta(eps*) for 7 % of an error 10.6 % above the floor (a systematic misfit far below the noise)."""
 AMBIGUOUS_Z = 2.0
-"""Paired z (:func:`rudderjax.calibration.growth.paired_z`) below which two candidates that both pass are
+"""Paired z (:func:`rudderjax.calibration.crossval.paired_z`) below which two candidates that both pass are
 not told apart by the data."""
 OWN_SHARE = 0.5
 """Where several components are unexplained, the share of one's mean squared residual that refitting
