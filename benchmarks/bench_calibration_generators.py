@@ -69,8 +69,9 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
     else:
         free = ~unused & ~index.matches(["swirl"])  # the full-table schedules hold the jet swirl at its start value
         if res.wake.get("identified") is not None:  # the thrust's information on the knots it identifies
-            table = cal.wake_from_thrust(ship, sub, cal.start_coefficients(ship, None, ukc=ukc, knot_step_deg=knot_step).w_T,
-                                         smoothness=smoothness)[0]  # fmt: skip
+            table = cal.wake_from_thrust(
+                ship, sub, cal.start_coefficients(ship, None, ukc=ukc, knot_step_deg=knot_step).w_T, smoothness=smoothness
+            )[0]
             problem.set_prior(*thrust_prior(table, res.wake, wi))
         P = np.eye(index.n)[:, free]
         factor = 1.0
@@ -113,25 +114,38 @@ def _row(gname, seed, schedule, u, res, errors, truth, seconds):
     for e, (se, ident) in errors.items():
         zc = np.abs(res.theta - tv)[common] / se[common]
         zo = np.abs(res.theta - tv)[ident] / se[ident]
-        cov[e] = {"n_common": int(common.sum()), "common": float(np.mean(zc <= 2)) if zc.size else float("nan"),
-                  "n_own": int(ident.sum()), "own": float(np.mean(zo <= 2)) if zo.size else float("nan"),
-                  "worst": float(zc.max()) if zc.size else float("nan")}  # fmt: skip
+        cov[e] = {
+            "n_common": int(common.sum()),
+            "common": float(np.mean(zc <= 2)) if zc.size else float("nan"),
+            "n_own": int(ident.sum()),
+            "own": float(np.mean(zo <= 2)) if zo.size else float("nan"),
+            "worst": float(zc.max()) if zc.size else float("nan"),
+        }
     check = {}
     for e, (se, _) in errors.items():  # which estimator the fit reported: the one that matches res.stderr
         ok = np.isfinite(se) & np.isfinite(res.stderr)
         check[e] = float(np.max(np.abs(se[ok] - res.stderr[ok]) / np.maximum(res.stderr[ok], 1e-300))) if ok.any() else 0.0
     return {
-        "generator": gname, "seed": seed, "schedule": schedule, "ukc": u,
+        "generator": gname,
+        "seed": seed,
+        "schedule": schedule,
+        "ukc": u,
         "r2": {k: s["r2"] for k, s in res.stats_heldout.items()},
-        "coverage": cov, "same_loss": bool(res.same_loss),
+        "coverage": cov,
+        "same_loss": bool(res.same_loss),
         "same_independent": bool(res.same_loss) and not res.starts[-1]["start"].startswith("restart"),
         "losses": [s["loss"] for s in res.starts],
-        "effects": None if res.model is None else res.model["effects"], "seconds": seconds,
+        "effects": None if res.model is None else res.model["effects"],
+        "seconds": seconds,
         "reported_vs_recomputed": check,
-        "details": {"names": list(res.names), "theta": res.theta.tolist(), "truth": tv.tolist(),
-                    "stderr": {e: se.tolist() for e, (se, _) in errors.items()},
-                    "identifiable": {e: ident.tolist() for e, (_, ident) in errors.items()}},
-    }  # fmt: skip
+        "details": {
+            "names": list(res.names),
+            "theta": res.theta.tolist(),
+            "truth": tv.tolist(),
+            "stderr": {e: se.tolist() for e, (se, _) in errors.items()},
+            "identifiable": {e: ident.tolist() for e, (_, ident) in errors.items()},
+        },
+    }
 
 
 def _print_row(r, estimators):
@@ -155,17 +169,21 @@ def _summary(rows, estimators):
         rs = [r for r in rows if r["schedule"] == schedule]
         r2min = {k: min(r["r2"][k] for r in rs) for k in ("F_X", "F_Y", "F_Q")}
         n99 = sum(all(r["r2"][k] >= 0.99 for k in ("F_X", "F_Y", "F_Q")) for r in rs)
-        print(f"  {schedule}: {len(rs)} fits; held-out R^2 >= 0.99 in every component in {n99}; lowest "
-              + ", ".join(f"{k} {v:.4f}" for k, v in r2min.items()))  # fmt: skip
+        print(
+            f"  {schedule}: {len(rs)} fits; held-out R^2 >= 0.99 in every component in {n99}; lowest "
+            + ", ".join(f"{k} {v:.4f}" for k, v in r2min.items())
+        )
         for e in estimators:
             n = sum(r["coverage"][e]["n_common"] for r in rs)
             hit = sum(r["coverage"][e]["common"] * r["coverage"][e]["n_common"] for r in rs if r["coverage"][e]["n_common"])
             own_n = sum(r["coverage"][e]["n_own"] for r in rs)
             own = sum(r["coverage"][e]["own"] * r["coverage"][e]["n_own"] for r in rs if r["coverage"][e]["n_own"])
             per = [r["coverage"][e]["common"] for r in rs if r["coverage"][e]["n_common"]]
-            print(f"    {e:18s} coverage {100 * hit / max(n, 1):5.1f} % of {n} (per fit {100 * min(per):.1f}-"
-                  f"{100 * max(per):.1f} %; >= 90 % in {sum(p >= 0.9 for p in per)} of {len(per)}); "
-                  f"own identifiable {own_n}, coverage {100 * own / max(own_n, 1):5.1f} %")  # fmt: skip
+            print(
+                f"    {e:18s} coverage {100 * hit / max(n, 1):5.1f} % of {n} (per fit {100 * min(per):.1f}-"
+                f"{100 * max(per):.1f} %; >= 90 % in {sum(p >= 0.9 for p in per)} of {len(per)}); "
+                f"own identifiable {own_n}, coverage {100 * own / max(own_n, 1):5.1f} %"
+            )
         same = sum(r["same_loss"] for r in rs)
         independent = sum(r.get("same_independent", r["same_loss"]) for r in rs)
         t = np.array([r["seconds"] for r in rs])
@@ -179,8 +197,20 @@ def _save(folder, gname, seed, schedule, u, res, ukc_all):
     """Pickle a fit's result (what :func:`_reconstruct` needs) to re-evaluate estimators without refitting."""
     import pickle
 
-    names = ("coefficients", "theta", "stderr", "model", "mask", "heldout", "wake", "names", "starts", "same_loss",
-             "stats_heldout", "seconds")  # fmt: skip
+    names = (
+        "coefficients",
+        "theta",
+        "stderr",
+        "model",
+        "mask",
+        "heldout",
+        "wake",
+        "names",
+        "starts",
+        "same_loss",
+        "stats_heldout",
+        "seconds",
+    )
     keep = {"ukc_all": list(ukc_all)} | {k: getattr(res, k) for k in names}
     Path(folder).mkdir(parents=True, exist_ok=True)
     with open(Path(folder) / f"{gname}_{seed}_{schedule}_{u:g}.pkl", "wb") as f:
@@ -207,8 +237,10 @@ def main(argv=None):
     estimators = unc.ESTIMATORS
     print(f"size {size}, ukc {args.ukc}, seeds {seeds}, schedules {args.schedules}; reported estimator: {unc.DEFAULT_ESTIMATOR}")
     print("coverage columns (% within 2 SE, over the Gauss-Newton identifiable values): " + ", ".join(estimators))
-    print(f"{'generator':17s} {'seed':>4s} {'ukc':>4s} {'schedule':9s} {'R2 F_X  F_Y    F_Q':20s} {'n':>5s} "
-          f"{'GN':>5s} {'SW':>5s} {'GN+b':>5s} {'SW+b':>5s}  {'same':5s} {'losses':>19s} {'seconds':>7s}")  # fmt: skip
+    print(
+        f"{'generator':17s} {'seed':>4s} {'ukc':>4s} {'schedule':9s} {'R2 F_X  F_Y    F_Q':20s} {'n':>5s} "
+        f"{'GN':>5s} {'SW':>5s} {'GN+b':>5s} {'SW+b':>5s}  {'same':5s} {'losses':>19s} {'seconds':>7s}"
+    )
     rows = []
     for gname in args.generators:
         for seed in seeds:
@@ -218,9 +250,16 @@ def main(argv=None):
             print(f"# {gname} seed {seed}: {info}; {len(camp)} samples; noise relative to the rms: {rel}", flush=True)
             for schedule in args.schedules:
                 t0 = time.perf_counter()
-                fit = rj.fit_campaign(ship, camp, heldout_fraction=0.2, seed=seed, schedule=schedule,
-                                      smoothness=opts["smoothness"], knot_step_deg=opts["knot_step"],
-                                      torque_model=opts["torque_model"])  # fmt: skip
+                fit = rj.fit_campaign(
+                    ship,
+                    camp,
+                    heldout_fraction=0.2,
+                    seed=seed,
+                    schedule=schedule,
+                    smoothness=opts["smoothness"],
+                    knot_step_deg=opts["knot_step"],
+                    torque_model=opts["torque_model"],
+                )
                 seconds = time.perf_counter() - t0
                 for u, res in fit.per_ukc.items():
                     if args.save:
@@ -232,8 +271,10 @@ def main(argv=None):
                     match = min(r["reported_vs_recomputed"], key=r["reported_vs_recomputed"].get)
                     diff = r["reported_vs_recomputed"][match]
                     if match != unc.DEFAULT_ESTIMATOR:
-                        print(f"  note: the fit's stderr is closest to the recomputed {match} (largest relative "
-                              f"difference {diff:.2g}), not to {unc.DEFAULT_ESTIMATOR}")  # fmt: skip
+                        print(
+                            f"  note: the fit's stderr is closest to the recomputed {match} (largest relative "
+                            f"difference {diff:.2g}), not to {unc.DEFAULT_ESTIMATOR}"
+                        )
                     elif diff > 1e-4:
                         print(f"  note: the fit's stderr and the recomputed {match} differ by up to {diff:.2g} (relative)")
                 if args.json:

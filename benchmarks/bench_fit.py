@@ -131,8 +131,10 @@ def main(argv=None):
         )
         # the fair figure: each optimiser's time to a loss both reach (the larger final loss), and to within
         # 1e-3 of the lower one (where a user would call either converged)
-        for what, goal in (("the loss both reach", max(target, loss_sp) * (1 + 1e-9)),
-                           ("within 1e-3 of the lower final loss", min(target, loss_sp) * (1 + 1e-3))):  # fmt: skip
+        for what, goal in (
+            ("the loss both reach", max(target, loss_sp) * (1 + 1e-9)),
+            ("within 1e-3 of the lower final loss", min(target, loss_sp) * (1 + 1e-3)),
+        ):
             t_a = next((t for t, ls in lm_trace if ls <= goal), None)
             t_b = next((t for t, ls in trace if ls <= goal), None)
             fmt = lambda t: "never" if t is None else f"{t:.3f} s"  # noqa: E731

@@ -75,7 +75,7 @@ def _grid(ship, dtype):
     """The flat points of the benchmark grid (delta x eps* x beta, gamma = 0) and their JAX copies in ``dtype``."""
     import jax.numpy as jnp
 
-    from rudderjax.kinematics import grid_points, reference_speed
+    from rudderjax.forcemap.grid import grid_points, reference_speed
 
     V = reference_speed(ship)
     d, e, b = np.meshgrid(*(np.deg2rad(AXES[k]) for k in ("delta", "eps_star", "beta")), indexing="ij")

@@ -52,8 +52,10 @@ def main(argv=None):
         print(f"{label:24s} {times[label]:8.1f} s   held-out R2 F_X / F_Y / F_Q {r2(res)}{extra}", flush=True)
     growth.levenberg_marquardt = plain
     ratio = times["growth"] / times["graduated (first call)"]
-    print(f"growth / graduated (first call): {ratio:.1f}x; growth / graduated (again): "
-          f"{times['growth'] / times['graduated (again)']:.1f}x")  # fmt: skip
+    print(
+        f"growth / graduated (first call): {ratio:.1f}x; growth / graduated (again): "
+        f"{times['growth'] / times['graduated (again)']:.1f}x"
+    )
 
 
 if __name__ == "__main__":

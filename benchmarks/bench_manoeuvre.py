@@ -97,8 +97,10 @@ def against_numpy(ship):
     t = mv.turning_circle(ship, 35.0, n=n, rudder="mmg", propeller="mmg").metrics
     a, td = ref.turning(35.0, n, U0, 25 * tau)
     ea, et = 100 * (t["advance_m"] / a - 1), 100 * (t["tactical_diameter_m"] / abs(td) - 1)
-    print(f"   35 deg: advance {t['advance_m']:.2f} vs {a:.2f} m ({ea:+.4f} %), "
-          f"tactical diameter {t['tactical_diameter_m']:.2f} vs {abs(td):.2f} m ({et:+.4f} %)")  # fmt: skip
+    print(
+        f"   35 deg: advance {t['advance_m']:.2f} vs {a:.2f} m ({ea:+.4f} %), "
+        f"tactical diameter {t['tactical_diameter_m']:.2f} vs {abs(td):.2f} m ({et:+.4f} %)"
+    )
 
 
 def against_marin(ship):
@@ -113,15 +115,23 @@ def against_marin(ship):
             e = {
                 "advance": 100 * (t["advance_m"] / ref["advance_m"] - 1),
                 "tactical": 100 * (t["tactical_diameter_m"] / ref["tactical_diameter_m"] - 1),
-                "zz10": np.subtract(z10, ref["zz10"]), "zz20": np.subtract(z20, ref["zz20"]),
-            }  # fmt: skip
+                "zz10": np.subtract(z10, ref["zz10"]),
+                "zz20": np.subtract(z20, ref["zz20"]),
+            }
             rows[(rudder, side)] = e
-            ok = (abs(e["advance"]) <= 5 and abs(e["tactical"]) <= 5 and np.all(np.abs(e["zz20"]) <= 2.5)
-                  and abs(e["zz10"][0]) <= 3 and abs(e["zz10"][1]) <= 6)  # fmt: skip
-            print(f"   {rudder:13s} {side:9s} advance {t['advance_m']:.0f} m ({e['advance']:+.1f} %), "
-                  f"TD {t['tactical_diameter_m']:.0f} m ({e['tactical']:+.1f} %), "
-                  f"10/10 {np.round(z10, 1)} ({np.round(e['zz10'], 1)}), 20/20 {np.round(z20, 1)} "
-                  f"({np.round(e['zz20'], 1)}) {'all within' if ok else 'NOT all within'}")  # fmt: skip
+            ok = (
+                abs(e["advance"]) <= 5
+                and abs(e["tactical"]) <= 5
+                and np.all(np.abs(e["zz20"]) <= 2.5)
+                and abs(e["zz10"][0]) <= 3
+                and abs(e["zz10"][1]) <= 6
+            )
+            print(
+                f"   {rudder:13s} {side:9s} advance {t['advance_m']:.0f} m ({e['advance']:+.1f} %), "
+                f"TD {t['tactical_diameter_m']:.0f} m ({e['tactical']:+.1f} %), "
+                f"10/10 {np.round(z10, 1)} ({np.round(e['zz10'], 1)}), 20/20 {np.round(z20, 1)} "
+                f"({np.round(e['zz20'], 1)}) {'all within' if ok else 'NOT all within'}"
+            )
     for side in MARIN:
         a, b = rows[("four-quadrant", side)], rows[("mmg", side)]
         worse = (
@@ -156,10 +166,11 @@ def _marin_row(ship, rudder, *, n=None, offset_deg=0.0, scale=1.0):
     for side in MARIN:
         t = mv.turning_circle(ship, 35.0, first=side, **kw).metrics
         row[side] = {
-            "advance_m": scale * t["advance_m"], "tactical_diameter_m": scale * t["tactical_diameter_m"],
+            "advance_m": scale * t["advance_m"],
+            "tactical_diameter_m": scale * t["tactical_diameter_m"],
             "zz10": mv.zigzag(ship, 10.0, first=side, offset_deg=offset_deg, **kw).metrics["overshoot_deg"][:2],
             "zz20": mv.zigzag(ship, 20.0, first=side, offset_deg=offset_deg, **kw).metrics["overshoot_deg"][:2],
-        }  # fmt: skip
+        }
     return row
 
 
@@ -171,13 +182,18 @@ def _errors(row):
         e = {
             "advance": 100 * (s["advance_m"] / ref["advance_m"] - 1),
             "tactical": 100 * (s["tactical_diameter_m"] / ref["tactical_diameter_m"] - 1),
-            "zz10": np.subtract(s["zz10"], ref["zz10"]), "zz20": np.subtract(s["zz20"], ref["zz20"]),
-        }  # fmt: skip
+            "zz10": np.subtract(s["zz10"], ref["zz10"]),
+            "zz20": np.subtract(s["zz20"], ref["zz20"]),
+        }
         out[side] = e
         for name, value, limit in (
-            ("advance", e["advance"], 5.0), ("TD", e["tactical"], 5.0), ("10/10 1st", e["zz10"][0], 3.0),
-            ("10/10 2nd", e["zz10"][1], 6.0), ("20/20 1st", e["zz20"][0], 2.5), ("20/20 2nd", e["zz20"][1], 2.5),
-        ):  # fmt: skip
+            ("advance", e["advance"], 5.0),
+            ("TD", e["tactical"], 5.0),
+            ("10/10 1st", e["zz10"][0], 3.0),
+            ("10/10 2nd", e["zz10"][1], 6.0),
+            ("20/20 1st", e["zz20"][0], 2.5),
+            ("20/20 2nd", e["zz20"][1], 2.5),
+        ):
             if abs(value) > limit:
                 misses.append(f"{side[0]} {name} {value:+.1f}")
     return out, misses
@@ -210,7 +226,7 @@ def marin_variants(ship):
         ("neutral rudder -0.82 deg", dict(offset_deg=-MARIN_NEUTRAL_DEG)),
         ("ship point + neutral rudder", dict(ship=ship_point, offset_deg=-MARIN_NEUTRAL_DEG)),
         ("rudder rate 2.37 deg/s", dict(ship=eqx.tree_at(lambda s: s.max_rate, ship, ship.max_rate * 0 + math.radians(2.37)))),
-    ]  # fmt: skip
+    ]
     for rudder in ("four-quadrant", "mmg"):
         for label, kw in variants:
             kw = dict(kw)
@@ -221,7 +237,7 @@ def marin_variants(ship):
                 f"TD {row[side]['tactical_diameter_m']:.0f} ({e[side]['tactical']:+.1f}%) "
                 f"10/10 {np.round(row[side]['zz10'], 1)} 20/20 {np.round(row[side]['zz20'], 1)}"
                 for side in MARIN
-            )  # fmt: skip
+            )
             print(f"   {rudder:13s} {label:30s} {row['rpm']:5.1f} rpm: {cells}; misses: {', '.join(misses) or 'none'}")
 
 
@@ -235,8 +251,10 @@ def timings(ship, *, with_diffrax=True):
         t0 = time.perf_counter()
         jax.block_until_ready(run())
         compile_s = time.perf_counter() - t0
-        print(f"4. 600 s 35 deg turning, {k} RK4 steps of {d:.3g} s, four-quadrant rudder: {_timed(run):.3f} s after "
-              f"compiling ({compile_s:.1f} s)")  # fmt: skip
+        print(
+            f"4. 600 s 35 deg turning, {k} RK4 steps of {d:.3g} s, four-quadrant rudder: {_timed(run):.3f} s after "
+            f"compiling ({compile_s:.1f} s)"
+        )
     amplitudes = jnp.deg2rad(jnp.linspace(5.0, 35.0, 100))
     batch = jax.vmap(lambda a: mv.Manoeuvre.make_zigzag(a, a, -1.0, n))(amplitudes)
     k = steps + 2 * mv.N_REVERSALS
@@ -247,8 +265,10 @@ def timings(ship, *, with_diffrax=True):
     t_batch = _timed(lambda: vrun(batch), repeat=2)
     one = lambda: mv.simulate(ship, mv.Manoeuvre.make_zigzag(amplitudes[3], amplitudes[3], -1.0, n), dt=dt, n_steps=k).psi  # noqa: E731
     t_one = _timed(one)
-    print(f"   100 zigzags (5-35 deg, 600 s each) in one vmapped call: {t_batch:.2f} s after compiling ({compile_s:.1f} s); "
-          f"one zigzag {t_one:.3f} s, so 100 single calls ~{100 * t_one:.1f} s")  # fmt: skip
+    print(
+        f"   100 zigzags (5-35 deg, 600 s each) in one vmapped call: {t_batch:.2f} s after compiling ({compile_s:.1f} s); "
+        f"one zigzag {t_one:.3f} s, so 100 single calls ~{100 * t_one:.1f} s"
+    )
     np.testing.assert_allclose(vrun(batch)[3], one(), rtol=1e-9, atol=1e-12)
     if with_diffrax:
         _diffrax(ship, n)
@@ -281,9 +301,19 @@ def _diffrax(ship, n):
     def solve(ship, rtol, adjoint=None):
         adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
         controller = diffrax.PIDController(rtol=rtol, atol=1e-9 * rtol / 1e-6)
-        sol = diffrax.diffeqsolve(diffrax.ODETerm(field), diffrax.Tsit5(), 0.0, 600.0, 0.5, y0, args=ship,
-                                  saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller, max_steps=4096,
-                                  adjoint=adjoint)  # fmt: skip
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(field),
+            diffrax.Tsit5(),
+            0.0,
+            600.0,
+            0.5,
+            y0,
+            args=ship,
+            saveat=diffrax.SaveAt(ts=ts),
+            stepsize_controller=controller,
+            max_steps=4096,
+            adjoint=adjoint,
+        )
         return sol.ys, sol.stats["num_steps"]
 
     solve_jit = jax.jit(solve)
@@ -296,8 +326,10 @@ def _diffrax(ship, n):
         jax.block_until_ready(ys)
         first = time.perf_counter() - t0
         err = float(jnp.max(jnp.hypot(ys[:, 0] - ref.x, ys[:, 1] - ref.y)))
-        print(f"   diffrax Tsit5 rtol {rtol:g}: {int(steps)} steps, {_timed(lambda r=rtol: solve_jit(ship, r)[0]):.3f} s after "
-              f"compiling ({first:.1f} s), max position error {err:.3g} m")  # fmt: skip
+        print(
+            f"   diffrax Tsit5 rtol {rtol:g}: {int(steps)} steps, {_timed(lambda r=rtol: solve_jit(ship, r)[0]):.3f} s after "
+            f"compiling ({first:.1f} s), max position error {err:.3g} m"
+        )
     for dt in (mv.default_dt(ship), 0.1):
         k, every = int(round(600 / dt)), max(1, int(round(1 / dt)))
         run = mv.simulate(ship, turn, dt=dt, n_steps=k, save_every=every)

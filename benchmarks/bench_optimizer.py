@@ -58,8 +58,18 @@ def trust_region_reflective(problem, z, P, args, *, max_iter=60, tol=1e-10, trac
     def jac(y):
         return (problem.jacobian_sparse(jnp.asarray(z0 + P @ y), *args) @ Ps).tocsr()
 
-    out = least_squares(fun, np.zeros(P.shape[1]), jac=jac, method="trf", x_scale="jac", tr_solver="lsmr",
-                        ftol=tol, xtol=1e-12, gtol=1e-12, max_nfev=4 * max_iter)  # fmt: skip
+    out = least_squares(
+        fun,
+        np.zeros(P.shape[1]),
+        jac=jac,
+        method="trf",
+        x_scale="jac",
+        tr_solver="lsmr",
+        ftol=tol,
+        xtol=1e-12,
+        gtol=1e-12,
+        max_nfev=4 * max_iter,
+    )
     return z0 + P @ out.x, float(out.fun @ out.fun), out.nfev, out.status > 0
 
 
@@ -76,13 +86,23 @@ def _paired(lm, log):
             if name == "lm":
                 out[name] = lm(problem, np.array(z, float), P, args, max_iter=max_iter, tol=tol, trace=traces[name])
             else:
-                out[name] = trust_region_reflective(problem, np.array(z, float), P, args, max_iter=max_iter, tol=tol,
-                                                    trace=traces[name])  # fmt: skip
+                out[name] = trust_region_reflective(
+                    problem, np.array(z, float), P, args, max_iter=max_iter, tol=tol, trace=traces[name]
+                )
             times[name] = time.perf_counter() - t
         common = max(out["lm"][1], out["trf"][1]) * (1 + 1e-9)
         reach = {k: next((t for t, ls in traces[k] if ls <= common), 0.0) for k in out}
-        log.append(dict(directions=int(P.shape[1]), loss_lm=out["lm"][1], loss_trf=out["trf"][1], time_lm=times["lm"],
-                        time_trf=times["trf"], reach_lm=reach["lm"], reach_trf=reach["trf"]))  # fmt: skip
+        log.append(
+            dict(
+                directions=int(P.shape[1]),
+                loss_lm=out["lm"][1],
+                loss_trf=out["trf"][1],
+                time_lm=times["lm"],
+                time_trf=times["trf"],
+                reach_lm=reach["lm"],
+                reach_trf=reach["trf"],
+            )
+        )
         if trace is not None:
             trace.extend(traces["lm"])
         return out["lm"]
@@ -142,13 +162,24 @@ def main(argv=None):
             t_tr = np.array([r["time_trf"] for r in log])
             r_lm = np.array([r["reach_lm"] for r in log])
             r_tr = np.array([r["reach_trf"] for r in log])
-            row = dict(case=case, schedule=schedule, calls=len(log), lm_lower=int(np.sum(rel < -1e-6)),
-                       trf_lower=int(np.sum(rel > 1e-6)), lm_lower_1e3=int(np.sum(rel < -1e-3)),
-                       trf_lower_1e3=int(np.sum(rel > 1e-3)), per_call=log, worst_lm_excess=float(rel.max(initial=0.0)),
-                       worst_trf_excess=float(-rel.min(initial=0.0)), time_lm_s=float(t_lm.sum()),
-                       time_trf_s=float(t_tr.sum()), median_ratio=float(np.median(t_tr / t_lm)),
-                       reach_ratio=float(r_tr.sum() / max(r_lm.sum(), 1e-12)), fit_wall_s=wall,
-                       directions=[min(r["directions"] for r in log), max(r["directions"] for r in log)])  # fmt: skip
+            row = dict(
+                case=case,
+                schedule=schedule,
+                calls=len(log),
+                lm_lower=int(np.sum(rel < -1e-6)),
+                trf_lower=int(np.sum(rel > 1e-6)),
+                lm_lower_1e3=int(np.sum(rel < -1e-3)),
+                trf_lower_1e3=int(np.sum(rel > 1e-3)),
+                per_call=log,
+                worst_lm_excess=float(rel.max(initial=0.0)),
+                worst_trf_excess=float(-rel.min(initial=0.0)),
+                time_lm_s=float(t_lm.sum()),
+                time_trf_s=float(t_tr.sum()),
+                median_ratio=float(np.median(t_tr / t_lm)),
+                reach_ratio=float(r_tr.sum() / max(r_lm.sum(), 1e-12)),
+                fit_wall_s=wall,
+                directions=[min(r["directions"] for r in log), max(r["directions"] for r in log)],
+            )
             rows.append(row)
             print(
                 f"{case:16s} {schedule:9s} {row['calls']:4d} calls ({row['directions'][0]}-{row['directions'][1]} directions): "

@@ -61,8 +61,11 @@ def main(argv=None):
         ids = [info.tests[t].test_id for t in d.order]
         s = _score(ship, campaign, ids)
         rows.append({"subset": f"plan ({kind})", "runs": sorted(ids), **s})
-        print(f"plan ({kind}): {sorted(ids)}\n  held-out F_X {s['F_X']:.4f} N, F_Y {s['F_Y']:.4f} N, pooled {s['pooled']:.4f}; "
-              f"model plain + {s['effects']}; {s['seconds']:.0f} s", flush=True)  # fmt: skip
+        print(
+            f"plan ({kind}): {sorted(ids)}\n  held-out F_X {s['F_X']:.4f} N, F_Y {s['F_Y']:.4f} N, pooled {s['pooled']:.4f}; "
+            f"model plain + {s['effects']}; {s['seconds']:.0f} s",
+            flush=True,
+        )
     rng = np.random.default_rng(0)
     ids_all = [t.test_id for t in info.tests]
     for k in range(args.randoms):
@@ -75,8 +78,10 @@ def main(argv=None):
     for r in rows:
         if r["subset"].startswith("plan"):
             rank = int(np.sum(np.asarray(rand) < r["pooled"]))
-            print(f"{r['subset']}: {r['pooled']:.4f}, better than the median: {r['pooled'] < np.median(rand)}; "
-                  f"{rank} of {len(rand)} random subsets do better")  # fmt: skip
+            print(
+                f"{r['subset']}: {r['pooled']:.4f}, better than the median: {r['pooled'] < np.median(rand)}; "
+                f"{rank} of {len(rand)} random subsets do better"
+            )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -86,18 +86,27 @@ def _random_set(ship, rng) -> Coefficients:
     eta = min(eta_null * rng.uniform(0.8, 1.0), 0.98)
     delta0 = np.deg2rad(rng.uniform(-1.5, 1.5))
     zeta, k_Hv, k_Hr, uplift = _smooth(rng, 0.7, 1.2), _smooth(rng, 0.2, 0.8), _smooth(rng, 0.2, 0.8), _uplift(rng)
-    lateral = InflowCoefficients(K_m=K_m, zeta=zeta, eta=np.asarray(eta), delta0=np.asarray(delta0), k_Hv=k_Hv, k_Hr=k_Hr,
-                                 uplift=uplift)  # fmt: skip
+    lateral = InflowCoefficients(
+        K_m=K_m, zeta=zeta, eta=np.asarray(eta), delta0=np.asarray(delta0), k_Hv=k_Hv, k_Hr=k_Hr, uplift=uplift
+    )
     # the longitudinal set: K_m's level and eta apart from the lateral ones (the paper's Table 2), the rest shared
     K_m_x = rj.Table.from_degrees(_GRID, np.clip(np.asarray(K_m.values) * rng.uniform(0.92, 1.08), 0.4, 0.9))
     longitudinal = eqx.tree_at(lambda s: (s.K_m, s.eta), lateral, (K_m_x, np.asarray(min(eta * rng.uniform(0.92, 1.05), 0.98))))
     zero = rj.Table.constant(0.0)
     torque = TorqueCoefficients(
-        c_P_eps=_smooth(rng, -0.1, 0.2), c_P_alpha=zero, F_Q_beta=_centred(rng, rng.uniform(0.005, 0.02)),
-        F_Q_gamma=_centred(rng, rng.uniform(0.005, 0.02)), F_Q_eps=zero,
-    )  # fmt: skip
-    return Coefficients(w_T=_smooth(rng, 0.05, 0.45), longitudinal=longitudinal, lateral=lateral, torque=torque,
-                        swirl=np.asarray(rng.uniform(0.0, 0.12)))  # fmt: skip
+        c_P_eps=_smooth(rng, -0.1, 0.2),
+        c_P_alpha=zero,
+        F_Q_beta=_centred(rng, rng.uniform(0.005, 0.02)),
+        F_Q_gamma=_centred(rng, rng.uniform(0.005, 0.02)),
+        F_Q_eps=zero,
+    )
+    return Coefficients(
+        w_T=_smooth(rng, 0.05, 0.45),
+        longitudinal=longitudinal,
+        lateral=lateral,
+        torque=torque,
+        swirl=np.asarray(rng.uniform(0.0, 0.12)),
+    )
 
 
 def random_truth(ship, seed: int, *, ukc=(1.0,), stream: int = 0) -> CoefficientsByUKC:
@@ -130,8 +139,12 @@ def other_open_water(aspect_ratio: float) -> OpenWater:
     a = np.concatenate([-grid[::-1], grid[1:-1]])
     name = f"naca0018_ar{aspect_ratio:.2f}"
     table = lambda v: rj.Table.from_degrees(a, v)  # noqa: E731
-    return OpenWater(C_L=table(np.concatenate([-CL[::-1], CL[1:-1]])), C_D=table(np.concatenate([CD[::-1], CD[1:-1]])),
-                     c_P=table(np.concatenate([CP[::-1], CP[1:-1]])), name=name)  # fmt: skip
+    return OpenWater(
+        C_L=table(np.concatenate([-CL[::-1], CL[1:-1]])),
+        C_D=table(np.concatenate([CD[::-1], CD[1:-1]])),
+        c_P=table(np.concatenate([CP[::-1], CP[1:-1]])),
+        name=name,
+    )
 
 
 def make(generator: str, seed: int, *, ukc=(1.0,)):

@@ -52,8 +52,10 @@ u_app, n_app = float(ship.u_ref), float(ship.n_ref)  # approach: 9 knots at 43 r
 u_full, n_full = st.full_speed_condition(ship)  # 24 knots, n = u (1 - w_T) / (J D_P), J = 0.7
 gear = st.ship_gear(ship)  # the [steering] section of kcs-full.toml: piston, 1000 kNm, 65 deg in 28 s
 print(st.gear_source(ship))
-print(f"I_ZZ = {float(gear.inertia):,.1f} kg m^2, max rate = {math.degrees(float(gear.max_rate)):.3f} deg/s, "
-      f"stops +-{math.degrees(float(gear.stop)):.0f} deg, damping {gear.damping_model}")  # fmt: skip
+print(
+    f"I_ZZ = {float(gear.inertia):,.1f} kg m^2, max rate = {math.degrees(float(gear.max_rate)):.3f} deg/s, "
+    f"stops +-{math.degrees(float(gear.stop)):.0f} deg, damping {gear.damping_model}"
+)
 print(f"approach u = {u_app} m/s, n = {n_app} 1/s;  full speed u = {u_full} m/s, n = {n_full:.4f} 1/s")
 
 # %% [markdown]
@@ -140,8 +142,10 @@ for i in range(starts.size):
     swing = np.rad2deg(np.asarray(free.delta[1, i]))[np.asarray(free.t[1, i]) > 2.5]
     stop_hit = np.max(np.abs(swing)) > math.degrees(float(gear.stop)) - 1e-6  # an inelastic stop took energy
     mean = "hits a stop" if stop_hit else f"mean {swing.mean():+.2f} deg"
-    print(f"start {d_start:+6.1f} deg -> damped {end:+.4f} deg (zero of F_Q {stable[0]:+.4f}); "
-          f"paper: swings in [{swing.min():+.2f}, {swing.max():+.2f}] deg, {mean}")  # fmt: skip
+    print(
+        f"start {d_start:+6.1f} deg -> damped {end:+.4f} deg (zero of F_Q {stable[0]:+.4f}); "
+        f"paper: swings in [{swing.min():+.2f}, {swing.max():+.2f}] deg, {mean}"
+    )
     assert abs(end - stable[0]) < (0.5 if SMALL else 0.01)
     ax[0].plot(free.t[0, i], np.rad2deg(free.delta[0, i]), label=f"start {d_start:+.0f} deg")
 ax[1].plot(free.t[1, 0], np.rad2deg(free.delta[1, 0]), label="paper: no damping, start -10 deg")

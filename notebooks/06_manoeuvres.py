@@ -43,8 +43,10 @@ SMALL = os.environ.get("RUDDERJAX_NOTEBOOK_SMALL") == "1"  # the 7 m model and s
 ship = mv.load_manoeuvring_ship("kvlcc2-model" if SMALL else "kvlcc2")
 L, B = float(ship.ship.L_pp), float(ship.ship.B)
 n = float(mv.approach_rate(ship))
-print(f"{ship.name}: L_pp {L:g} m, approach {float(ship.U0):.3f} m/s at n = {n:.4f} 1/s ({60 * n:.1f} rpm), "
-      f"rudder rate {math.degrees(float(ship.max_rate)):.2f} deg/s, time step {mv.default_dt(ship):.4f} s")  # fmt: skip
+print(
+    f"{ship.name}: L_pp {L:g} m, approach {float(ship.U0):.3f} m/s at n = {n:.4f} 1/s ({60 * n:.1f} rpm), "
+    f"rudder rate {math.degrees(float(ship.max_rate)):.2f} deg/s, time step {mv.default_dt(ship):.4f} s"
+)
 
 # %% [markdown]
 # ## 10/10 and 20/20 zigzags, first to starboard: the four-quadrant and the MMG rudder
@@ -59,9 +61,11 @@ runs = []
 for angle in (10.0, 20.0):
     four = mv.zigzag(ship, angle, n=n)
     mmg = mv.zigzag(ship, angle, n=float(mv.approach_rate(ship, rudder="mmg", propeller="mmg")), rudder="mmg", propeller="mmg")
-    print(f"{angle:g}/{angle:g}: overshoots {np.round(four.metrics['overshoot_deg'][:2], 2)} deg (MMG rudder "
-          f"{np.round(mmg.metrics['overshoot_deg'][:2], 2)}), time to the second execute "
-          f"{four.metrics['time_to_second_execute_s']:.1f} s")  # fmt: skip
+    print(
+        f"{angle:g}/{angle:g}: overshoots {np.round(four.metrics['overshoot_deg'][:2], 2)} deg (MMG rudder "
+        f"{np.round(mmg.metrics['overshoot_deg'][:2], 2)}), time to the second execute "
+        f"{four.metrics['time_to_second_execute_s']:.1f} s"
+    )
     runs += [(f"{angle:g}/{angle:g} four-quadrant", four.trajectory), (f"{angle:g}/{angle:g} MMG", mmg.trajectory)]
 cases.plot_time_histories(runs, title=f"{ship.name}: zigzags, first to starboard")
 
@@ -75,9 +79,11 @@ cases.plot_time_histories(runs, title=f"{ship.name}: zigzags, first to starboard
 # %%
 turn = mv.turning_circle(ship, 35.0, n=n)
 m = turn.metrics
-print(f"advance {m['advance_m'] / L:.2f} L, transfer {m['transfer_m'] / L:.2f} L, tactical diameter "
-      f"{m['tactical_diameter_m'] / L:.2f} L; steady U/U0 {m['steady_speed_ratio']:.2f}, drift {m['steady_drift_deg']:.1f} deg; "
-      f"90 deg at {m['time_to_90_s']:.0f} s, 180 deg at {m['time_to_180_s']:.0f} s")  # fmt: skip
+print(
+    f"advance {m['advance_m'] / L:.2f} L, transfer {m['transfer_m'] / L:.2f} L, tactical diameter "
+    f"{m['tactical_diameter_m'] / L:.2f} L; steady U/U0 {m['steady_speed_ratio']:.2f}, drift {m['steady_drift_deg']:.1f} deg; "
+    f"90 deg at {m['time_to_90_s']:.0f} s, 180 deg at {m['time_to_180_s']:.0f} s"
+)
 cases.plot_turning(turn.trajectory, m, L_pp=L, B=B, title=f"{ship.name}: 35 deg turning circle to starboard")
 
 # %% [markdown]
@@ -90,8 +96,10 @@ cases.plot_turning(turn.trajectory, m, L_pp=L, B=B, title=f"{ship.name}: 35 deg 
 # %%
 stop = mv.crash_stop(ship, n=n)
 s = stop.metrics
-print(f"time to stop {s['time_to_stop_s']:.0f} s, track reach {s['track_reach_m']:.0f} m ({s['track_reach_m'] / L:.1f} L), "
-      f"lateral deviation {s['lateral_deviation_m']:.2g} m")  # fmt: skip
+print(
+    f"time to stop {s['time_to_stop_s']:.0f} s, track reach {s['track_reach_m']:.0f} m ({s['track_reach_m'] / L:.1f} L), "
+    f"lateral deviation {s['lateral_deviation_m']:.2g} m"
+)
 cases.plot_time_histories([("crash stop", stop.trajectory)], title=f"{ship.name}: crash stop")
 
 # %% [markdown]
@@ -112,12 +120,18 @@ for torque in (1000.0, 100.0, 30.0):
     fig19[torque] = mv.zigzag(kcs, 10.0, 2.5, n=0.71667, steering="gear", gear=gear, duration=300.0 if SMALL else 600.0)
     tr = fig19[torque].trajectory
     lag = np.degrees(np.mean(np.abs(tr.delta - tr.delta_order)))
-    print(f"{torque:g} kNm: overshoots {np.round(fig19[torque].metrics['overshoot_deg'][:3], 2)} deg, largest |F_Q| "
-          f"{np.max(np.abs(tr.F_Q)) / 1e3:.0f} kNm, mean lag of the rudder {lag:.2f} deg")  # fmt: skip
+    print(
+        f"{torque:g} kNm: overshoots {np.round(fig19[torque].metrics['overshoot_deg'][:3], 2)} deg, largest |F_Q| "
+        f"{np.max(np.abs(tr.F_Q)) / 1e3:.0f} kNm, mean lag of the rudder {lag:.2f} deg"
+    )
 cases.plot_time_histories(
     [(f"{q:g} kNm", r.trajectory) for q, r in fig19.items()], title="KCS 10/2.5 zigzag with the steering gear in the loop"
 )
 
 # %%
-cases.plot_track([(f"{q:g} kNm", r.trajectory) for q, r in fig19.items()], L_pp=float(kcs.ship.L_pp), B=float(kcs.ship.B),
-                 title="KCS 10/2.5 zigzag: tracks")  # fmt: skip
+cases.plot_track(
+    [(f"{q:g} kNm", r.trajectory) for q, r in fig19.items()],
+    L_pp=float(kcs.ship.L_pp),
+    B=float(kcs.ship.B),
+    title="KCS 10/2.5 zigzag: tracks",
+)

@@ -38,7 +38,7 @@ import numpy as np
 
 import rudderjax as rj
 from rudderjax.app import plan_report
-from rudderjax.planning import verify
+from rudderjax.app import plan_verification as verify
 
 SMALL = os.environ.get("RUDDERJAX_NOTEBOOK_SMALL") == "1"  # the test suite sets it
 ship = rj.load_ship("kcs")
@@ -52,16 +52,21 @@ pool, budget = ("small", 10) if SMALL else ("paper", 139)
 # component's rms over the paper programme, in newtons, the same for every programme compared.
 
 # %%
-result = rj.planning.plan_tests(ship, budget, pool=pool, reference="pool" if SMALL else "paper",
-                                random_programmes=5 if SMALL else 20, progress=print)  # fmt: skip
+result = rj.planning.plan_tests(
+    ship, budget, pool=pool, reference="pool" if SMALL else "paper", random_programmes=5 if SMALL else 20, progress=print
+)
 report = result.report[1.0]
 plan = report["plan"]
 print(f"\n{report['tests']} tests: {report['per_test_type']}")
-print(f"SE / full programme's: median {plan['se_ratio_median']:.3f}, p90 {plan['se_ratio_p90']:.3f}, "
-      f"{plan['identifiable']} of {plan['reference_identifiable']} values still identifiable")  # fmt: skip
+print(
+    f"SE / full programme's: median {plan['se_ratio_median']:.3f}, p90 {plan['se_ratio_p90']:.3f}, "
+    f"{plan['identifiable']} of {plan['reference_identifiable']} values still identifiable"
+)
 cert = report["certificate"]
-print(f"random programmes (median): {report['random']['median_of_medians']:.3f}; stratified: "
-      f"{report['stratified']['se_ratio_median']:.3f}; certificate efficiency {cert['efficiency']:.3f}")  # fmt: skip
+print(
+    f"random programmes (median): {report['random']['median_of_medians']:.3f}; stratified: "
+    f"{report['stratified']['se_ratio_median']:.3f}; certificate efficiency {cert['efficiency']:.3f}"
+)
 for t in result.tests[1.0][:8]:
     print("  ", t.test_type, t.parameters())
 
@@ -86,8 +91,16 @@ with tempfile.TemporaryDirectory() as tmp:
     plan_file = Path(tmp) / "plan.csv"
     rj.planning.write_plan(plan_file, result.tests)
     schedule = "graduated" if SMALL else "growth"
-    tasks = verify.verification_tasks(ship="kcs", plan=str(plan_file), ukc=1.0, seeds=1 if SMALL else 3, pool=pool,
-                                      randoms=0 if SMALL else 2, schedule=schedule, stratified=not SMALL)  # fmt: skip
+    tasks = verify.verification_tasks(
+        ship="kcs",
+        plan=str(plan_file),
+        ukc=1.0,
+        seeds=1 if SMALL else 3,
+        pool=pool,
+        randoms=0 if SMALL else 2,
+        schedule=schedule,
+        stratified=not SMALL,
+    )
     runs = []
     for spec in tasks:
         runs.append({**verify.run_task(spec), **spec})
@@ -96,9 +109,11 @@ info = result.information[1.0]
 targets = [n for n, ok in zip(info.names, rj.planning.reference_identifiable(info)) if ok]
 summary = verify.summarise(runs, targets)
 for name, p in summary["programmes"].items():
-    print(f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
-          f"{p['error_ratio_p90']:.3f}, coverage {100 * p['coverage_2se']:.0f} %, held-out rms ratio "
-          f"{np.round(p['heldout_ratio'], 3)}")  # fmt: skip
+    print(
+        f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
+        f"{p['error_ratio_p90']:.3f}, coverage {100 * p['coverage_2se']:.0f} %, held-out rms ratio "
+        f"{np.round(p['heldout_ratio'], 3)}"
+    )
 
 # %% [markdown]
 # ## The verification at full size: the stored run log
@@ -127,11 +142,15 @@ complete = sorted(s for s, rs in per_seed.items() if len(rs) == len({r["programm
 print(f"{len(log)} fits; seeds complete: {complete}")
 full_size = verify.summarise([r for r in log if r["seed"] in complete], stored_targets)
 for name, p in full_size["programmes"].items():
-    print(f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
-          f"{p['error_ratio_p90']:.3f}, identifiable {100 * p['identifiable_fraction']:.1f} %, coverage "
-          f"{100 * p['coverage_2se']:.1f} %, held-out rms ratio {np.round(p['heldout_ratio'], 3)}")  # fmt: skip
-print(f"plan better than the random programmes' median ({full_size['random_median_error_ratio']:.3f}) by "
-      f"{100 * full_size['plan_better_than_random_by']:.0f} %")  # fmt: skip
+    print(
+        f"{name:>12}: {p['tests']:3d} tests, error / full's median {p['error_ratio_median']:.3f}, p90 "
+        f"{p['error_ratio_p90']:.3f}, identifiable {100 * p['identifiable_fraction']:.1f} %, coverage "
+        f"{100 * p['coverage_2se']:.1f} %, held-out rms ratio {np.round(p['heldout_ratio'], 3)}"
+    )
+print(
+    f"plan better than the random programmes' median ({full_size['random_median_error_ratio']:.3f}) by "
+    f"{100 * full_size['plan_better_than_random_by']:.0f} %"
+)
 
 # %%
 seeds_used = range(1, len(complete) + 1)
@@ -172,6 +191,8 @@ with_rep = verify.summarise(both, stored_targets)
 print(f"seeds {seeds_rep}")
 for name in ("plan", *variants):
     p = with_rep["programmes"][name]
-    print(f"{name:>16}: {p['tests']:3d} runs, error / full's median {p['error_ratio_median']:.3f}, p90 "
-          f"{p['error_ratio_p90']:.3f}, identifiable {100 * p['identifiable_fraction']:.1f} %, coverage "
-          f"{100 * p['coverage_2se']:.1f} %, held-out rms ratio {np.round(p['heldout_ratio'], 3)}")  # fmt: skip
+    print(
+        f"{name:>16}: {p['tests']:3d} runs, error / full's median {p['error_ratio_median']:.3f}, p90 "
+        f"{p['error_ratio_p90']:.3f}, identifiable {100 * p['identifiable_fraction']:.1f} %, coverage "
+        f"{100 * p['coverage_2se']:.1f} %, held-out rms ratio {np.round(p['heldout_ratio'], 3)}"
+    )

@@ -2,89 +2,25 @@
 
 Data flows one way: ship + coefficients + operating points -> kinematics -> inflow -> forces and
 torque (:func:`evaluate`) -> consumers: force maps (:func:`force_map`), sensitivity
-(:func:`jacobian_map`), calibration (:func:`fit_campaign`), discovery (:func:`discover`) and the
-steering engine (:mod:`rudderjax.steering`). The command line and the file writers live in
-:mod:`rudderjax.app`.
+(:func:`jacobian_map`), calibration (:func:`fit_campaign`), discovery (:func:`discover`), test
+planning (:mod:`rudderjax.planning`), the steering engine (:mod:`rudderjax.steering`) and manoeuvres
+(:mod:`rudderjax.manoeuvring`). The command line and the file writers live in :mod:`rudderjax.app`.
 
-The names below are loaded on first use (``import rudderjax`` imports none of the packages: the
-command line then pays only for what a command needs); ``rudderjax.NAME`` and ``from rudderjax import
-NAME`` work as before, and any submodule is reachable as ``rudderjax.MODULE``.
+The public API is the ``from .MODULE import NAME as NAME`` list below, and only it (docs/api.md; tested
+against it). The names are loaded on first use: ``import rudderjax`` imports none of the packages, so
+that the command line pays only for what a command needs. The lazy table is read from that list, so
+there is one list.
 """
 
 from __future__ import annotations
 
+import ast
 import importlib
 from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 from typing import TYPE_CHECKING
 
-# name -> the submodule that defines it (a name equal to its module is the submodule itself)
-_LAZY = {
-    "calibration": "calibration",
-    "coefficients": "coefficients",
-    "discovery": "discovery",
-    "forcemap": "forcemap",
-    "forces": "forces",
-    "inflow": "inflow",
-    "kinematics": "kinematics",
-    "openwater": "openwater",
-    "parameters": "parameters",
-    "propeller": "propeller",
-    "sensitivity": "sensitivity",
-    "steering": "steering",
-    "planning": "planning",
-    "programme": "programme",
-    "studies": "studies",
-    "tables": "tables",
-    "torque": "torque",
-    "CampaignFit": "calibration",
-    "FitResult": "calibration",
-    "fit_campaign": "calibration",
-    "fit_ukc": "calibration",
-    "heldout_mask": "calibration",
-    "regression_stats": "calibration",
-    "wake_from_thrust": "calibration",
-    "Campaign": "campaign",
-    "load_campaign": "campaign",
-    "write_campaign": "campaign",
-    "Coefficients": "coefficients",
-    "CoefficientsByUKC": "coefficients",
-    "InflowCoefficients": "coefficients",
-    "TorqueCoefficients": "coefficients",
-    "default_coefficients": "coefficients",
-    "load_coefficients": "coefficient_files",
-    "mirror_coefficients": "coefficients",
-    "null_coefficients": "coefficients",
-    "save_coefficients": "coefficient_files",
-    "EFFECTS": "discovery",
-    "DiscoveryReport": "discovery",
-    "discover": "discovery",
-    "plain_coefficients": "discovery",
-    "with_effect": "discovery",
-    "force_map": "forcemap",
-    "InputError": "io",
-    "RudderForces": "model",
-    "TwinForces": "model",
-    "evaluate": "model",
-    "evaluate_grid": "model",
-    "evaluate_staged": "model",
-    "rudder_forces": "model",
-    "select_coefficients": "model",
-    "twin_rudder_forces": "model",
-    "jacobian_map": "sensitivity",
-    "Ship": "ship",
-    "load_ship": "ship",
-    "mirror_ship": "ship",
-    "SteeringGear": "steering",
-    "default_gear": "steering",
-    "imo_check": "steering",
-    "min_passing_torque": "steering",
-    "simulate": "steering",
-    "generate_campaign": "synthetic",
-    "Table": "tables",
-}
-__all__ = list(_LAZY)  # ``from rudderjax import *`` loads them all, as before
-
-if TYPE_CHECKING:  # what the names are, for type checkers and editors
+if TYPE_CHECKING:  # the public API (what type checkers and editors see; read by _public_names at run time)
     from . import calibration as calibration
     from . import coefficients as coefficients
     from . import discovery as discovery
@@ -92,8 +28,11 @@ if TYPE_CHECKING:  # what the names are, for type checkers and editors
     from . import forces as forces
     from . import inflow as inflow
     from . import kinematics as kinematics
+    from . import manoeuvring as manoeuvring
     from . import openwater as openwater
     from . import parameters as parameters
+    from . import planning as planning
+    from . import programme as programme
     from . import propeller as propeller
     from . import sensitivity as sensitivity
     from . import steering as steering
@@ -118,11 +57,10 @@ if TYPE_CHECKING:  # what the names are, for type checkers and editors
     from .coefficients import TorqueCoefficients as TorqueCoefficients
     from .coefficients import default_coefficients as default_coefficients
     from .coefficients import mirror_coefficients as mirror_coefficients
-    from .coefficients import null_coefficients as null_coefficients
+    from .coefficients import plain_coefficients as plain_coefficients
     from .discovery import EFFECTS as EFFECTS
     from .discovery import DiscoveryReport as DiscoveryReport
     from .discovery import discover as discover
-    from .discovery import plain_coefficients as plain_coefficients
     from .discovery import with_effect as with_effect
     from .forcemap import force_map as force_map
     from .io import InputError as InputError
@@ -147,26 +85,37 @@ if TYPE_CHECKING:  # what the names are, for type checkers and editors
     from .tables import Table as Table
 
 
+def _public_names() -> dict[str, str]:
+    """NAME -> the submodule that defines it ("" for a submodule), from the ``if TYPE_CHECKING:`` list above."""
+    tree = ast.parse(Path(__file__).read_text(encoding="utf-8"))
+    block = next(node for node in tree.body if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING")
+    return {alias.asname: node.module or "" for node in block.body for alias in node.names}
+
+
+_PUBLIC = _public_names()
+__all__ = sorted(_PUBLIC)
+
+
 def __getattr__(name: str):
     """``rudderjax.NAME``: import the submodule that defines NAME (or the submodule NAME) on first use."""
-    module = _LAZY.get(name)
+    module = _PUBLIC.get(name)
     if module is None:
         try:
-            value = importlib.import_module(f"{__name__}.{name}")
+            value = importlib.import_module(f"{__name__}.{name}")  # any other submodule, as ``rudderjax.MODULE``
         except ModuleNotFoundError as e:
             if e.name != f"{__name__}.{name}":
                 raise
             raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    elif module:
+        value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
     else:
-        value = importlib.import_module(f"{__name__}.{module}")
-        if module != name:
-            value = getattr(value, name)
+        value = importlib.import_module(f"{__name__}.{name}")
     globals()[name] = value  # later look-ups are plain attribute reads
     return value
 
 
 def __dir__():
-    return sorted({*globals(), *_LAZY})
+    return sorted({*globals(), *_PUBLIC})
 
 
 try:

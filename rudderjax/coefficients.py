@@ -30,12 +30,14 @@ F_Q_eps            eps*, (5.12)                  0
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .io import read_mmg_csv, resolve_path
 from .tables import Table
 
 __all__ = [
@@ -44,9 +46,13 @@ __all__ = [
     "Coefficients",
     "CoefficientsByUKC",
     "MMGParameters",
-    "KCS_MMG",
+    "KCS_MMG_FILE",
+    "kcs_mmg",
     "UKC_LEVELS",
-    "null_coefficients",
+    "plain_coefficients",
+    "PLAIN_K_M",
+    "PLAIN_ZETA",
+    "PLAIN_K_H",
     "default_coefficients",
     "TORQUE_DEFAULTS",
     "mirror_coefficients",
@@ -192,8 +198,23 @@ class MMGParameters:
     l_R_prime: float
 
 
-# KCS (SIMMAN 2008, Yoshimura et al.), as transcribed in rudderjax/data/kcs-kp505-mmg/.
-KCS_MMG = MMGParameters(epsilon=0.956, kappa=0.633, one_minus_wP=0.645, gamma_R_pos=0.492, gamma_R_neg=0.338, l_R_prime=-0.755)
+KCS_MMG_FILE = "builtin:kcs-kp505-mmg/kcs_mmg_parameters_as_transcribed.csv"
+"""The KCS MMG values (SIMMAN 2008, Yoshimura et al., as transcribed: its PROVENANCE.md), package data."""
+
+
+@functools.cache
+def kcs_mmg() -> MMGParameters:
+    """The KCS values of :class:`MMGParameters`, read from :data:`KCS_MMG_FILE` (the one copy of them)."""
+    table = read_mmg_csv(resolve_path(KCS_MMG_FILE, None))
+    rudder = table["rudder"]
+    return MMGParameters(
+        epsilon=rudder["epsilon"],
+        kappa=rudder["kappa"],
+        one_minus_wP=table["propeller"]["one_minus_wP"],
+        gamma_R_pos=rudder["gamma_R_pos"],
+        gamma_R_neg=rudder["gamma_R_neg"],
+        l_R_prime=rudder["lR_prime"],
+    )
 
 
 def _const(v):
@@ -205,12 +226,33 @@ def _deg_table(pairs, name):
     return Table.from_degrees(k, v, name=name)
 
 
-def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: float = 0.0, k_H: float = 0.5) -> Coefficients:
-    """The plain model: constant K_m, zeta, w_T and one constant k_H, no uplift, no torque terms."""
+PLAIN_K_M = 0.605
+"""K_m of the plain model by default: kappa epsilon of the KCS MMG values (:func:`kcs_mmg`), as :func:`default_coefficients`."""
+PLAIN_ZETA = 0.956
+"""zeta of the plain model by default: epsilon of the KCS MMG values."""
+PLAIN_K_H = 0.5
+"""The one k_H (k_Hv = k_Hr) of the plain model by default."""
+
+
+def plain_coefficients(
+    ship, ukc: float = 1.0, *, K_m: float = PLAIN_K_M, zeta: float = PLAIN_ZETA, k_H: float = PLAIN_K_H, w_T=None
+) -> Coefficients:
+    """The plain model of a ship: constant K_m and zeta, one constant k_H for k_Hv and k_Hr, eta = D_P/b,
+    delta0 = 0, no uplift, no torque terms, no swirl, the longitudinal and lateral sets equal.
+
+    The model every effect of :mod:`rudderjax.effects` adds to, the truth of the synthetic studies, and
+    (with ``K_m=0.6, zeta=1.0, w_T=0.0``, :data:`rudderjax.calibration.fit.NULL_START`) the fit's null start.
+
+    Args:
+        ship: a :class:`rudderjax.Ship` (its D_P, rudder height b and, for ``w_T=None``, its coefficients).
+        ukc: the ukc of the ship's w_T(eps*) table (``w_T=None``).
+        K_m, zeta, k_H: the constants [-].
+        w_T: None (the ship's w_T(eps*) at ``ukc``: the thrust measures it) or a constant [-].
+    """
     inflow = InflowCoefficients(
         K_m=_const(K_m),
         zeta=_const(zeta),
-        eta=np.asarray(float(eta)),
+        eta=np.asarray(float(ship.propeller.D_P / ship.rudder.height)),
         delta0=np.asarray(0.0),
         k_Hv=_const(k_H),
         k_Hr=_const(k_H),
@@ -218,7 +260,7 @@ def null_coefficients(*, eta: float, K_m: float = 0.6, zeta: float = 1.0, w_T: f
     )
     zero = _const(0.0)
     return Coefficients(
-        w_T=_const(w_T),
+        w_T=ship.coefficients.at(ukc).w_T if w_T is None else _const(w_T),
         longitudinal=inflow,
         lateral=inflow,
         torque=TorqueCoefficients(c_P_eps=zero, c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero),
@@ -251,8 +293,11 @@ def _default_torque(name: str) -> TorqueCoefficients:
     return TorqueCoefficients(c_P_eps=c_P_eps, c_P_alpha=zero, F_Q_beta=F_Q_beta, F_Q_gamma=zero, F_Q_eps=zero)
 
 
-def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_MMG, torque: str = "fig19b") -> CoefficientsByUKC:
-    """Illustrative four-quadrant defaults derived from first-quadrant MMG values.
+def default_coefficients(
+    *, D_P: float, height: float, mmg: MMGParameters | None = None, torque: str = "fig19b"
+) -> CoefficientsByUKC:
+    """Illustrative four-quadrant defaults derived from first-quadrant MMG values (``mmg``; default the
+    KCS values, :func:`kcs_mmg`).
 
     Derivation (docs/data.md, "Default coefficients and where they come from"):
       * w_T = 1 - (1 - w_P) ahead (eps* in [3, 177] deg), 0 astern (eps* in [-177, -3] deg; the
@@ -279,6 +324,7 @@ def default_coefficients(*, D_P: float, height: float, mmg: MMGParameters = KCS_
       * F_Q(gamma), F_Q(eps*), c_P(alpha), delta0: null (0).
     The same set is used for every ukc (the MMG values are deep-water values).
     """
+    mmg = kcs_mmg() if mmg is None else mmg
     ahead = 1.0 - mmg.one_minus_wP
     w_T = _deg_table([(-180, 0.0), (-177, 0.0), (-3, 0.0), (3, ahead), (177, ahead)], "w_T")
     zeta = _deg_table([(-180, 1.0), (-177, 1.0), (-3, 1.0), (3, mmg.epsilon), (177, mmg.epsilon)], "zeta")
@@ -351,15 +397,3 @@ def mirror_coefficients(c):
     return Coefficients(
         w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque, swirl=c.swirl
     )  # the swirl's forward force is the same on the mirrored side
-
-
-_FILE_NAMES = ("save_coefficients", "load_coefficients", "to_json")
-
-
-def __getattr__(name: str):
-    """The file format lives in :mod:`rudderjax.coefficient_files`; its names stay importable from here."""
-    if name in _FILE_NAMES:
-        from . import coefficient_files
-
-        return getattr(coefficient_files, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

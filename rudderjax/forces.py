@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from ._misc import safe_atan2, safe_norm
+from ._numerics import safe_atan2, safe_norm
 
 __all__ = ["FlowAtRudder", "flow_at_rudder", "rudder_force"]
 

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from ._misc import safe_sqrt, signed_sqrt, signed_square
+from ._numerics import safe_sqrt, signed_sqrt, signed_square
 from .kinematics import quadrant_masks
 
 __all__ = ["inflow_components", "longitudinal_inflow", "lateral_inflow"]

@@ -11,8 +11,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["InputError", "read_text", "read_csv_rows", "parse_number", "finite_cell", "read_numeric_csv", "resolve_path",
-           "BUILTIN_PREFIX"]  # fmt: skip
+__all__ = [
+    "InputError",
+    "read_text",
+    "read_csv_rows",
+    "parse_number",
+    "finite_cell",
+    "read_numeric_csv",
+    "resolve_path",
+    "read_mmg_csv",
+    "BUILTIN_PREFIX",
+]
 
 BUILTIN_PREFIX = "builtin:"
 
@@ -196,3 +205,23 @@ def read_numeric_csv(path, *, required=None) -> dict[str, np.ndarray]:
     if not any(cols.values()):
         raise InputError(f"{path}: no data rows")
     return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+
+
+def read_mmg_csv(path) -> dict[str, dict[str, float]]:
+    """A transcribed MMG parameter table (columns ``group, symbol, value, ...``) as ``{group: {symbol: value}}``.
+
+    The format of ``rudderjax/data/kcs-kp505-mmg/kcs_mmg_parameters_as_transcribed.csv``; a value that is
+    not a finite number is an error naming the file, the line and the column.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    header, rows, _ = read_csv_rows(path)
+    missing = [c for c in ("group", "symbol", "value") if c not in header]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {missing}; header is {header}")
+    g, k, v = (header.index(c) for c in ("group", "symbol", "value"))
+    out: dict[str, dict[str, float]] = {}
+    for line_no, row in rows:
+        out.setdefault(row[g], {})[row[k]] = finite_cell(path, line_no, "value", row[v])
+    return out

@@ -13,7 +13,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._misc import signed_sqrt, signed_square
+from ._numerics import signed_sqrt, signed_square
 from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients
 from .forces import FlowAtRudder, flow_at_rudder, rudder_force
 from .inflow import inflow_components, lateral_inflow

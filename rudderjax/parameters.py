@@ -46,6 +46,9 @@ __all__ = [
     "coefficient_of",
     "constrain",
     "unconstrain",
+    "identifiable",
+    "IDENTIFIABLE_FRACTION",
+    "IDENTIFIABLE_FLOOR",
     "FREE",
     "UNIT_INTERVAL",
     "POSITIVE",
@@ -56,6 +59,10 @@ SCALARS = ("eta", "delta0")
 FREE, UNIT_INTERVAL, POSITIVE, BELOW_ONE = 0, 1, 2, 3
 _UNIT_INTERVAL = ("K_m", "eta")
 _POSITIVE = ("zeta", "k_Hv", "k_Hr", "uplift")
+IDENTIFIABLE_FRACTION = 0.05
+"""A value is identifiable when its standard error is below this fraction of max(|value|, :data:`IDENTIFIABLE_FLOOR`)."""
+IDENTIFIABLE_FLOOR = 0.05
+"""The magnitude below which a value's standard error is judged against this floor instead (values near 0)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,3 +255,11 @@ def unconstrain(theta, kind) -> np.ndarray:
     sp = np.log(np.expm1(np.clip(t, eps, None)))
     sp3 = np.log(np.expm1(np.clip(1.0 - t, eps, None)))
     return np.where(kind == UNIT_INTERVAL, sig, np.where(kind == POSITIVE, sp, np.where(kind == BELOW_ONE, sp3, t)))
+
+
+def identifiable(stderr, theta) -> np.ndarray:
+    """Per value: its standard error is below 5 % of max(|value|, 0.05) (:data:`IDENTIFIABLE_FRACTION`,
+    :data:`IDENTIFIABLE_FLOOR`); an infinite or NaN standard error is not. The one rule of the
+    calibration's report, the thrust's w_T knots and the planner."""
+    floor = np.maximum(np.abs(np.asarray(theta, float)), IDENTIFIABLE_FLOOR)
+    return np.asarray(stderr, float) < IDENTIFIABLE_FRACTION * floor

@@ -25,7 +25,7 @@ import numpy as np
 import xarray as xr
 
 from .coefficients import CoefficientsByUKC
-from .kinematics import grid_points, reference_speed
+from .forcemap.grid import grid_points, reference_speed
 from .model import evaluate, select_coefficients
 from .parameters import parameters, refine_tables
 from .ship import Ship

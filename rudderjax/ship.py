@@ -53,7 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .coefficient_files import load_coefficients
-from .coefficients import KCS_MMG, CoefficientsByUKC, MMGParameters, default_coefficients
+from .coefficients import CoefficientsByUKC, MMGParameters, default_coefficients, kcs_mmg
 from .io import InputError, read_text, resolve_path
 from .openwater import OpenWater, load_open_water
 from .propeller import ThrustCurve, load_thrust_curve
@@ -219,7 +219,7 @@ def _coefficients_from(doc, path, *, D_P, height) -> CoefficientsByUKC:
             return load_coefficients(fpath)
         except InputError as e:
             raise InputError(f"{path}: key 'coefficients.file': {e}") from None
-    mmg = KCS_MMG
+    mmg = kcs_mmg()
     if "mmg" in sec:
         m = sec["mmg"]
         names = [f.name for f in dataclasses.fields(MMGParameters)]
@@ -230,7 +230,7 @@ def _coefficients_from(doc, path, *, D_P, height) -> CoefficientsByUKC:
             raise InputError(f"{path}: unknown key(s) {sorted('coefficients.mmg.' + k for k in bad)}")
         values = {}
         for name in names:
-            v = m.get(name, getattr(KCS_MMG, name))
+            v = m.get(name, getattr(mmg, name))
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
                 raise InputError(f"{path}: key 'coefficients.mmg.{name}' must be a finite number, got {v!r}")
             values[name] = float(v)

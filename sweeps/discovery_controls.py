@@ -68,23 +68,36 @@ def run_one(task: dict) -> dict:
     ship, camp, info = control(seed)
     t = time.perf_counter()
     rep = discover(ship, camp)
-    return {"seed": seed, **info, "named": rep.final, "partial": [s["effect"] for s in rep.partial],
-            "unexplained": [u["where"] for u in rep.unexplained], "gap_base": rep.gap_base, "cv": rep.cv,
-            "seconds": time.perf_counter() - t}  # fmt: skip
+    return {
+        "seed": seed,
+        **info,
+        "named": rep.final,
+        "partial": [s["effect"] for s in rep.partial],
+        "unexplained": [u["where"] for u in rep.unexplained],
+        "gap_base": rep.gap_base,
+        "cv": rep.cv,
+        "seconds": time.perf_counter() - t,
+    }
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
     parser.add_argument("--controls", type=int, default=50, help="how many controls (seeds S..S+N-1)")
-    parser.add_argument("--first-seed", type=int, default=0, help="S, the first control's seed (default 0; 0-49 were "
-                        "used in development, 100 on are fresh)")  # fmt: skip
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="S, the first control's seed (default 0; 0-49 were used in development, 100 on are fresh)",
+    )
     add_study_arguments(parser)
     args = parser.parse_args(argv)
     out = Path(args.out)
     log = RunLog(out)
-    describe = lambda r: (f"seed {r['seed']}, {r['ship']}, {r['size']} ({r['tests']} tests), noise {r['noise']:.0%}: "  # noqa: E731
-                          f"named {r['named'] or 'nothing'}, not named {r['partial'] or 'nothing'}")  # fmt: skip
+    describe = lambda r: (  # noqa: E731
+        f"seed {r['seed']}, {r['ship']}, {r['size']} ({r['tests']} tests), noise {r['noise']:.0%}: "
+        f"named {r['named'] or 'nothing'}, not named {r['partial'] or 'nothing'}"
+    )
     seeds = range(args.first_seed, args.first_seed + args.controls)
     tasks = [{"seed": seed} for seed in seeds]
     run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
@@ -96,8 +109,10 @@ def main(argv=None):
     groups = sorted({(r["ship"], r["size"], r["noise"]) for r in done})
     for g in groups:
         rs = [r for r in done if (r["ship"], r["size"], r["noise"]) == g]
-        lines.append(f"| {g[0]} | {g[1]} | {g[2]:.0%} | {len(rs)} | {sum(bool(r['named']) for r in rs)} | "
-                     f"{sum(bool(r['partial']) for r in rs)} |")  # fmt: skip
+        lines.append(
+            f"| {g[0]} | {g[1]} | {g[2]:.0%} | {len(rs)} | {sum(bool(r['named']) for r in rs)} | "
+            f"{sum(bool(r['partial']) for r in rs)} |"
+        )
     for r in alarms:
         lines.append(f"\n- seed {r['seed']} ({r['ship']}, {r['size']}, noise {r['noise']:.0%}): named {r['named']}")
     (out / "controls.json").write_text(json.dumps({"false_alarm_rate": rate, "controls": len(done), "runs": done}, indent=1))

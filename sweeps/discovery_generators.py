@@ -61,11 +61,20 @@ def run_one(task: dict) -> dict:
         ok, ok_excess = alone and rep.gap_final <= 0.5 * rep.gap_base, alone and rep.cv["closed"] >= 0.5
     else:
         ok = ok_excess = set(effects) <= set(named)
-    return {**info, "named": named, "first": first["effect"] if first else None, "ambiguous_with": ambiguous,
-            "partial": [s["effect"] for s in rep.partial], "unexplained": [u["where"] for u in rep.unexplained],
-            "gap_base": rep.gap_base, "gap_final": rep.gap_final, "closed": rep.cv["closed"], "success": ok,
-            "success_excess": ok_excess,
-            "seconds": time.perf_counter() - t}  # fmt: skip
+    return {
+        **info,
+        "named": named,
+        "first": first["effect"] if first else None,
+        "ambiguous_with": ambiguous,
+        "partial": [s["effect"] for s in rep.partial],
+        "unexplained": [u["where"] for u in rep.unexplained],
+        "gap_base": rep.gap_base,
+        "gap_final": rep.gap_final,
+        "closed": rep.cv["closed"],
+        "success": ok,
+        "success_excess": ok_excess,
+        "seconds": time.perf_counter() - t,
+    }
 
 
 def tasks_for(effects: list, pairs: int, size: str, *, singles: bool = True) -> list:
@@ -85,16 +94,21 @@ def tasks_for(effects: list, pairs: int, size: str, *, singles: bool = True) -> 
 def summary(runs: list) -> list:
     singles = [r for r in runs if len(r["effects"]) == 1]
     pairs = [r for r in runs if len(r["effects"]) == 2]
-    lines = [f"Singles: {sum(r['success'] for r in singles)} of {len(singles)} named first and alone, held-out gap halved; "
-             f"{sum(r['success_excess'] for r in singles)} of {len(singles)} named first and alone, excess over the noise "
-             "floor halved.",
-             f"Pairs: {sum(r['success'] for r in pairs)} of {len(pairs)} with both effects named.", "",
-             "| effects | ship | noise | named | ambiguous with | gap base -> final | excess closed | success (gap, excess) |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"Singles: {sum(r['success'] for r in singles)} of {len(singles)} named first and alone, held-out gap halved; "
+        f"{sum(r['success_excess'] for r in singles)} of {len(singles)} named first and alone, excess over the noise "
+        "floor halved.",
+        f"Pairs: {sum(r['success'] for r in pairs)} of {len(pairs)} with both effects named.",
+        "",
+        "| effects | ship | noise | named | ambiguous with | gap base -> final | excess closed | success (gap, excess) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in runs:
-        lines.append(f"| {' + '.join(r['effects'])} | {r['ship']} | {r['noise']:.0%} | {', '.join(r['named']) or 'nothing'} | "
-                     f"{', '.join(r['ambiguous_with']) or ''} | {r['gap_base']:.4f} -> {r['gap_final']:.4f} | "
-                     f"{r['closed']:.0%} | {_yes(r['success'])}, {_yes(r['success_excess'])} |")  # fmt: skip
+        lines.append(
+            f"| {' + '.join(r['effects'])} | {r['ship']} | {r['noise']:.0%} | {', '.join(r['named']) or 'nothing'} | "
+            f"{', '.join(r['ambiguous_with']) or ''} | {r['gap_base']:.4f} -> {r['gap_final']:.4f} | "
+            f"{r['closed']:.0%} | {_yes(r['success'])}, {_yes(r['success_excess'])} |"
+        )
     return lines
 
 
@@ -112,10 +126,12 @@ def main(argv=None):
     out = Path(args.out)
     log = RunLog(out)
     tasks = tasks_for(args.effects or list(EFFECTS), args.pairs, args.size, singles=not args.no_singles)
-    describe = lambda r: (f"{' + '.join(r['effects'])} in {r['ship']} (noise {r['noise']:.0%}): named {r['named'] or 'nothing'}"  # noqa: E731
-                          f"{' ambiguous with ' + ', '.join(r['ambiguous_with']) if r['ambiguous_with'] else ''}, "
-                          f"gap {r['gap_base']:.4f} -> {r['gap_final']:.4f}, excess closed {r['closed']:.0%}: "
-                          f"{'ok' if r['success'] else 'MISS'}, excess {'ok' if r['success_excess'] else 'MISS'}")  # fmt: skip
+    describe = lambda r: (  # noqa: E731
+        f"{' + '.join(r['effects'])} in {r['ship']} (noise {r['noise']:.0%}): named {r['named'] or 'nothing'}"
+        f"{' ambiguous with ' + ', '.join(r['ambiguous_with']) if r['ambiguous_with'] else ''}, "
+        f"gap {r['gap_base']:.4f} -> {r['gap_final']:.4f}, excess closed {r['closed']:.0%}: "
+        f"{'ok' if r['success'] else 'MISS'}, excess {'ok' if r['success_excess'] else 'MISS'}"
+    )
     runs = run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
     lines = summary(runs)
     (out / "generators.json").write_text(json.dumps({"runs": runs}, indent=1))

@@ -75,13 +75,19 @@ def main(argv=None):
     tasks = [{"effect": None, "amplitude": 0.0, "seed": s} for s in CONTROL_SEEDS]
     effects = args.effects or list(EFFECTS)
     tasks += [{"effect": e, "amplitude": a, "seed": s} for e in effects for a in AMPLITUDES for s in SEEDS]
-    describe = lambda r: (f"{r['effect'] or 'control'} A={r['amplitude']:g} seed={r['seed']}: first {r['first']}, "  # noqa: E731
-                          f"gap {r['gap_base']:.4f} -> {r['gap_after_first']:.4f}")  # fmt: skip
+    describe = lambda r: (  # noqa: E731
+        f"{r['effect'] or 'control'} A={r['amplitude']:g} seed={r['seed']}: first {r['first']}, "
+        f"gap {r['gap_base']:.4f} -> {r['gap_after_first']:.4f}"
+    )
     run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
     done = log.runs
     controls = [r for r in done if r["effect"] is None]
-    result = {"noise": NOISE, "false_alarm_rate": sum(bool(r["named"]) for r in controls) / max(len(controls), 1),
-              "controls": len(controls), "effects": {}}  # fmt: skip
+    result = {
+        "noise": NOISE,
+        "false_alarm_rate": sum(bool(r["named"]) for r in controls) / max(len(controls), 1),
+        "controls": len(controls),
+        "effects": {},
+    }
     lines = [
         "| effect | named first for every seed from amplitude | and the gap halved from | named first (seeds) per amplitude |",
         "|---|---|---|---|",

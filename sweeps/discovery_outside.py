@@ -64,8 +64,13 @@ def judge(effect: str, named: list, unexplained: list) -> dict:
     comps = sorted({u.split(",")[0] for u in unexplained})
     bins = [b for u in unexplained if u.startswith(comp + ",") and (b := _bin(u, axis)) is not None]
     wrong_side = [b for b in bins if b[1] <= 0]
-    return {"nothing_named": not named, "right_component": comps == [comp], "side_bins": len(bins),
-            "wrong_side_bins": len(wrong_side), "passed": not named and comps == [comp] and not wrong_side}  # fmt: skip
+    return {
+        "nothing_named": not named,
+        "right_component": comps == [comp],
+        "side_bins": len(bins),
+        "wrong_side_bins": len(wrong_side),
+        "passed": not named and comps == [comp] and not wrong_side,
+    }
 
 
 def run_one(task: dict) -> dict:
@@ -75,9 +80,17 @@ def run_one(task: dict) -> dict:
     t = time.perf_counter()
     rep = discover(ship, hide(camp, task["effect"]))
     unexplained = [u["where"] for u in rep.unexplained]
-    return {"seed": task["seed"], "effect": task["effect"], **info, "named": rep.final,
-            "partial": [s["effect"] for s in rep.partial], "unexplained": unexplained, "attribution": rep.attribution,
-            **judge(task["effect"], rep.final, unexplained), "seconds": time.perf_counter() - t}  # fmt: skip
+    return {
+        "seed": task["seed"],
+        "effect": task["effect"],
+        **info,
+        "named": rep.final,
+        "partial": [s["effect"] for s in rep.partial],
+        "unexplained": unexplained,
+        "attribution": rep.attribution,
+        **judge(task["effect"], rep.final, unexplained),
+        "seconds": time.perf_counter() - t,
+    }
 
 
 def main(argv=None):
@@ -91,25 +104,34 @@ def main(argv=None):
     log = RunLog(out)
     seeds = range(args.first_seed, args.first_seed + args.controls)
     tasks = [{"seed": s, "effect": e} for e in OUTSIDE for s in seeds]
-    describe = lambda r: (f"{r['effect']}, seed {r['seed']} ({r['ship']}, {r['size']}, noise {r['noise']:.0%}): named "  # noqa: E731
-                          f"{r['named'] or 'nothing'}, unexplained {sorted({u.split(',')[0] for u in r['unexplained']})}"
-                          f" -> {'passed' if r['passed'] else 'failed'}")  # fmt: skip
+    describe = lambda r: (  # noqa: E731
+        f"{r['effect']}, seed {r['seed']} ({r['ship']}, {r['size']}, noise {r['noise']:.0%}): named "
+        f"{r['named'] or 'nothing'}, unexplained {sorted({u.split(',')[0] for u in r['unexplained']})}"
+        f" -> {'passed' if r['passed'] else 'failed'}"
+    )
     run_study(tasks, run_one, log, workers=args.workers, scheduler=args.scheduler, describe=describe)
     done = [r for r in log.runs if r["seed"] in seeds and r["effect"] in OUTSIDE]
-    lines = [f"Effects outside the library: {sum(r['passed'] for r in done)} of {len(done)} runs passed "
-             "(nothing named, only the right component unexplained, no bin of its angle on the wrong side).", "",
-             "| effect | runs | passed | nothing named | right component only | wrong-side bins | F_X/F_Y/F_Q collateral |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"Effects outside the library: {sum(r['passed'] for r in done)} of {len(done)} runs passed "
+        "(nothing named, only the right component unexplained, no bin of its angle on the wrong side).",
+        "",
+        "| effect | runs | passed | nothing named | right component only | wrong-side bins | F_X/F_Y/F_Q collateral |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for e in OUTSIDE:
         rs = [r for r in done if r["effect"] == e]
         coll = sum(bool(r["attribution"].get("collateral")) for r in rs)
-        lines.append(f"| {e} | {len(rs)} | {sum(r['passed'] for r in rs)} | {sum(r['nothing_named'] for r in rs)} | "
-                     f"{sum(r['right_component'] for r in rs)} | {sum(r['wrong_side_bins'] for r in rs)} | {coll} |")  # fmt: skip
+        lines.append(
+            f"| {e} | {len(rs)} | {sum(r['passed'] for r in rs)} | {sum(r['nothing_named'] for r in rs)} | "
+            f"{sum(r['right_component'] for r in rs)} | {sum(r['wrong_side_bins'] for r in rs)} | {coll} |"
+        )
     for r in done:
         if not r["passed"]:
-            lines.append(f"\n- {r['effect']}, seed {r['seed']} ({r['ship']}, {r['size']}, noise {r['noise']:.0%}): named "
-                         f"{r['named'] or 'nothing'}; unexplained {r['unexplained'][:6]}; "
-                         f"attribution {r['attribution']}")  # fmt: skip
+            lines.append(
+                f"\n- {r['effect']}, seed {r['seed']} ({r['ship']}, {r['size']}, noise {r['noise']:.0%}): named "
+                f"{r['named'] or 'nothing'}; unexplained {r['unexplained'][:6]}; "
+                f"attribution {r['attribution']}"
+            )
     (out / "outside.json").write_text(json.dumps({"runs": done}, indent=1))
     (out / "outside.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

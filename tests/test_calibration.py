@@ -10,12 +10,12 @@ import pytest
 
 import rudderjax as rj
 from rudderjax import calibration as cal
+from rudderjax import load_coefficients
 from rudderjax.app.cli import main
 from rudderjax.app.fit_report import write_fit_report
 from rudderjax.calibration import fit_campaign, fit_ukc, heldout_mask, regression_stats, wake_from_thrust
 from rudderjax.calibration.probes import hat_weights
 from rudderjax.calibration.solver import damped_step, gram, select_columns
-from rudderjax.coefficients import load_coefficients
 from rudderjax.parameters import parameters, relayout
 from rudderjax.synthetic import generate_campaign
 
@@ -197,8 +197,26 @@ def test_fit_command_writes_report_and_a_coefficient_file_forcemap_accepts(kcs, 
     assert doc["components"]["F_Y"]["r2"] > 0.99
     coeffs = load_coefficients(out / "coefficients.json")
     assert set(coeffs.ukc) == {1.0, 0.2}
-    assert main(["forcemap", "--ship", "kcs", "--coefficients", str(out / "coefficients.json"), "--ukc", "0.2",
-                 "--eps-step", "30", "--delta-step", "35", "--out", str(tmp_path / "fm")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "forcemap",
+                "--ship",
+                "kcs",
+                "--coefficients",
+                str(out / "coefficients.json"),
+                "--ukc",
+                "0.2",
+                "--eps-step",
+                "30",
+                "--delta-step",
+                "35",
+                "--out",
+                str(tmp_path / "fm"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "fm" / "forcemap.nc").is_file()
 
 
@@ -267,8 +285,11 @@ def test_torque_tables_used_match_the_model(kcs):
     delta = np.deg2rad(np.array([10.0, -20.0, 5.0]))
     for model in ("2.9", "5.3", "5.12", "combined"):
         g = jax.grad(lambda cc, m=model: rj.evaluate(kcs, cc, *pts, delta, torque_model=m).F_Q.sum())(c)
-        used = {f"torque.{f}" for f in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps")
-                if np.any(np.asarray(getattr(g.torque, f).values) != 0)}  # fmt: skip
+        used = {
+            f"torque.{f}"
+            for f in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps")
+            if np.any(np.asarray(getattr(g.torque, f).values) != 0)
+        }
         assert used == set(cal.torque_tables_used(model)), model
 
 

@@ -218,5 +218,6 @@ def test_torque_model_of_a_campaign_reads_every_table_of_its_truth(kcs, tmp_path
     argv = ["campaign", "--out", str(out), "--size", "small", "--ukc", "1.0", "--seed", "1", "--noise", "0"]
     assert main([*argv, "--effect", "jet_swirl=2", "--torque-model", "combined"]) == 0
     c = load_campaign(out)
-    np.testing.assert_allclose(c.F_X, generate_campaign(kcs, effects={"jet_swirl": 2.0}, torque_model="combined", **kw).F_X,
-                               rtol=1e-6, atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        c.F_X, generate_campaign(kcs, effects={"jet_swirl": 2.0}, torque_model="combined", **kw).F_X, rtol=1e-6, atol=1e-9
+    )

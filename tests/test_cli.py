@@ -66,13 +66,27 @@ def test_forcemap_job_plots_without_pyplot(tmp_path):
     assert (tmp_path / "o" / "forcemap.png").stat().st_size > 10_000
 
 
-def test_lazy_names_are_the_modules_names():
+def test_public_api_is_the_documented_one():
+    """``rudderjax.__all__`` is docs/api.md's ``rj.NAME`` list and more: every name loads, lazily, as the
+    object of the module that defines it, and every one is named in docs/api.md."""
     import importlib
+    import re
+    from pathlib import Path
 
-    for name, module in rj._LAZY.items():
-        value = getattr(importlib.import_module(f"rudderjax.{module}"), name) if module != name else None
-        assert getattr(rj, name) is (value if value is not None else importlib.import_module(f"rudderjax.{name}"))
-    from rudderjax import Ship, manoeuvring, studies  # a name, a submodule not in the list, one in it
+    api = (Path(__file__).resolve().parents[1] / "docs" / "api.md").read_text()
+    documented = set(re.findall(r"\brj\.([A-Za-z_]\w*)", api))
+    assert documented <= set(rj.__all__), sorted(documented - set(rj.__all__))
+    for name in rj.__all__:
+        value = getattr(rj, name)
+        if getattr(value, "__name__", None) == f"rudderjax.{name}":  # a submodule
+            assert value is importlib.import_module(f"rudderjax.{name}")
+            assert f"rudderjax.{name}" in api or f"import {name}" in api, name
+        else:
+            home = getattr(value, "__module__", None)  # a function or class: the module that defines it has it
+            if isinstance(home, str) and home.startswith("rudderjax."):
+                assert getattr(importlib.import_module(home), name) is value, name
+            assert re.search(rf"`(rj\.)?{name}\b", api), f"{name} is public but not in docs/api.md"
+    from rudderjax import Ship, manoeuvring, studies  # a name, a submodule in the list, one not in it
 
     assert Ship is rj.ship.Ship and manoeuvring.__name__ == "rudderjax.manoeuvring" and studies is rj.studies
     assert {"force_map", "fit_campaign", "steering"} <= set(dir(rj))

@@ -72,7 +72,7 @@ def test_torque_forms(kcs):
 def test_atan2_values_and_gradients_at_signed_zeros_and_on_the_diagonal():
     import jax
 
-    from rudderjax._misc import safe_atan2
+    from rudderjax._numerics import safe_atan2
 
     for y, x in [(0.0, 1.0), (-0.0, 1.0), (1.0, 1.0), (-1.0, -1.0), (2.0, -2.0), (0.3, 0.0), (-0.0, -1.0)]:
         assert float(safe_atan2(y, x)) == pytest.approx(float(np.arctan2(y, x)), abs=1e-15)

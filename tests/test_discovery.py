@@ -24,9 +24,20 @@ from rudderjax.discovery.localise import _bins
 from rudderjax.parameters import parameters
 from rudderjax.synthetic import generate_campaign
 
-NAMES = ["km_rudder_angle", "separate_xy", "wake_loading", "eta_free", "neutral_angle", "straightening_drift",
-         "straightening_yaw", "vortex_ring_uplift", "cp_loading", "torque_drift_yaw", "torque_propulsion",
-         "jet_swirl"]  # fmt: skip
+NAMES = [
+    "km_rudder_angle",
+    "separate_xy",
+    "wake_loading",
+    "eta_free",
+    "neutral_angle",
+    "straightening_drift",
+    "straightening_yaw",
+    "vortex_ring_uplift",
+    "cp_loading",
+    "torque_drift_yaw",
+    "torque_propulsion",
+    "jet_swirl",
+]
 
 
 def _campaign(kcs, truth, seed=1):

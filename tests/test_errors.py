@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import rudderjax as rj
+from rudderjax import save_coefficients
 from rudderjax.app.cli import main
 from rudderjax.campaign import CampaignWarning
-from rudderjax.coefficients import save_coefficients
 from rudderjax.io import InputError, read_numeric_csv
 
 SHIP = """name = "test-ship"

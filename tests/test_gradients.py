@@ -230,7 +230,7 @@ def test_atan2_derivative_is_the_analytic_one_at_every_scale():
     """d atan2(y, x) = (x dy - y dx) / (x^2 + y^2), written without squares: the library's atan2 gives it in
     reverse mode to round-off for random magnitudes from 1e-300 (squares underflow) to 1e5 in both arguments
     (so also of very different scales), and at two signed-zero points."""
-    from rudderjax._misc import safe_atan2
+    from rudderjax._numerics import safe_atan2
 
     rng = np.random.default_rng(3)
     mags = 10.0 ** rng.uniform(-300, 5, (2, 2000))

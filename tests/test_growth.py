@@ -122,9 +122,15 @@ def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
 
 @pytest.mark.parametrize(
     "bad, culprit",
-    [(["--heldout", "1.0"], "--heldout"), (["--heldout", "-0.1"], "--heldout"), (["--smoothness", "-1"], "--smoothness"),
-     (["--huber", "0"], "--huber"), (["--knot-step", "0"], "--knot-step"), (["--ukc", "0.3"], "--ukc")],
-)  # fmt: skip
+    [
+        (["--heldout", "1.0"], "--heldout"),
+        (["--heldout", "-0.1"], "--heldout"),
+        (["--smoothness", "-1"], "--smoothness"),
+        (["--huber", "0"], "--huber"),
+        (["--knot-step", "0"], "--knot-step"),
+        (["--ukc", "0.3"], "--ukc"),
+    ],
+)
 def test_bad_fit_settings_are_one_line_errors_before_any_work(tmp_path, capsys, bad, culprit):
     out = tmp_path / "o"
     assert main(["fit", EXAMPLE, "--ship", "kvlcc2-hmri", "--out", str(out), *bad]) == 2
@@ -182,9 +188,15 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
     assert res.starts[-1]["start"] == f"restart {RESTARTS} from the lowest"
     assert not any(s["agrees"] for s in res.starts)
     assert res.loss == res.starts[0]["loss"] == min(s["loss"] for s in res.starts)
-    fit = rj.calibration.CampaignFit(coefficients=rj.CoefficientsByUKC(ukc=(10.0,), sets=(res.coefficients,)),
-                                     per_ukc={10.0: res}, stats_fit={}, stats_heldout={}, n_samples=len(hmri),
-                                     torque_model="5.3", seconds=res.seconds)  # fmt: skip
+    fit = rj.calibration.CampaignFit(
+        coefficients=rj.CoefficientsByUKC(ukc=(10.0,), sets=(res.coefficients,)),
+        per_ukc={10.0: res},
+        stats_fit={},
+        stats_heldout={},
+        n_samples=len(hmri),
+        torque_model="5.3",
+        seconds=res.seconds,
+    )
     write_fit_report(fit, hmri, kvlcc2, tmp_path)
     md = (tmp_path / "report.md").read_text()
     assert "did NOT reach the same loss" in md and f"no two of the {fit_module.MAX_STARTS + RESTARTS}" in md

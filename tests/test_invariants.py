@@ -217,7 +217,13 @@ def test_combined_torque_model_reduces_to_5_3_and_5_12(kcs):
     )
     no_512 = eqx.tree_at(lambda x: (x.torque.c_P_alpha, x.torque.F_Q_eps), t, (Table.constant(0.0), Table.constant(0.0)))
     no_53 = eqx.tree_at(lambda x: x.torque.c_P_eps, t, Table.constant(0.0))
-    np.testing.assert_allclose(rj.evaluate(kcs, no_512, u, v, r, n, d, torque_model="combined").F_Q,
-                               rj.evaluate(kcs, no_512, u, v, r, n, d, torque_model="5.3").F_Q, rtol=1e-13)  # fmt: skip
-    np.testing.assert_allclose(rj.evaluate(kcs, no_53, u, v, r, n, d, torque_model="combined").F_Q,
-                               rj.evaluate(kcs, no_53, u, v, r, n, d, torque_model="5.12").F_Q, rtol=1e-13)  # fmt: skip
+    np.testing.assert_allclose(
+        rj.evaluate(kcs, no_512, u, v, r, n, d, torque_model="combined").F_Q,
+        rj.evaluate(kcs, no_512, u, v, r, n, d, torque_model="5.3").F_Q,
+        rtol=1e-13,
+    )
+    np.testing.assert_allclose(
+        rj.evaluate(kcs, no_53, u, v, r, n, d, torque_model="combined").F_Q,
+        rj.evaluate(kcs, no_53, u, v, r, n, d, torque_model="5.12").F_Q,
+        rtol=1e-13,
+    )

@@ -278,8 +278,18 @@ def test_identification_recovers_and_predicts(model, n_mmg):
     man10 = mv.Manoeuvre.make_zigzag(np.deg2rad(10.0), np.deg2rad(10.0), -1.0, n_mmg)
     measured = mv.simulate(model, man10, dt=dt, n_steps=n_steps, save_every=4, **MMG)
     start = eqx.tree_at(lambda m: (m.hull.N_r, m.rudder.a_H), model, (model.hull.N_r * 1.1, model.rudder.a_H * 0.9))
-    fit = mv.identify(start, measured, man10, ["hull.N_r", "rudder.a_H"], dt=dt, n_steps=n_steps, save_every=4,
-                      adam_steps=25, lbfgs_steps=15, **MMG)  # fmt: skip
+    fit = mv.identify(
+        start,
+        measured,
+        man10,
+        ["hull.N_r", "rudder.a_H"],
+        dt=dt,
+        n_steps=n_steps,
+        save_every=4,
+        adam_steps=25,
+        lbfgs_steps=15,
+        **MMG,
+    )
     np.testing.assert_allclose([fit.values["hull.N_r"], fit.values["rudder.a_H"]], [-0.049, 0.312], rtol=1e-6)
     assert fit.loss < 1e-12 < fit.history[0]
     man20 = mv.Manoeuvre.make_zigzag(np.deg2rad(20.0), np.deg2rad(20.0), -1.0, n_mmg)
@@ -311,8 +321,11 @@ def test_data_files_are_what_their_headers_say(tmp_path):
     for got, want in zip((table["alpha_deg"], table["C_L"], table["C_D"], table["c_P"]), (a, CL, CD, cP)):
         np.testing.assert_allclose(got, want, atol=1e-5)
     small = np.abs(a) <= 40  # the MMG normal force f_alpha sin(alpha) itself
-    np.testing.assert_allclose((CL * np.cos(np.deg2rad(a)) + (CD - 0.0101) * np.sin(np.deg2rad(a)))[small],
-                               2.747 * np.sin(np.deg2rad(a[small])), atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        (CL * np.cos(np.deg2rad(a)) + (CD - 0.0101) * np.sin(np.deg2rad(a)))[small],
+        2.747 * np.sin(np.deg2rad(a[small])),
+        atol=1e-12,
+    )
     kt = read_numeric_csv(resolve_path("builtin:ships/kvlcc2_kt_mmg.csv", None))
     np.testing.assert_allclose(kt["KT"], 0.2931 - 0.2753 * kt["J"] - 0.1385 * kt["J"] ** 2, atol=1e-6)
     kp = read_numeric_csv(resolve_path("builtin:kcs-kp505-mmg/kp505_open_water_nmri_simman2008.csv", None))
@@ -356,8 +369,18 @@ def test_cli_manoeuvre(tmp_path, capsys):
     argv = ["manoeuvre", "--ship", "kvlcc2-model", "--case", "turning", "--rudder", "mmg", "--propeller", "mmg"]
     assert main([*argv, "--out", str(out)]) == 0
     result = json.loads((out / "result.json").read_text())
-    for key in ("advance_m", "transfer_m", "tactical_diameter_m", "L_pp_m", "steady_speed_ratio", "steady_drift_deg",
-                "time_to_90_s", "time_to_180_s", "approach_speed_m_s", "n_1_s"):  # fmt: skip
+    for key in (
+        "advance_m",
+        "transfer_m",
+        "tactical_diameter_m",
+        "L_pp_m",
+        "steady_speed_ratio",
+        "steady_drift_deg",
+        "time_to_90_s",
+        "time_to_180_s",
+        "approach_speed_m_s",
+        "n_1_s",
+    ):
         assert key in result
     assert {p.name for p in out.iterdir()} == {"result.json", "timeseries.csv", "track.png", "timeseries.png", "turning.png"}
     header = (out / "timeseries.csv").read_text().splitlines()[0]
@@ -382,8 +405,10 @@ def test_steering_gear_in_the_loop():
     from rudderjax.steering import ship_gear
 
     kcs = mv.load_manoeuvring_ship("kcs-full")
-    runs = {q: mv.zigzag(kcs, 10.0, 2.5, n=0.71667, steering="gear", gear=ship_gear(kcs.ship, Q_max=q * 1e3), duration=200.0)
-            for q in (1000.0, 30.0)}  # fmt: skip
+    runs = {
+        q: mv.zigzag(kcs, 10.0, 2.5, n=0.71667, steering="gear", gear=ship_gear(kcs.ship, Q_max=q * 1e3), duration=200.0)
+        for q in (1000.0, 30.0)
+    }
     strong, weak = runs[1000.0].trajectory, runs[30.0].trajectory
     assert np.max(np.abs(strong.F_Q)) > 30e3  # the water's torque exceeds the weak gear's
     assert np.max(np.abs(strong.delta)) == pytest.approx(math.radians(10.0), abs=math.radians(0.05))

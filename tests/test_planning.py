@@ -69,14 +69,15 @@ def test_noise_in_newtons_is_the_same_whatever_the_tests(kcs):
     a = generate_campaign(kcs, ukc=(1.0,), tests=programme("small")[:4], noise_newtons=sd, seed=3)
     clean = generate_campaign(kcs, ukc=(1.0,), tests=programme("small")[:4], noise=0.0, seed=3)
     big = generate_campaign(kcs, ukc=(1.0,), tests=programme("small")[:4], noise=0.02, seed=3)
-    np.testing.assert_allclose(a.F_X - clean.F_X, (big.F_X - clean.F_X) * 0.02 / (0.02 * np.sqrt(np.mean(clean.F_X**2))),
-                               rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        a.F_X - clean.F_X, (big.F_X - clean.F_X) * 0.02 / (0.02 * np.sqrt(np.mean(clean.F_X**2))), rtol=1e-9
+    )
     with pytest.raises(ValueError, match="four finite numbers"):
         generate_campaign(kcs, ukc=(1.0,), tests=programme("small")[:4], noise_newtons=(0.1, 0.1, 0.1))
 
 
 def test_the_verifications_programmes_share_the_noise_of_their_common_tests(kcs, tmp_path):
-    from rudderjax.planning import verify
+    from rudderjax.app import plan_verification as verify
 
     pool = programme("small")
     extra = CaptiveTest("straight", speed_ratio=0.55, n_ratio=1.0, samples=5)  # not in the pool
@@ -119,8 +120,15 @@ def test_a_second_plan_reuses_the_fits_that_do_not_depend_on_the_plan(tmp_path, 
 
     def fake_fit(spec):  # a stand-in for the growth fit: its record says which spec it fitted
         fitted.append((spec["plan"], spec["seed"], spec["programme"]))
-        return {"tests": 2 if spec["programme"] != "full" else 30, "names": target, "error": [0.1 * (1 + spec["seed"])],
-                "stderr": [0.1], "identifiable": [True], "heldout_rms": [1.0, 1.0, 1.0], "fit_seconds": 0.0}  # fmt: skip
+        return {
+            "tests": 2 if spec["programme"] != "full" else 30,
+            "names": target,
+            "error": [0.1 * (1 + spec["seed"])],
+            "stderr": [0.1],
+            "identifiable": [True],
+            "heldout_rms": [1.0, 1.0, 1.0],
+            "fit_seconds": 0.0,
+        }
 
     monkeypatch.setattr(plan_verify, "_run", fake_fit)
     monkeypatch.setattr("rudderjax.planning.design.reference_identifiable", identifiable)
@@ -196,8 +204,12 @@ def test_each_block_is_the_whitened_jacobian_of_its_tests_forces(kcs, small_info
         s = run_samples(info.tests[t], u_ref=float(kcs.u_ref), n_ref=float(kcs.n_ref), L_pp=float(kcs.L_pp))
 
         def forces(x, s=s):
-            f = evaluate(kcs, rebuild(theta.at[cols].set(x)), *(jnp.asarray(s[k]) for k in ("u", "v", "r", "n")),
-                         jnp.deg2rad(jnp.asarray(s["delta"])))  # fmt: skip
+            f = evaluate(
+                kcs,
+                rebuild(theta.at[cols].set(x)),
+                *(jnp.asarray(s[k]) for k in ("u", "v", "r", "n")),
+                jnp.deg2rad(jnp.asarray(s["delta"])),
+            )
             return jnp.concatenate([f.F_X / info.noise[0], f.F_Y / info.noise[1], f.F_Q / info.noise[2]])
 
         J = np.asarray(jax.jacfwd(forces)(theta[cols]))
@@ -225,10 +237,21 @@ def _random_info(n=24, p=14, seed=0) -> Information:
         factor.append(50.0 * rng.standard_normal((int(rng.integers(1, 5)), s.size)))
     tests = [CaptiveTest("bollard", n_ratio=float(k + 1)) for k in range(n)]
     A = rng.standard_normal((p, p))
-    info = Information(tests=tests, samples=np.ones(n, int), names=[f"lateral.K_m@+{k}deg" for k in range(p)],
-                       theta=rng.uniform(0.2, 1.0, p), support=support, factor=factor, prior=1e-3 * (A @ A.T) + 1e-3 * np.eye(p),
-                       noise=np.ones(3), smoothness=0.01, coefficients=None, index=None, free=np.ones(p, bool),
-                       data_diagonal=np.ones(p))  # fmt: skip
+    info = Information(
+        tests=tests,
+        samples=np.ones(n, int),
+        names=[f"lateral.K_m@+{k}deg" for k in range(p)],
+        theta=rng.uniform(0.2, 1.0, p),
+        support=support,
+        factor=factor,
+        prior=1e-3 * (A @ A.T) + 1e-3 * np.eye(p),
+        noise=np.ones(3),
+        smoothness=0.01,
+        coefficients=None,
+        index=None,
+        free=np.ones(p, bool),
+        data_diagonal=np.ones(p),
+    )
     return info
 
 

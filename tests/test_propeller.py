@@ -159,8 +159,10 @@ def test_drag_forms_in_the_inflow_and_the_ship_option(tmp_path):
     w_T = np.asarray(w_T_table(es))
     eps = np.arctan2((1 - w_T) * u, 0.7 * np.pi * n * D)
     common = dict(D_P=D, w_T=w_T, zeta=np.asarray(c.zeta(es)), K_m=float(c.K_m(np.deg2rad(10.0))), eta=float(c.eta))
-    u_R = {f: np.asarray(longitudinal_inflow(u, n, C_T=np.asarray(_kp505(f)(eps)), uplift=np.asarray(c.uplift(es)), **common))
-           for f in ("none", "sin8", "window")}  # fmt: skip
+    u_R = {
+        f: np.asarray(longitudinal_inflow(u, n, C_T=np.asarray(_kp505(f)(eps)), uplift=np.asarray(c.uplift(es)), **common))
+        for f in ("none", "sin8", "window")
+    }
     working = np.abs(np.rad2deg(eps[:3601])) < 20.0
     for f in ("sin8", "window"):
         change = np.abs(u_R[f] - u_R["none"])[:3601]

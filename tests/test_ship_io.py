@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rudderjax as rj
-from rudderjax.coefficients import load_coefficients, save_coefficients
+from rudderjax import load_coefficients, save_coefficients
 from rudderjax.io import InputError, read_numeric_csv
 from rudderjax.openwater import builtin_open_water_path, load_open_water
 

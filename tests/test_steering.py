@@ -130,10 +130,17 @@ def test_oil_loss_settles_at_a_stable_zero_of_F_Q(full, approach):
     # damped approach to the weakly stable zero is slow (5 times critical damping): 100 s at dt = 0.05 s
     runs = jax.vmap(
         lambda d0: st.simulate(
-            ship, c, gear, approach, st.RudderOrder(jnp.zeros(2), jnp.stack([d0, d0]), jnp.asarray(0.05)),
-            st.oil_loss(1.0), delta0=d0, dt=0.05, n_steps=N,
+            ship,
+            c,
+            gear,
+            approach,
+            st.RudderOrder(jnp.zeros(2), jnp.stack([d0, d0]), jnp.asarray(0.05)),
+            st.oil_loss(1.0),
+            delta0=d0,
+            dt=0.05,
+            n_steps=N,
         )
-    )(starts)  # fmt: skip
+    )(starts)
     final = runs.delta[:, -1]
     assert np.all(np.abs(np.asarray(runs.rate[:, -1])) < 1e-6)
     f = rj.evaluate(ship, c, u, 0.0, 0.0, n, final)

@@ -101,9 +101,14 @@ def test_paper_setting_is_5_10_exactly(full):
     F_Q = np.asarray(rj.evaluate(ship, c, u, 0.0, 0.0, n, grid).F_Q)
     I = float(paper.inertia)
     ref = solve_ivp(
-        lambda t, y: [y[1], -np.interp(y[0], grid, F_Q) / I], (0.0, 20.0), [-10 * DEG, 0.0], t_eval=np.asarray(run.t),
-        rtol=1e-10, atol=1e-12, max_step=0.01,
-    )  # fmt: skip
+        lambda t, y: [y[1], -np.interp(y[0], grid, F_Q) / I],
+        (0.0, 20.0),
+        [-10 * DEG, 0.0],
+        t_eval=np.asarray(run.t),
+        rtol=1e-10,
+        atol=1e-12,
+        max_step=0.01,
+    )
     # RK4 at dt = 0.01 s through the kinks of the tables: 0.0024 deg after 20 s and six swings (measured)
     assert np.max(np.abs(np.asarray(run.delta) - ref.y[0])) < 5e-3 * DEG
 

@@ -118,10 +118,20 @@ def test_the_outside_effect_sweep_hides_one_component_on_one_side_and_judges_com
     import rudderjax as rj
 
     n = 5
-    camp = rj.Campaign(test_id=np.array([f"t{i}" for i in range(n)]), test_type=np.full(n, ""), ukc=np.ones(n), u=np.ones(n),
-                       v=np.array([-0.1, 0.1, 0, 0, 0]),
-                       r=np.zeros(n), n=np.full(n, 5.0), delta=np.array([-10.0, 0.0, 10.0, 20.0, -20.0]), F_X=np.full(n, 2.0),
-                       F_Y=np.full(n, 4.0), F_Q=np.full(n, 1.0), T_P=None)  # fmt: skip
+    camp = rj.Campaign(
+        test_id=np.array([f"t{i}" for i in range(n)]),
+        test_type=np.full(n, ""),
+        ukc=np.ones(n),
+        u=np.ones(n),
+        v=np.array([-0.1, 0.1, 0, 0, 0]),
+        r=np.zeros(n),
+        n=np.full(n, 5.0),
+        delta=np.array([-10.0, 0.0, 10.0, 20.0, -20.0]),
+        F_X=np.full(n, 2.0),
+        F_Y=np.full(n, 4.0),
+        F_Q=np.full(n, 1.0),
+        T_P=None,
+    )
     y = hide(camp, "F_Y, delta > 0")
     np.testing.assert_array_equal(y.F_Y, [4.0, 4.0, 4.6, 4.6, 4.0])
     assert np.array_equal(y.F_X, camp.F_X) and np.array_equal(y.F_Q, camp.F_Q)

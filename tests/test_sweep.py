@@ -15,8 +15,8 @@ import xarray as xr
 import rudderjax as rj
 from rudderjax.app.cli import main
 from rudderjax.forcemap import force_map
+from rudderjax.forcemap.grid import grid_points, reference_speed
 from rudderjax.io import InputError
-from rudderjax.kinematics import grid_points, reference_speed
 from rudderjax.parameters import parameters, refine_tables
 from rudderjax.sensitivity import jacobian_map
 from rudderjax.studies import fig7, inflow_factor_4_20, km_bollard_study, km_from_bollard_pull

@@ -88,7 +88,7 @@ def test_shift_is_the_table_of_shifted_values(knots_deg):
     np.testing.assert_allclose(np.asarray(shifted(x)), np.asarray(Table(knots=t.knots, values=t.values + 0.37)(x)), atol=1e-14)
     d = jax.jacfwd(lambda s: Table(knots=t.knots, values=t.values, shift=s)(x))(0.0)
     np.testing.assert_allclose(np.asarray(d), 1.0, atol=1e-14)
-    from rudderjax.coefficients import to_json
+    from rudderjax.coefficient_files import to_json
 
     np.testing.assert_allclose(to_json(shifted)["values"], v + 0.37, atol=1e-14)  # a file folds it in
     for odd in (False, True):

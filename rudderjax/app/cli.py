@@ -90,9 +90,18 @@ def _forcemap(args) -> int:
     eps = np.arange(-180.0, 180.0 + 1e-9, args.eps_step)
     with output_folder(args.out, inputs=inputs, names=names) as staging:
         ds, files = run_forcemap(
-            ship, coefficients, delta=delta, eps_star=eps, ukc=args.ukc, torque_model=args.torque_model, out_dir=staging,
-            null=tuple(args.null), nondimensional=args.nondimensional, fmt=args.format, history=args.history,
-        )  # fmt: skip
+            ship,
+            coefficients,
+            delta=delta,
+            eps_star=eps,
+            ukc=args.ukc,
+            torque_model=args.torque_model,
+            out_dir=staging,
+            null=tuple(args.null),
+            nondimensional=args.nondimensional,
+            fmt=args.format,
+            history=args.history,
+        )
     _wrote(args.out, files)
     return 0
 
@@ -175,17 +184,26 @@ def _campaign(args) -> int:
     ship = load_ship(args.ship)
     truth = load_coefficients(args.truth) if args.truth else None
     options = dict(
-        size=args.size, noise=args.noise, seed=args.seed, q4_oscillation=args.q4_oscillation, null=tuple(args.null),
-        effects=effects, effect_seed=args.effect_seed, torque_model=args.torque_model, noise_newtons=args.noise_newtons,
-    )  # fmt: skip
+        size=args.size,
+        noise=args.noise,
+        seed=args.seed,
+        q4_oscillation=args.q4_oscillation,
+        null=tuple(args.null),
+        effects=effects,
+        effect_seed=args.effect_seed,
+        torque_model=args.torque_model,
+        noise_newtons=args.noise_newtons,
+    )
     try:
         if plan is None:
             c = generate_campaign(ship, truth, ukc=tuple(args.ukc), **options)
         else:  # one campaign per planned ukc, each with its own tests and seed, then joined
             from ..campaign import concatenate
 
-            parts = [generate_campaign(ship, truth, ukc=(u,), tests=t, **{**options, "seed": args.seed + k})
-                     for k, (u, t) in enumerate(plan.items())]  # fmt: skip
+            parts = [
+                generate_campaign(ship, truth, ukc=(u,), tests=t, **{**options, "seed": args.seed + k})
+                for k, (u, t) in enumerate(plan.items())
+            ]
             c = concatenate(parts)
     except ValueError as e:
         raise InputError(f"campaign: {e}") from None
@@ -197,8 +215,10 @@ def _campaign(args) -> int:
         hidden += f" (random shapes, seed {args.effect_seed})"
     noise = f"noise {args.noise:g} x rms" if args.noise_newtons is None else f"noise {args.noise_newtons} N"
     levels = list(plan) if plan else args.ukc
-    print(f"wrote {args.out}: {len(c)} samples in {tests} tests, ukc {levels}, {noise}, seed {args.seed}, "
-          f"torque model {args.torque_model}{hidden}")  # fmt: skip
+    print(
+        f"wrote {args.out}: {len(c)} samples in {tests} tests, ukc {levels}, {noise}, seed {args.seed}, "
+        f"torque model {args.torque_model}{hidden}"
+    )
     return 0
 
 
@@ -226,10 +246,20 @@ def _fit(args) -> int:
     for u in levels:
         print(f"  start set at ukc {u:g}: {ship.coefficients.how(u)}")
     fit = fit_campaign(
-        ship, campaign, ukc=levels, heldout_fraction=args.heldout, seed=args.seed, progress=lambda m: print("  " + m, flush=True),
-        start=start, knot_step_deg=args.knot_step, smoothness=args.smoothness, huber=args.huber,
-        torque_model=args.torque_model, schedule=args.schedule, second_start=not args.no_second_start,
-    )  # fmt: skip
+        ship,
+        campaign,
+        ukc=levels,
+        heldout_fraction=args.heldout,
+        seed=args.seed,
+        progress=lambda m: print("  " + m, flush=True),
+        start=start,
+        knot_step_deg=args.knot_step,
+        smoothness=args.smoothness,
+        huber=args.huber,
+        torque_model=args.torque_model,
+        schedule=args.schedule,
+        second_start=not args.no_second_start,
+    )
     with output_folder(args.out, names=REPORT_FILES, inputs=(args.campaign,)) as staging:
         files = write_fit_report(fit, campaign, ship, staging)
     for f in files:
@@ -237,8 +267,10 @@ def _fit(args) -> int:
     for u, r in fit.per_ukc.items():
         if r.model is not None:
             cv = ", ".join(f"{k} {v:.4f}" for k, v in r.model["cv_r2"].items())
-            print(f"  ukc {u:g}: model plain + {r.model['effects'] or 'nothing'}; cross-validated R2 {cv}; "
-                  f"{r.model['fitted_values']} values fitted")  # fmt: skip
+            print(
+                f"  ukc {u:g}: model plain + {r.model['effects'] or 'nothing'}; cross-validated R2 {cv}; "
+                f"{r.model['fitted_values']} values fitted"
+            )
     for split, stats in (("fit", fit.stats_fit), ("held out", fit.stats_heldout)):
         shown = [f"{k} R2 {s['r2']:.5f} slope {s['slope']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in stats.items()]
         print(f"  {split}: " + ", ".join(shown))
@@ -284,9 +316,15 @@ def _discover(args) -> int:
     )
     try:
         report = discover(
-            ship, campaign, base=tuple(args.base), ukc=args.ukc, heldout_fraction=args.heldout, seed=args.seed,
-            min_z=args.min_z, progress=lambda m: print("  " + m, flush=True),
-        )  # fmt: skip
+            ship,
+            campaign,
+            base=tuple(args.base),
+            ukc=args.ukc,
+            heldout_fraction=args.heldout,
+            seed=args.seed,
+            min_z=args.min_z,
+            progress=lambda m: print("  " + m, flush=True),
+        )
     except ValueError as e:
         raise InputError(str(e)) from None
     for f in write_discovery_report(report, ship, args.out):
@@ -295,8 +333,10 @@ def _discover(args) -> int:
     for u in report.unexplained:
         print(f"  unexplained: {u['where']} ({u['share']:.0%} of the residual)")
     for k in report.attribution.get("collateral", []):
-        print(f"  {k} follows {' and '.join(report.attribution['own'])}: fitted alone it loses "
-              f"{report.attribution['removed_alone'][k]:.0%} of its misfit")  # fmt: skip
+        print(
+            f"  {k} follows {' and '.join(report.attribution['own'])}: fitted alone it loses "
+            f"{report.attribution['removed_alone'][k]:.0%} of its misfit"
+        )
     return 0
 
 
@@ -312,10 +352,20 @@ def _manoeuvre(args) -> int:
     check_folder(args.out)
     print(f"rudderjax manoeuvre: {args.case}, ship {args.ship} (a first run compiles for up to a minute)", flush=True)
     options = dict(
-        angle=args.angle, check=args.check, first=args.first, input=args.input, speed=args.speed, n=args.n, rudder=args.rudder,
-        propeller=args.propeller, steering=args.steering, gear_torque_kNm=args.gear_torque, duration=args.duration, dt=args.dt,
+        angle=args.angle,
+        check=args.check,
+        first=args.first,
+        input=args.input,
+        speed=args.speed,
+        n=args.n,
+        rudder=args.rudder,
+        propeller=args.propeller,
+        steering=args.steering,
+        gear_torque_kNm=args.gear_torque,
+        duration=args.duration,
+        dt=args.dt,
         x_form=args.x_form,
-    )  # fmt: skip
+    )
     with output_folder(args.out, inputs=[_file_input(args.ship), _file_input(args.input)]) as staging:
         result = run_manoeuvre_case(args.ship, args.case, staging, **options)
         files = sorted(p.name for p in Path(staging).iterdir())
@@ -367,18 +417,34 @@ def _plan(args) -> int:
     check_folder(args.out, names=PLAN_FILES, inputs=inputs)
     ship = load_ship(args.ship)
     prior = load_coefficients(args.prior) if args.prior else None
-    print(f"rudderjax plan: {args.budget:g} tests per ukc {args.ukc} from the {args.pool} pool on {ship.name}, "
-          f"criterion {args.criterion}", flush=True)  # fmt: skip
+    print(
+        f"rudderjax plan: {args.budget:g} tests per ukc {args.ukc} from the {args.pool} pool on {ship.name}, "
+        f"criterion {args.criterion}",
+        flush=True,
+    )
     from ..planning import plan_tests
 
     try:
         result = plan_tests(
-            ship, args.budget, prior=prior, ukc=tuple(args.ukc), criterion=args.criterion, targets=args.targets or None,
-            pool=args.pool, reference=args.reference, repeats=args.repeats, max_runs=args.max_runs, costs=costs,
+            ship,
+            args.budget,
+            prior=prior,
+            ukc=tuple(args.ukc),
+            criterion=args.criterion,
+            targets=args.targets or None,
+            pool=args.pool,
+            reference=args.reference,
+            repeats=args.repeats,
+            max_runs=args.max_runs,
+            costs=costs,
             robust=args.robust,
-            noise=args.noise_newtons, exchange_passes=args.exchange_passes, random_programmes=args.random, seed=args.seed,
-            torque_model=args.torque_model, progress=lambda m: print("  " + m, flush=True),
-        )  # fmt: skip
+            noise=args.noise_newtons,
+            exchange_passes=args.exchange_passes,
+            random_programmes=args.random,
+            seed=args.seed,
+            torque_model=args.torque_model,
+            progress=lambda m: print("  " + m, flush=True),
+        )
     except ValueError as e:
         raise InputError(f"plan: {e}") from None
     with output_folder(args.out, names=PLAN_FILES, inputs=inputs) as staging:
@@ -387,9 +453,11 @@ def _plan(args) -> int:
         print(f"wrote {Path(args.out) / f}")
     for u, r in result.report.items():
         p = r["plan"]
-        print(f"  ukc {u:g}: {r['tests']} tests; SE / full programme's: median {p['se_ratio_median']:.3f}, p90 "
-              f"{p['se_ratio_p90']:.3f}; {p['identifiable']} of {p['reference_identifiable']} still identifiable; random "
-              f"median {r['random']['median_of_medians']:.3f}; efficiency {r['certificate']['efficiency']:.3f}")  # fmt: skip
+        print(
+            f"  ukc {u:g}: {r['tests']} tests; SE / full programme's: median {p['se_ratio_median']:.3f}, p90 "
+            f"{p['se_ratio_p90']:.3f}; {p['identifiable']} of {p['reference_identifiable']} still identifiable; random "
+            f"median {r['random']['median_of_medians']:.3f}; efficiency {r['certificate']['efficiency']:.3f}"
+        )
     return 0
 
 

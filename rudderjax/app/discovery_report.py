@@ -63,8 +63,16 @@ def residual_maps(report: DiscoveryReport, ship: Ship) -> Figure:
             for x in (-90, 0, 90):
                 ax.axvline(x, color="w", lw=0.6, ls="--")
             for x, q in ((-135, "Q3"), (-45, "Q4"), (45, "Q1"), (135, "Q2")):
-                ax.text(x, d_edges[-1] - 2, q, ha="center", va="top", fontsize=7, fontweight="bold",
-                        bbox=dict(facecolor="white", alpha=0.8, edgecolor="none", pad=1))  # fmt: skip
+                ax.text(
+                    x,
+                    d_edges[-1] - 2,
+                    q,
+                    ha="center",
+                    va="top",
+                    fontsize=7,
+                    fontweight="bold",
+                    bbox=dict(facecolor="white", alpha=0.8, edgecolor="none", pad=1),
+                )
         if im is not None:
             fig.colorbar(im, ax=list(axes[:, i]), label="rms residual / sd")
     return fig
@@ -85,14 +93,21 @@ def _regions_table(rows, title) -> list:
     """Markdown lines of the systematic regions (:func:`rudderjax.discovery.localise.regions`), if any."""
     if not rows:
         return []
-    out = ["", f"## {title}", "",
-           "Runs of consecutive bins along an angle where the residual has one sign, kept where its tests agree in sign more "
-           "often than chance allows (sign test over the tests, p < 0.001).", "",
-           "| component | region | the model lies | mean residual / sd | tests of that sign | share | largest at |",
-           "|---|---|---|---|---|---|---|"]  # fmt: skip
+    out = [
+        "",
+        f"## {title}",
+        "",
+        "Runs of consecutive bins along an angle where the residual has one sign, kept where its tests agree in sign more "
+        "often than chance allows (sign test over the tests, p < 0.001).",
+        "",
+        "| component | region | the model lies | mean residual / sd | tests of that sign | share | largest at |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for x in rows[:8]:
-        out.append(f"| {x['component']} | {x['where']} | {x['side']} | {x['mean']:+.2f} | {x['same_sign']} of {x['tests']} | "
-                   f"{x['share']:.0%} | {x['peak'].split(' in ', 1)[1]} |")  # fmt: skip
+        out.append(
+            f"| {x['component']} | {x['where']} | {x['side']} | {x['mean']:+.2f} | {x['same_sign']} of {x['tests']} | "
+            f"{x['share']:.0%} | {x['peak'].split(' in ', 1)[1]} |"
+        )
     return out
 
 
@@ -131,27 +146,38 @@ def _markdown(report: dict) -> str:
     for s in report["steps"]:
         lines += ["", f"- **{s['effect']}** ({s['section']}): {s['where']}."]
         if s.get("ambiguous_with"):
-            lines += [f"  Ambiguous between {s['effect']} and {', '.join(s['ambiguous_with'])}: both lower the "
-                      "cross-validated error and the data do not tell them apart (paired z < 2)."]  # fmt: skip
+            lines += [
+                f"  Ambiguous between {s['effect']} and {', '.join(s['ambiguous_with'])}: both lower the "
+                "cross-validated error and the data do not tell them apart (paired z < 2)."
+            ]
     within = [s for s in report.get("partial", []) if s.get("not_named") == "within the noise"]
     if within:
-        lines += ["", f"Not named: {', '.join(s['effect'] for s in within)}: the base model's cross-validated error "
-                  f"({cv['base']:.4g}) is within 25 % of the noise floor ({cv['floor']:.4g}); nothing to explain."]  # fmt: skip
+        lines += [
+            "",
+            f"Not named: {', '.join(s['effect'] for s in within)}: the base model's cross-validated error "
+            f"({cv['base']:.4g}) is within 25 % of the noise floor ({cv['floor']:.4g}); nothing to explain.",
+        ]
     for kind in ("a partial explanation", "not confirmed by the held-out tests"):
         part = [s for s in report.get("partial", []) if s.get("not_named") == kind]
         names = ", ".join(s["effect"] for s in part)
         if part and kind == "a partial explanation":
-            lines += ["", f"Not named: {names} lowered the cross-validated error {cv['base']:.4g} -> {cv['grown']:.4g} "
-                      f"but closed only {cv['closed']:.0%} of its excess over the noise floor ({cv['floor']:.4g}); "
-                      "a partial explanation of a disagreement no library effect describes."]  # fmt: skip
+            lines += [
+                "",
+                f"Not named: {names} lowered the cross-validated error {cv['base']:.4g} -> {cv['grown']:.4g} "
+                f"but closed only {cv['closed']:.0%} of its excess over the noise floor ({cv['floor']:.4g}); "
+                "a partial explanation of a disagreement no library effect describes.",
+            ]
         elif part:
             gaps = ", ".join(f"{s['effect']} (gap {s['gap_before']:.4f} -> {s['gap_after']:.4f})" for s in part)
             lines += ["", f"Not named, not confirmed by the held-out tests (the gap did not shrink by 5 %): {gaps}."]
     unconfirmed = [s["effect"] for s in report.get("partial", []) if s.get("not_named") == THRUST_PRIOR_REASON]
     if unconfirmed:
-        lines += ["", f"Not named: {', '.join(unconfirmed)}: selected with the thrust-identified w_T knots held at the "
-                  "thrust's values, not with them fitted within the thrust's information (their standard errors); "
-                  "the forces saw the thrust fit's error, not a missing effect."]  # fmt: skip
+        lines += [
+            "",
+            f"Not named: {', '.join(unconfirmed)}: selected with the thrust-identified w_T knots held at the "
+            "thrust's values, not with them fitted within the thrust's information (their standard errors); "
+            "the forces saw the thrust fit's error, not a missing effect.",
+        ]
     if report["rejected"]:
         lines += ["", "Cross-validated at the last step, none earning its place:", ""]
         for r in report["rejected"]:
@@ -175,21 +201,30 @@ def _markdown(report: dict) -> str:
         by_alone = [k for k in att["collateral"] if att["removed_alone"][k] >= OWN_SHARE]
         shares = "; ".join(f"{k} {v:.0%}" for k, v in att["removed_alone"].items())
         if by_alone:
-            lines += ["", f"Not reported as unexplained: {', '.join(by_alone)}, whose misfit follows "
-                      f"{' and '.join(att['own'])}'s: refitting the final model to one component alone removes this share "
-                      f"of its mean squared residual ({shares}); at least {OWN_SHARE:.0%} means the joint fit traded the "
-                      "component against the others through the coefficients they share."]  # fmt: skip
+            lines += [
+                "",
+                f"Not reported as unexplained: {', '.join(by_alone)}, whose misfit follows "
+                f"{' and '.join(att['own'])}'s: refitting the final model to one component alone removes this share "
+                f"of its mean squared residual ({shares}); at least {OWN_SHARE:.0%} means the joint fit traded the "
+                "component against the others through the coefficients they share.",
+            ]
         without = att.get("removed_without", {})
         for j in [k for k in att["collateral"] if k not in by_alone]:
             k = next(k for k, d in without.items() if d.get(j, 0.0) >= OWN_SHARE)
-            lines += ["", f"Not reported as unexplained: {j}, whose misfit follows {k}'s: refitting {j} alone removes only "
-                      f"{att['removed_alone'][j]:.0%} of its mean squared residual, but refitting without {k} removes "
-                      f"{without[k][j]:.0%} of its excess over its noise level (over 100 %: below the level, a median over "
-                      f"the tests), while refitting without {j} removes {without[j][k]:.0%} of {k}'s."]  # fmt: skip
+            lines += [
+                "",
+                f"Not reported as unexplained: {j}, whose misfit follows {k}'s: refitting {j} alone removes only "
+                f"{att['removed_alone'][j]:.0%} of its mean squared residual, but refitting without {k} removes "
+                f"{without[k][j]:.0%} of its excess over its noise level (over 100 %: below the level, a median over "
+                f"the tests), while refitting without {j} removes {without[j][k]:.0%} of {k}'s.",
+            ]
     elif att and not att["own"]:
-        lines += ["", "Each unexplained component fits alone (refitting the final model to one component removes at "
-                  f"least {OWN_SHARE:.0%} of its mean squared residual): one set of coefficients cannot fit them "
-                  "together."]  # fmt: skip
+        lines += [
+            "",
+            "Each unexplained component fits alone (refitting the final model to one component removes at "
+            f"least {OWN_SHARE:.0%} of its mean squared residual): one set of coefficients cannot fit them "
+            "together.",
+        ]
     if not report["unexplained"]:
         lines += [
             f"No bin's mean squared residual is above 5 x the noise level ({LARGE_BIN[1]:g} x in bins of {LARGE_BIN[0]} samples "

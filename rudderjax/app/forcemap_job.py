@@ -21,9 +21,17 @@ __all__ = ["force_map_2d", "write_force_map", "run_forcemap"]
 
 
 def force_map_2d(
-    ship, coefficients=None, *, delta=None, eps_star=None, ukc: float = 1.0, torque_model: str = "5.3", V_ref=None,
-    history=None, max_points=None,
-) -> xr.Dataset:  # fmt: skip
+    ship,
+    coefficients=None,
+    *,
+    delta=None,
+    eps_star=None,
+    ukc: float = 1.0,
+    torque_model: str = "5.3",
+    V_ref=None,
+    history=None,
+    max_points=None,
+) -> xr.Dataset:
     """The delta x eps* map at beta = gamma = 0: ``force_map`` with two axes, the other three selected.
 
     Args:
@@ -41,9 +49,17 @@ def force_map_2d(
     delta = np.arange(-35.0, 35.0 + 1e-9, 1.0) if delta is None else delta
     eps_star = np.arange(-180.0, 180.0 + 1e-9, 2.0) if eps_star is None else eps_star
     ds = force_map(
-        ship, coefficients, delta=delta, eps_star=eps_star, ukc=ukc, torque_model=torque_model, V_ref=V_ref, progress=False,
-        history=history, max_points=max_points,
-    )  # fmt: skip
+        ship,
+        coefficients,
+        delta=delta,
+        eps_star=eps_star,
+        ukc=ukc,
+        torque_model=torque_model,
+        V_ref=V_ref,
+        progress=False,
+        history=history,
+        max_points=max_points,
+    )
     ds = ds.isel(ukc=0, beta=0, gamma=0).drop_vars(["v", "r", "beta_paper", "gamma_paper"])
     ds.attrs.update(ukc=float(ukc), beta_deg=0.0, gamma_deg=0.0)
     return ds
@@ -68,9 +84,20 @@ def write_force_map(ds: xr.Dataset, out_dir, *, fmt: str = "netcdf") -> tuple[Pa
 
 
 def run_forcemap(
-    ship, coefficients, *, delta, eps_star, ukc: float, torque_model: str, out_dir, echo=print, null=(),
-    nondimensional: bool = False, fmt: str = "netcdf", history=None,
-) -> tuple[xr.Dataset, list[Path]]:  # fmt: skip
+    ship,
+    coefficients,
+    *,
+    delta,
+    eps_star,
+    ukc: float,
+    torque_model: str,
+    out_dir,
+    echo=print,
+    null=(),
+    nondimensional: bool = False,
+    fmt: str = "netcdf",
+    history=None,
+) -> tuple[xr.Dataset, list[Path]]:
     """The ``rudderjax forcemap`` job: compute the map, write both files into ``out_dir``, report the ranges
     through ``echo``.
 

@@ -63,11 +63,19 @@ def _run(mship, case, *, angle, check, first, replay, speed, n, options, duratio
 def _columns(traj, prefix=""):
     beta = np.rad2deg(np.arctan2(-traj.v, traj.u))
     return {
-        f"{prefix}t_s": traj.t, f"{prefix}x_m": traj.x, f"{prefix}y_m": traj.y, f"{prefix}psi_deg": np.rad2deg(traj.psi),
-        f"{prefix}u_m_s": traj.u, f"{prefix}v_m_s": traj.v, f"{prefix}r_deg_s": np.rad2deg(traj.r), f"{prefix}beta_deg": beta,
-        f"{prefix}delta_deg": np.rad2deg(traj.delta), f"{prefix}delta_order_deg": np.rad2deg(traj.delta_order),
-        f"{prefix}n_1_s": traj.n, f"{prefix}F_Q_kNm": traj.F_Q / 1e3,
-    }  # fmt: skip
+        f"{prefix}t_s": traj.t,
+        f"{prefix}x_m": traj.x,
+        f"{prefix}y_m": traj.y,
+        f"{prefix}psi_deg": np.rad2deg(traj.psi),
+        f"{prefix}u_m_s": traj.u,
+        f"{prefix}v_m_s": traj.v,
+        f"{prefix}r_deg_s": np.rad2deg(traj.r),
+        f"{prefix}beta_deg": beta,
+        f"{prefix}delta_deg": np.rad2deg(traj.delta),
+        f"{prefix}delta_order_deg": np.rad2deg(traj.delta_order),
+        f"{prefix}n_1_s": traj.n,
+        f"{prefix}F_Q_kNm": traj.F_Q / 1e3,
+    }
 
 
 def _write_csv(path: Path, columns: dict):
@@ -81,10 +89,24 @@ def _write_csv(path: Path, columns: dict):
 
 
 def run_manoeuvre_case(
-    ship: str, case: str, out_dir, *, angle: float | None = None, check: float | None = None, first: str = "starboard",
-    input=None, speed=None, n=None, rudder: str = "four-quadrant", propeller: str = "four-quadrant", steering: str | None = None,
-    gear_torque_kNm=None, duration=None, dt=None, x_form: str = "difference",
-) -> dict:  # fmt: skip
+    ship: str,
+    case: str,
+    out_dir,
+    *,
+    angle: float | None = None,
+    check: float | None = None,
+    first: str = "starboard",
+    input=None,
+    speed=None,
+    n=None,
+    rudder: str = "four-quadrant",
+    propeller: str = "four-quadrant",
+    steering: str | None = None,
+    gear_torque_kNm=None,
+    duration=None,
+    dt=None,
+    x_form: str = "difference",
+) -> dict:
     """Run one manoeuvre and write ``result.json``, ``timeseries.csv``, ``track.png``, ``timeseries.png``
     (and ``turning.png`` for a turning circle) into ``out_dir``; ``rudder="both"`` runs the four-quadrant
     and the MMG rudder and reports both (the MMG one under ``"mmg_rudder"``). ``steering`` defaults to
@@ -111,8 +133,19 @@ def run_manoeuvre_case(
     runs = {}
     for rud in ("four-quadrant", "mmg") if rudder == "both" else (rudder,):
         options = dict(rudder=rud, propeller=propeller, steering=steering, x_form=x_form, gear=gear)
-        runs[rud] = _run(mship, case, angle=angle, check=check, first=first, replay=replay, speed=speed, n=n, options=options,
-                         duration=duration, dt=dt)  # fmt: skip
+        runs[rud] = _run(
+            mship,
+            case,
+            angle=angle,
+            check=check,
+            first=first,
+            replay=replay,
+            speed=speed,
+            n=n,
+            options=options,
+            duration=duration,
+            dt=dt,
+        )
     main = next(iter(runs.values()))
     result = {"ship": mship.name, "case": case, **main.options, **main.metrics}
     if rudder == "both":
@@ -128,8 +161,10 @@ def run_manoeuvre_case(
     save_figure(plot_track(named, L_pp=L, B=B, title=f"{mship.name}: {case}"), out / "track.png")
     save_figure(plot_time_histories(named, title=f"{mship.name}: {case}", measured=replay), out / "timeseries.png")
     if case == "turning":
-        save_figure(plot_turning(main.trajectory, main.metrics, L_pp=L, B=B, title=f"{mship.name}: {angle:g} deg turning circle"),
-                    out / "turning.png")  # fmt: skip
+        save_figure(
+            plot_turning(main.trajectory, main.metrics, L_pp=L, B=B, title=f"{mship.name}: {angle:g} deg turning circle"),
+            out / "turning.png",
+        )
     return result
 
 
@@ -206,8 +241,14 @@ def plot_turning(traj, metrics: dict, *, L_pp: float, B: float, title: str = "")
     adv, td, tr = metrics.get("advance_m"), metrics.get("tactical_diameter_m"), metrics.get("transfer_m")
     if adv is not None:
         ax.annotate("", xy=(0, adv), xytext=(0, 0), arrowprops={"arrowstyle": "<->", "color": "C3"})
-        ax.text(0.02 * side * L_pp, 0.5 * adv, f" advance {adv:.0f} m\n ({adv / L_pp:.2f} L)", color="C3", fontsize=8,
-                ha="left" if side > 0 else "right")  # fmt: skip
+        ax.text(
+            0.02 * side * L_pp,
+            0.5 * adv,
+            f" advance {adv:.0f} m\n ({adv / L_pp:.2f} L)",
+            color="C3",
+            fontsize=8,
+            ha="left" if side > 0 else "right",
+        )
         ax.axhline(adv, color="C3", lw=0.6, ls=":")
     if td is not None:
         ax.annotate("", xy=(side * td, -0.15 * L_pp), xytext=(0, -0.15 * L_pp), arrowprops={"arrowstyle": "<->", "color": "C2"})

@@ -1,6 +1,6 @@
-"""``rudderjax plan verify``: the Monte-Carlo check of a plan by fits (:mod:`rudderjax.planning.verify`).
+"""``rudderjax plan verify``: the Monte-Carlo check of a plan by fits (:mod:`rudderjax.app.plan_verification`).
 
-The fits run as tasks of the study runner (:mod:`rudderjax.runlog`) with their results appended to
+The fits run as tasks of the study runner (:mod:`rudderjax.app.runlog`) with their results appended to
 ``--out/runs.jsonl`` as they finish: an interrupted verification resumes, with the finished fits kept,
 when the same command is run again. ``verify.json`` and ``verify.md`` are written when every fit is done.
 """
@@ -33,9 +33,9 @@ def verify_command(args) -> int:
             ) from None
     from ..planning.design import reference_identifiable
     from ..planning.information import candidate_information
-    from ..planning.verify import shared_runs, summarise, verification_tasks
-    from ..runlog import RunLog, run_study
     from ..ship import load_ship
+    from .plan_verification import shared_runs, summarise, verification_tasks
+    from .runlog import RunLog, run_study
 
     ship = load_ship(args.ship)
     from ..coefficient_files import load_coefficients
@@ -46,30 +46,47 @@ def verify_command(args) -> int:
     reused = _reuse_log(args.reuse, out) if args.reuse else None
     log = RunLog(out)
     for u, tests in plan.items():
-        print(f"rudderjax plan verify: ukc {u:g}, {len(tests)} planned tests against the {args.pool} programme, {args.seeds} "
-              f"seeds, {args.randoms} random programmes per seed", flush=True)  # fmt: skip
+        print(
+            f"rudderjax plan verify: ukc {u:g}, {len(tests)} planned tests against the {args.pool} programme, {args.seeds} "
+            f"seeds, {args.randoms} random programmes per seed",
+            flush=True,
+        )
         info = candidate_information(ship, args.pool, prior=prior, ukc=u, noise=noise)
         targets = [n for n, ok in zip(info.names, reference_identifiable(info)) if ok]
         tasks = verification_tasks(
-            ship=args.ship, plan=str(Path(args.plan).resolve()), ukc=u, seeds=args.seeds, randoms=args.randoms, pool=args.pool,
+            ship=args.ship,
+            plan=str(Path(args.plan).resolve()),
+            ukc=u,
+            seeds=args.seeds,
+            randoms=args.randoms,
+            pool=args.pool,
             prior=None if not args.prior else str(Path(args.prior).resolve()),
             noise=None if noise is None else [*noise, _thrust_noise(ship, prior, u)],
-        )  # fmt: skip
+        )
         if reused is not None:
             shared = [r for r in shared_runs(tasks, reused, len(tests)) if log.find({k: r[k] for k in tasks[0]}) is None]
             for r in shared:
                 log.add(r)
             print(f"  {len(shared)} fits taken from {Path(args.reuse) / 'runs.jsonl'} (--reuse)", flush=True)
-        runs = run_study(tasks, _run, log, workers=args.workers, scheduler=args.scheduler, describe=_describe,
-                         resume_hint=f"run the same command (--out {args.out})")  # fmt: skip
+        runs = run_study(
+            tasks,
+            _run,
+            log,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            describe=_describe,
+            resume_hint=f"run the same command (--out {args.out})",
+        )
         doc["ukc"][f"{u:g}"] = summarise(runs, targets)
     (out / "verify.json").write_text(json.dumps(doc, indent=1))
     (out / "verify.md").write_text(_markdown(doc))
     print(f"wrote {out / 'verify.json'}, {out / 'verify.md'}")
     for u, s in doc["ukc"].items():
         p, rnd = s["programmes"]["plan"], s.get("random_median_error_ratio", float("nan"))
-        print(f"  ukc {u}: plan error / full programme's: median {p['error_ratio_median']:.3f}, p90 {p['error_ratio_p90']:.3f}; "
-              f"coverage {100 * p['coverage_2se']:.1f} %; random median {rnd:.3f}")  # fmt: skip
+        print(
+            f"  ukc {u}: plan error / full programme's: median {p['error_ratio_median']:.3f}, p90 {p['error_ratio_p90']:.3f}; "
+            f"coverage {100 * p['coverage_2se']:.1f} %; random median {rnd:.3f}"
+        )
     return 0
 
 
@@ -102,7 +119,7 @@ def _thrust_noise(ship, prior, ukc) -> float:
 
 
 def _run(spec):
-    from rudderjax.planning.verify import run_task
+    from rudderjax.app.plan_verification import run_task
 
     return run_task(spec)
 
@@ -119,10 +136,15 @@ def _markdown(doc) -> str:
         ]
         for name, p in s["programmes"].items():
             ratio = ", ".join(f"{x:.3f}" for x in p["heldout_ratio"])
-            lines.append(f"| {name} | {p['tests']} | {p['error_ratio_median']:.3f} | {p['error_ratio_p90']:.3f} | "
-                         f"{100 * p['identifiable_fraction']:.1f} % | {100 * p['coverage_2se']:.1f} % | {ratio} |")  # fmt: skip
+            lines.append(
+                f"| {name} | {p['tests']} | {p['error_ratio_median']:.3f} | {p['error_ratio_p90']:.3f} | "
+                f"{100 * p['identifiable_fraction']:.1f} % | {100 * p['coverage_2se']:.1f} % | {ratio} |"
+            )
         if "random_median_error_ratio" in s:
-            lines += ["", f"Random programmes (median): {s['random_median_error_ratio']:.3f}; the plan is better by "
-                          f"{100 * s['plan_better_than_random_by']:.1f} %."]  # fmt: skip
+            lines += [
+                "",
+                f"Random programmes (median): {s['random_median_error_ratio']:.3f}; the plan is better by "
+                f"{100 * s['plan_better_than_random_by']:.1f} %.",
+            ]
         lines.append("")
     return "\n".join(lines)

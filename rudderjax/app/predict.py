@@ -33,8 +33,12 @@ def predict_campaign(ship, campaign: Campaign, coefficients, *, torque_model: st
         m = campaign.ukc == u
         sub = campaign.select(m)
         c = select_coefficients(coefficients, float(u)) if hasattr(coefficients, "ukc") else coefficients
-        f = evaluate(ship, c, *(jnp.asarray(x, float) for x in (sub.u, sub.v, sub.r, sub.n, np.deg2rad(sub.delta))),
-                     torque_model=torque_model)  # fmt: skip
+        f = evaluate(
+            ship,
+            c,
+            *(jnp.asarray(x, float) for x in (sub.u, sub.v, sub.r, sub.n, np.deg2rad(sub.delta))),
+            torque_model=torque_model,
+        )
         out[:, m] = np.stack([np.asarray(f.F_X), np.asarray(f.F_Y), np.asarray(f.F_Q)])
     return out
 

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics import as_real
 from ..io import InputError, read_text
 from ..model import evaluate, select_coefficients
 from ..ship import load_ship
@@ -45,10 +46,6 @@ from ..steering import (
 from .steering_scenario import build_scenario, read_scenario
 
 __all__ = ["steer_case", "plot_zigzag", "plot_oil_loss", "plot_imo", "plot_scenario"]
-
-
-def _real(x):
-    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 def _to_deg(x):
@@ -231,7 +228,7 @@ def _case_zigzag(ship, c, out, *, torques=None, gear=None, dt=0.01, duration=Non
     base = ship_gear(ship, gear)
     # default: the ship's Q_SG,max and a tenth of it (1000 and 100 kNm for the KCS of Fig. 19a)
     torques = (float(base.Q_max), 0.1 * float(base.Q_max)) if torques is None else tuple(float(q) for q in torques)
-    gears = jax.vmap(lambda Q: eqx.tree_at(lambda g: g.Q_max, base, Q))(_real(torques))
+    gears = jax.vmap(lambda Q: eqx.tree_at(lambda g: g.Q_max, base, Q))(as_real(torques))
     runs = jax.vmap(lambda g: simulate(ship, c, g, motion, order, dt=dt, n_steps=n_steps, save_every=10))(gears)
     each = [jax.tree_util.tree_map(lambda x, i=i: x[i], runs) for i in range(len(torques))]
     unit = torque_unit(ship)
@@ -281,10 +278,18 @@ def _case_oil_loss(ship, c, out, *, delta_start_deg=-10.0, t_fail=5.0, duration=
     # the ship's gear and the same without damping ((5.10) exactly), in one batch
     runs = jax.vmap(
         lambda gg: simulate(
-            ship, c, gg, motion, order, oil_loss(t_fail), delta0=math.radians(delta_start_deg), dt=dt, n_steps=n_steps,
+            ship,
+            c,
+            gg,
+            motion,
+            order,
+            oil_loss(t_fail),
+            delta0=math.radians(delta_start_deg),
+            dt=dt,
+            n_steps=n_steps,
             save_every=save_every,
         )
-    )(jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), g, g_paper))  # fmt: skip
+    )(jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), g, g_paper))
     run, paper = (jax.tree_util.tree_map(lambda x, i=i: x[i], runs) for i in range(2))
     stop = math.degrees(float(g.stop))
     damped = _free_swing(run, t_fail, stop)
@@ -312,7 +317,7 @@ def _case_oil_loss(ship, c, out, *, delta_start_deg=-10.0, t_fail=5.0, duration=
     fq = np.asarray(evaluate(ship, c, u, 0.0, 0.0, n, jnp.deg2rad(dd)).F_Q)
     fig = plot_oil_loss(
         run, t_fail=t_fail, zeros=zeros, match=match, delta_deg=dd, F_Q=fq, ship_name=ship.name, paper=paper, unit=unit
-    )  # fmt: skip
+    )
     _save(fig, out / "oil_loss.png")
     return result
 
@@ -336,9 +341,20 @@ def _imo_gear_entry(name, res: IMOResult, mt, at_min: IMOResult | None, unit) ->
 
 
 def _case_imo(
-    ship, c, out, *, Q_max=None, max_rate_deg_s=2.5, gears=("piston", "rotary-vane", "ram"), sides=(1.0, -1.0),
-    dt=0.01, duration=40.0, rounds=3, points=12, rel_tol=1e-5,
-):  # fmt: skip
+    ship,
+    c,
+    out,
+    *,
+    Q_max=None,
+    max_rate_deg_s=2.5,
+    gears=("piston", "rotary-vane", "ram"),
+    sides=(1.0, -1.0),
+    dt=0.01,
+    duration=40.0,
+    rounds=3,
+    points=12,
+    rel_tol=1e-5,
+):
     u, n = full_speed_condition(ship)
     kw = dict(u=u, n=n, sides=sides, dt=dt, duration=duration)
     base = ship_gear(ship)
@@ -362,7 +378,7 @@ def _case_imo(
         mt = min_passing_torque(ship, c, g, rounds=rounds, points=points, rel_tol=rel_tol, Q_hi=10.0 * Q_max, **kw)
         at_min = None
         if math.isfinite(mt.Q_min):
-            at_min = imo_check(ship, c, eqx.tree_at(lambda x: x.Q_max, g, _real(mt.Q_min)), **kw)
+            at_min = imo_check(ship, c, eqx.tree_at(lambda x: x.Q_max, g, as_real(mt.Q_min)), **kw)
         result["gears"].append(_imo_gear_entry(name, res, mt, at_min, unit))
         traces.append((name, res, at_min))
     title = f"{ship.name}: IMO 35 -> 30 deg at {u:.2f} m/s, {n:.3f} 1/s"

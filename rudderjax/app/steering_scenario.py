@@ -147,7 +147,9 @@ def _scenario_motion(ship: Ship, md: dict) -> ShipMotion:
 def _scenario_order(od: dict) -> RudderOrder:
     if "zigzag_deg" in od:
         return zigzag_order(
-            od["zigzag_deg"], half_period=od.get("half_period", 25.0), n_orders=od.get("n_orders", 5),
+            od["zigzag_deg"],
+            half_period=od.get("half_period", 25.0),
+            n_orders=od.get("n_orders", 5),
             t_first=od.get("t_first", 1.0),
-        )  # fmt: skip
+        )
     return table_order(od["t"], od["delta_deg"])

@@ -299,9 +299,17 @@ def _forcemap(out, final, grid, ukc, run, path, history, *, ship, coefficients, 
         shutil.rmtree(data) if data.is_dir() else data.unlink()
     try:
         ds = force_map(
-            ship, coefficients, **grid, ukc=ukc, torque_model=torque_model, V_ref=V_ref, chunk_points=run["chunk_points"],
-            out=data, resume=run["resume"], history=history,
-        )  # fmt: skip
+            ship,
+            coefficients,
+            **grid,
+            ukc=ukc,
+            torque_model=torque_model,
+            V_ref=V_ref,
+            chunk_points=run["chunk_points"],
+            out=data,
+            resume=run["resume"],
+            history=history,
+        )
     except KeyboardInterrupt:
         raise Interrupted(
             f"the chunks computed so far are kept in {data}; set [run] resume = true in {path} and run the same command "

@@ -53,8 +53,12 @@ def cv_summary(sq, meas, ok, test_index) -> dict:
         per_test += np.bincount(test_index, sq[i], tests) / sst[i] / measured.size
         floor.append(median_over_tests(sq[i], ok[i], test_index) * ok[i].sum() / sst[i])
         err[FORCES[i]] = float(sq[i].sum() / sst[i])
-    return {"error": float(np.mean(list(err.values()))), "r2": {k: 1.0 - e for k, e in err.items()}, "per_test": per_test,
-            "floor": float(np.mean(floor))}  # fmt: skip
+    return {
+        "error": float(np.mean(list(err.values()))),
+        "r2": {k: 1.0 - e for k, e in err.items()},
+        "per_test": per_test,
+        "floor": float(np.mean(floor)),
+    }
 
 
 def paired_z(a: dict, b: dict) -> float:

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..campaign import FORCES, Campaign
-from ..coefficients import Coefficients, CoefficientsByUKC, null_coefficients
+from ..coefficients import Coefficients, CoefficientsByUKC, plain_coefficients
 from ..model import select_coefficients
 from ..parameters import parameters, refine_tables, relayout
 from ..ship import Ship
@@ -49,9 +49,12 @@ from .statistics import heldout_mask, regression_stats
 from .uncertainty import DEFAULT_ESTIMATOR, direction_errors, identifiability, omitted_directions, standard_errors
 from .wake import thrust_prior, wake_from_thrust
 
-__all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign", "GROWTH"]
+__all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign", "GROWTH", "NULL_START"]
 
 GROWTH = "growth"
+NULL_START = {"K_m": 0.6, "zeta": 1.0, "w_T": 0.0}
+"""The null start (``start="null"``): :func:`rudderjax.plain_coefficients` with these constants, a
+deliberately poor start (K_m = 0.6, zeta = 1, w_T = 0, one k_H = 0.5, eta = D_P/b)."""
 _TORQUE = ("torque.c_P_eps", "torque.c_P_alpha", "torque.F_Q_beta", "torque.F_Q_gamma", "torque.F_Q_eps")
 
 
@@ -111,7 +114,7 @@ def start_coefficients(ship: Ship, start=None, *, ukc: float = 1.0, knot_step_de
         if start != "null":
             raise ValueError(f"start must be None, 'null' or a coefficient set, got {start!r}")
         layout = refine_tables(select_coefficients(ship.coefficients, ukc), knot_step_deg)
-        return relayout(layout, null_coefficients(eta=float(ship.propeller.D_P / ship.rudder.height)))
+        return relayout(layout, plain_coefficients(ship, ukc, **NULL_START))
     c = ship.coefficients if start is None else start
     return refine_tables(select_coefficients(c, ukc if isinstance(c, CoefficientsByUKC) else None), knot_step_deg)
 
@@ -289,8 +292,9 @@ def _uncertainty(problem, z, free, args, wake_info, unused, torque_model, cluste
     ``held``: the values the schedule holds (their selection bias enters a bias-aware estimator)."""
     theta = problem.forward(z)
     rows = 3 * np.shape(args[0])[1]
-    stderr, no_gradient = standard_errors(problem, z, free, args, rows, estimator=DEFAULT_ESTIMATOR, clusters=clusters,
-                                          omitted=held)  # fmt: skip
+    stderr, no_gradient = standard_errors(
+        problem, z, free, args, rows, estimator=DEFAULT_ESTIMATOR, clusters=clusters, omitted=held
+    )
     identifiable, reasons = identifiability(problem.index, theta, stderr, no_gradient, unused, torque_model)
     return stderr, identifiable, reasons
 
@@ -389,8 +393,16 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
     """fit_ukc with the "growth" schedule: :func:`grow`, a second start, the uncertainty, the statistics."""
     fit_mask = sel & ~held
     layout = start_coefficients(ship, "null", ukc=ukc, knot_step_deg=knot_step_deg)
-    g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model=torque_model, smoothness=smoothness,
-             max_iter=max_iter, progress=progress)  # fmt: skip
+    g = grow(
+        ship,
+        campaign,
+        layout,
+        ukc_mask=fit_mask,
+        torque_model=torque_model,
+        smoothness=smoothness,
+        max_iter=max_iter,
+        progress=progress,
+    )
     problem, z = g.problem, g.z
     pts, meas, w, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
     args = tuple(jnp.asarray(a) for a in (pts, meas, w, component_scales(sub), g.smoothness / smoothness))
@@ -402,8 +414,16 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
     starts, z = grown_starts(problem, g, args, ship_set, solve=levenberg_marquardt, max_iter=max_iter)
     same = any(s["agrees"] for s in starts)
     losses = [s["loss"] for s in starts]
-    stderr, no_gradient = direction_errors(problem, z, g.P, args, 3 * pts.shape[1], estimator=DEFAULT_ESTIMATOR,
-                                           clusters=sub.test_id, omitted=omitted_directions(problem.index, g.final))  # fmt: skip
+    stderr, no_gradient = direction_errors(
+        problem,
+        z,
+        g.P,
+        args,
+        3 * pts.shape[1],
+        estimator=DEFAULT_ESTIMATOR,
+        clusters=sub.test_id,
+        omitted=omitted_directions(problem.index, g.final),
+    )
     moved = np.any(g.P != 0, axis=1)
     theta = problem.forward(z)
     unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
@@ -413,16 +433,36 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
             reasons[nm] = "held at the plain model's value: not in the grown model (no cross-validated evidence for it)"
     pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
     return FitResult(
-        coefficients=problem.coefficients(z), index=problem.index, names=problem.names, theta=theta, stderr=stderr,
-        identifiable=identifiable, reasons=reasons, loss=min(losses), iterations=0, converged=True,
-        stages=[{"start": "plain model", "loss": g.loss, "stages": [{"stage": "growth", "loss": g.loss, "iterations": 0,
-                                                                     "free": g.fitted_values}]}],
-        starts=[{k: v for k, v in st.items() if k != "z"} for st in starts], same_loss=same,
-        stats_fit=stats_fit, stats_heldout=stats_heldout, counts=campaign.select(fit_mask).counts(),
+        coefficients=problem.coefficients(z),
+        index=problem.index,
+        names=problem.names,
+        theta=theta,
+        stderr=stderr,
+        identifiable=identifiable,
+        reasons=reasons,
+        loss=min(losses),
+        iterations=0,
+        converged=True,
+        stages=[
+            {
+                "start": "plain model",
+                "loss": g.loss,
+                "stages": [{"stage": "growth", "loss": g.loss, "iterations": 0, "free": g.fitted_values}],
+            }
+        ],
+        starts=[{k: v for k, v in st.items() if k != "z"} for st in starts],
+        same_loss=same,
+        stats_fit=stats_fit,
+        stats_heldout=stats_heldout,
+        counts=campaign.select(fit_mask).counts(),
         excluded={"held out (whole tests)": int((sel & held).sum())},
         wake={"source": "thrust identity (4.1)" if sub.T_P is not None and np.isfinite(sub.T_P).any() else "fitted"},
-        predicted=pred, mask=sel, heldout=held[sel], seconds=time.perf_counter() - t0, model=growth_summary(g, problem),
-    )  # fmt: skip
+        predicted=pred,
+        mask=sel,
+        heldout=held[sel],
+        seconds=time.perf_counter() - t0,
+        model=growth_summary(g, problem),
+    )
 
 
 def growth_summary(g, problem) -> dict:

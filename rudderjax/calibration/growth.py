@@ -59,8 +59,17 @@ from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
 from .wake import thrust_prior, wake_from_thrust
 
-__all__ = ["CONFIRM_BATCH", "MIN_Z", "Growth", "fold_ids", "grow", "graduated_fit", "paired_z",
-           "SMOOTHNESS_FACTORS", "SELECTION_TOL"]  # fmt: skip
+__all__ = [
+    "CONFIRM_BATCH",
+    "MIN_Z",
+    "Growth",
+    "fold_ids",
+    "grow",
+    "graduated_fit",
+    "paired_z",
+    "SMOOTHNESS_FACTORS",
+    "SELECTION_TOL",
+]
 
 _STEPS = (100.0, 10.0, 1.0)  # graduated smoothing of every fit
 SELECTION_TOL = 1e-7
@@ -213,13 +222,33 @@ class _Grower:
         if key in self._fits:
             return self._fits[key]
         P = self.directions(active)
-        fits = [graduated_fit(self.problems[-1], self.z0, P, self.all.args, solve=levenberg_marquardt, max_iter=self.max_iter,
-                              steps=tuple(f * smooth for f in _STEPS), tol=SELECTION_TOL)]  # fmt: skip
+        fits = [
+            graduated_fit(
+                self.problems[-1],
+                self.z0,
+                P,
+                self.all.args,
+                solve=levenberg_marquardt,
+                max_iter=self.max_iter,
+                steps=tuple(f * smooth for f in _STEPS),
+                tol=SELECTION_TOL,
+            )
+        ]
         if self._fits:  # the nearest: fewest effects apart, one inside this one first, then the smoothness
             parent = min(self._fits, key=lambda k: (len(k[0] ^ key[0]), not k[0] <= key[0], abs(np.log(k[1] / smooth))))
             z = self._project(self._fits[parent][0], P)
-            fits.append(graduated_fit(self.problems[-1], z, P, self.all.args, solve=levenberg_marquardt, max_iter=self.max_iter,
-                                      steps=(smooth,), tol=SELECTION_TOL))  # fmt: skip
+            fits.append(
+                graduated_fit(
+                    self.problems[-1],
+                    z,
+                    P,
+                    self.all.args,
+                    solve=levenberg_marquardt,
+                    max_iter=self.max_iter,
+                    steps=(smooth,),
+                    tol=SELECTION_TOL,
+                )
+            )
         self._fits[key] = min(fits, key=lambda f: f[1])
         return self._fits[key]
 
@@ -234,8 +263,9 @@ class _Grower:
         w = np.array(d.w, copy=True)
         w[~np.isin(np.arange(w.shape[0]), components)] = 0.0
         args = lambda f: tuple(jnp.asarray(a) for a in (d.pts, d.meas, w, d.scale, f))  # noqa: E731
-        z, _ = graduated_fit(problem, z_all, P, args, solve=levenberg_marquardt, max_iter=self.max_iter, steps=(1.0,),
-                             tol=SELECTION_TOL)  # fmt: skip
+        z, _ = graduated_fit(
+            problem, z_all, P, args, solve=levenberg_marquardt, max_iter=self.max_iter, steps=(1.0,), tol=SELECTION_TOL
+        )
         n = d.w.sum(axis=1)
 
         def ms(x):
@@ -264,8 +294,16 @@ class _Grower:
         z_all, _ = self.full(active, smooth)
         sq = np.zeros((3, len(self.sub)))  # held-out squared residual of every sample, per component
         for k in range(self.folds):
-            z, _ = graduated_fit(self.problems[k], z_all, P, self.train[k].args, solve=levenberg_marquardt,
-                                 max_iter=self.max_iter, steps=(smooth,), tol=SELECTION_TOL)  # fmt: skip
+            z, _ = graduated_fit(
+                self.problems[k],
+                z_all,
+                P,
+                self.train[k].args,
+                solve=levenberg_marquardt,
+                max_iter=self.max_iter,
+                steps=(smooth,),
+                tol=SELECTION_TOL,
+            )
             te = self.test[k]
             pred = np.asarray(self.problems[k].model(z, te.pts))
             sq[:, self.fold == k] = (te.w * (pred - te.meas) ** 2)[:, : te.n]
@@ -350,8 +388,18 @@ def grow(
     if thrust not in ("prior", "hold"):
         raise ValueError(f"thrust must be 'prior' or 'hold', not {thrust!r}")
     say = progress or (lambda m: None)
-    g = _Grower(ship, campaign, ukc_mask, layout, torque_model=torque_model, smoothness=smoothness, folds=folds, seed=seed,
-                max_iter=max_iter, thrust=thrust)  # fmt: skip
+    g = _Grower(
+        ship,
+        campaign,
+        ukc_mask,
+        layout,
+        torque_model=torque_model,
+        smoothness=smoothness,
+        folds=folds,
+        seed=seed,
+        max_iter=max_iter,
+        thrust=thrust,
+    )
     pool = [c for c in _candidates(g.sub, torque_model, candidates) if c not in base]
     active, steps, rejected, history, last = list(base), [], [], [], ()
     current = start = g.cv(active)
@@ -385,14 +433,28 @@ def grow(
     smooth, current = _smoothness(g, active, current)
     P = g.directions(active)
     z, _ = g.full(active, smooth)
-    z, loss = graduated_fit(g.problems[-1], z, P, g.all.args, solve=levenberg_marquardt, max_iter=g.max_iter,
-                            steps=(smooth,))  # fmt: skip
+    z, loss = graduated_fit(g.problems[-1], z, P, g.all.args, solve=levenberg_marquardt, max_iter=g.max_iter, steps=(smooth,))
     JP = g.problems[-1].jacobian(jnp.asarray(z), *g.all.args(smooth))[: 3 * g.all.pts.shape[1]] @ P
     rank = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
-    return Growth(final=[a for a in active if a not in base], steps=steps, rejected=rejected, cv_error=current["error"],
-                  cv_r2=current["r2"], cv_base={"error": start["error"], "r2": start["r2"]}, smoothness=smoothness * smooth,
-                  folds=folds, z=z, P=P, fitted_values=rank, loss=loss, problem=g.problems[-1], w_T_free=g.w_T_free,
-                  history=history, cv_final=current, grower=g)  # fmt: skip
+    return Growth(
+        final=[a for a in active if a not in base],
+        steps=steps,
+        rejected=rejected,
+        cv_error=current["error"],
+        cv_r2=current["r2"],
+        cv_base={"error": start["error"], "r2": start["r2"]},
+        smoothness=smoothness * smooth,
+        folds=folds,
+        z=z,
+        P=P,
+        fitted_values=rank,
+        loss=loss,
+        problem=g.problems[-1],
+        w_T_free=g.w_T_free,
+        history=history,
+        cv_final=current,
+        grower=g,
+    )
 
 
 def _chosen(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None):

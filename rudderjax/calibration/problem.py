@@ -138,9 +138,17 @@ class Problem:
         :class:`ProbePattern`; columns outside the pattern's ``columns`` are zero."""
         pr, s = self.pattern, self._static
         data, g, alpha, dtheta_dz = probe_pass(
-            self.ship, jnp.asarray(z), self._kind, pr.seeds, pr.fixed, *args[:4],
-            rebuild=s["rebuild"], torque_model=s["torque_model"], huber=s["huber"], groups=pr.groups,
-        )  # fmt: skip
+            self.ship,
+            jnp.asarray(z),
+            self._kind,
+            pr.seeds,
+            pr.fixed,
+            *args[:4],
+            rebuild=s["rebuild"],
+            torque_model=s["torque_model"],
+            huber=s["huber"],
+            groups=pr.groups,
+        )
         return pr.assemble(np.array(data), g, alpha, np.asarray(dtheta_dz), float(args[-1]), self.smoothness, self.prior_U)
 
     def jacobian(self, z, *args) -> np.ndarray:

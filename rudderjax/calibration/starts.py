@@ -72,8 +72,9 @@ def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_
             break
         if not np.all(np.isfinite(z0)):  # a start outside the constraints (a set at a bound): not a start
             continue
-        z1, loss = graduated_fit(problem, np.asarray(z0, float), g.P, lambda f: args[:4] + (f * args[4],),
-                                 solve=solve, max_iter=max_iter)  # fmt: skip
+        z1, loss = graduated_fit(
+            problem, np.asarray(z0, float), g.P, lambda f: args[:4] + (f * args[4],), solve=solve, max_iter=max_iter
+        )
         fits.append((label, z1, loss))
     rng = np.random.default_rng(2)
     for k in range(1, RESTARTS + 1):
@@ -81,8 +82,9 @@ def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_
             break
         best = min(fits, key=lambda f: f[2])
         z0 = best[1] + g.P @ (RESTART_SCALE * rng.standard_normal(g.P.shape[1]))
-        z1, loss = graduated_fit(problem, z0, g.P, lambda f: args[:4] + (f * args[4],), solve=solve, max_iter=max_iter,
-                                 steps=(1.0,))  # fmt: skip
+        z1, loss = graduated_fit(
+            problem, z0, g.P, lambda f: args[:4] + (f * args[4],), solve=solve, max_iter=max_iter, steps=(1.0,)
+        )
         fits.append((f"restart {k} from the lowest", z1, loss))
     lowest = min(f[2] for f in fits)
     starts = [

@@ -44,6 +44,7 @@ import numpy as np
 from scipy import sparse
 
 from ..effects import EFFECTS, effect_directions
+from ..parameters import identifiable as is_identifiable
 from .score import directions_matrix
 
 __all__ = [
@@ -71,8 +72,7 @@ def _inverse(H):
     return (evecs / np.maximum(evals, floor)) @ evecs.T
 
 
-def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: str = "gauss-newton", clusters=None,
-               A_prior=None):  # fmt: skip
+def covariance(A_data, A_smooth, r_data, r_smooth, *, n_data: int, estimator: str = "gauss-newton", clusters=None, A_prior=None):
     """The covariance of the fitted values in the parameterisation of the columns of A, and the smoothing bias.
 
     Args:
@@ -186,8 +186,16 @@ def standard_errors(problem, z, free, args, rows: int, *, estimator: str = "gaus
     end = J.shape[0] - problem.n_prior  # data rows, smoothness rows, then the prior rows
     J_data, J_reg, J_prior = conv_J[:rows][:, cols], conv_J[rows:end][:, cols], conv_J[end:][:, cols]
     n_data = int(np.asarray(args[2]).sum())
-    cov, bias = covariance(J_data, J_reg, r[:rows], r[rows:end], n_data=n_data, estimator=estimator,
-                           clusters=_row_clusters(clusters, rows), A_prior=J_prior)  # fmt: skip
+    cov, bias = covariance(
+        J_data,
+        J_reg,
+        r[:rows],
+        r[rows:end],
+        n_data=n_data,
+        estimator=estimator,
+        clusters=_row_clusters(clusters, rows),
+        A_prior=J_prior,
+    )
     if estimator.endswith("+bias"):
         bias = np.hypot(bias, representation_bias(problem.index, problem.forward(z))[free])
         if held.any():
@@ -236,8 +244,16 @@ def direction_errors(problem, z, P, args, rows: int, *, estimator: str = "gauss-
     A = np.asarray(J @ P)
     end = A.shape[0] - problem.n_prior  # data rows, smoothness rows, then the prior rows
     n_data = int(np.asarray(args[2]).sum())
-    cov_y, bias_y = covariance(A[:rows], A[rows:end], r[:rows], r[rows:end], n_data=n_data, estimator=estimator,
-                               clusters=_row_clusters(clusters, rows), A_prior=A[end:])  # fmt: skip
+    cov_y, bias_y = covariance(
+        A[:rows],
+        A[rows:end],
+        r[:rows],
+        r[rows:end],
+        n_data=n_data,
+        estimator=estimator,
+        clusters=_row_clusters(clusters, rows),
+        A_prior=A[end:],
+    )
     dtheta = problem.dtheta_dz(z)
     theta = problem.forward(z)
     var = dtheta**2 * (np.einsum("ij,jk,ik->i", P, cov_y, P) + (P @ bias_y) ** 2)
@@ -261,7 +277,7 @@ def identifiability(index, theta, stderr, no_gradient, unused, torque_model: str
     Returns:
         (identifiable, reasons): a bool array and {display name: reason}.
     """
-    identifiable = np.isfinite(stderr) & (stderr < 0.05 * np.maximum(np.abs(theta), 0.05)) & ~np.asarray(no_gradient, bool)
+    identifiable = is_identifiable(stderr, theta) & ~np.asarray(no_gradient, bool)
     reasons = {}
     for i, nm in enumerate(index.names):
         if identifiable[i]:

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..campaign import Campaign
-from ..parameters import Parameter, ParameterIndex
+from ..parameters import Parameter, ParameterIndex, identifiable
 from ..propeller import thrust
 from ..ship import Ship
 from ..tables import Table
@@ -161,7 +161,7 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         "weight": slope**2,
         "residual": r,
         "stderr": stderr,
-        "identified": stderr < 0.05 * np.maximum(np.abs(theta), 0.05),
+        "identified": identifiable(stderr, theta),
         "information": G,
         "used": int(T.size),
         "inverted": int(inv.sum()),

@@ -10,6 +10,7 @@
 
 from ..calibration import directions_matrix as directions_matrix
 from ..calibration import score_tests as score_tests
+from ..coefficients import plain_coefficients as plain_coefficients
 from ..effects import EFFECTS as EFFECTS
 from ..effects import Effect as Effect
 from ..effects import Shapes as Shapes
@@ -25,4 +26,3 @@ from .localise import regions as regions
 from .localise import unexplained as unexplained
 from .report import DiscoveryReport as DiscoveryReport
 from .workflow import discover as discover
-from .workflow import plain_coefficients as plain_coefficients

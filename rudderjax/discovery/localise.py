@@ -170,12 +170,23 @@ def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tes
                     continue
                 peak = max(run, key=lambda r: res2[r[2]].mean())
                 lo, hi = run[0][0], run[-1][1]
-                rows.append({
-                    "component": k, "axis": axis, "lo": float(lo), "hi": float(hi), "where": f"{axis} in [{lo:g}, {hi:g}) deg",
-                    "side": "below" if side < 0 else "above", "mean": float(res[m].mean()), "tests": int(t.size),
-                    "same_sign": same, "p_value": p, "share": float(res2[m].sum() / total),
-                    "peak": f"{axis} in [{peak[0]:g}, {peak[1]:g}) deg", "n": int(m.sum()),
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "component": k,
+                        "axis": axis,
+                        "lo": float(lo),
+                        "hi": float(hi),
+                        "where": f"{axis} in [{lo:g}, {hi:g}) deg",
+                        "side": "below" if side < 0 else "above",
+                        "mean": float(res[m].mean()),
+                        "tests": int(t.size),
+                        "same_sign": same,
+                        "p_value": p,
+                        "share": float(res2[m].sum() / total),
+                        "peak": f"{axis} in [{peak[0]:g}, {peak[1]:g}) deg",
+                        "n": int(m.sum()),
+                    }
+                )
     rows.sort(key=lambda x: -x["share"])
     return rows
 
@@ -187,8 +198,16 @@ reached 2.25 x (bins of 6-19 samples: 4.34 x, hence 5 x below this size); the F_
 outside-effect study at 3 % noise on 30 tests sits at 3.2-4.9 x in bins of 24-51 samples."""
 
 
-def unexplained(pred, sub: Campaign, ship: Ship, *, factor: float = 5.0, min_share: float = 0.05, alpha: float = 0.01,
-                large: tuple = LARGE_BIN):  # fmt: skip
+def unexplained(
+    pred,
+    sub: Campaign,
+    ship: Ship,
+    *,
+    factor: float = 5.0,
+    min_share: float = 0.05,
+    alpha: float = 0.01,
+    large: tuple = LARGE_BIN,
+):
     """Bins whose mean squared residual is above ``factor`` x the median per-test mean square (the noise
     level; ``large[1]`` x in a bin of at least ``large[0]`` samples, :data:`LARGE_BIN`), and above what the
     noise alone would reach in a bin of that many samples once in ``1/alpha`` campaigns over every bin

@@ -50,14 +50,12 @@ from ..calibration import campaign_arrays, heldout_mask, start_coefficients
 from ..calibration.crossval import paired_z
 from ..calibration.growth import MIN_Z, grow
 from ..campaign import FORCES, Campaign
-from ..coefficients import Coefficients, null_coefficients
 from ..effects import EFFECTS
-from ..model import select_coefficients
 from ..ship import Ship
 from .localise import gap, localise, regions, unexplained
 from .report import DiscoveryReport
 
-__all__ = ["discover", "plain_coefficients"]
+__all__ = ["discover"]
 
 UNEXPLAINED_R2 = 0.5
 """Cross-validated R^2 of the final model below which a measured component is reported unexplained as a
@@ -72,14 +70,6 @@ not told apart by the data."""
 OWN_SHARE = 0.5
 """Where several components are unexplained, the share of one's mean squared residual that refitting
 the final model to it alone must remove for its misfit to count as another component's (collateral)."""
-
-
-def plain_coefficients(ship: Ship, ukc: float = 1.0, *, K_m: float = 0.605, zeta: float = 0.956, k_H: float = 0.5):
-    """The plain model as a truth for synthetic studies: constant K_m, zeta, one k_H, eta = D_P/b,
-    delta0 = 0, no uplift, no torque terms, and the ship's w_T(eps*) (the thrust measures it)."""
-    p = null_coefficients(eta=float(ship.propeller.D_P / ship.rudder.height), K_m=K_m, zeta=zeta, k_H=k_H)
-    w_T = select_coefficients(ship.coefficients, ukc).w_T
-    return Coefficients(w_T=w_T, longitudinal=p.longitudinal, lateral=p.lateral, torque=p.torque, swirl=p.swirl)
 
 
 def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_before, cv_after) -> dict:
@@ -119,8 +109,15 @@ def _component_misfits(cv, pred, sub, ship, found) -> list:
             continue
         region = next((x for x in found if x["component"] == k), None)
         if region is not None:
-            rows.append({"where": f"{k}, {region['where']}", "share": region["share"], "cv_r2": r2, "side": region["side"],
-                         "peak": region["peak"]})  # fmt: skip
+            rows.append(
+                {
+                    "where": f"{k}, {region['where']}",
+                    "share": region["share"],
+                    "cv_r2": r2,
+                    "side": region["side"],
+                    "peak": region["peak"],
+                }
+            )
             continue
         bins = [x for x in localise(pred, sub, ship, top=50) if x["component"] == k]
         part = [x for x in bins if x["share"] < 0.999] or bins
@@ -223,10 +220,27 @@ def discover(
     candidates = [c for c in (candidates or EFFECTS) if c not in base]
     fit_mask, held = _split(campaign, ukc, heldout_fraction, seed)
     layout = start_coefficients(ship, "null", ukc=ukc)
-    g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model="combined", smoothness=smoothness,
-             candidates=candidates, base=tuple(base), folds=folds, seed=seed, min_gain=min_gain, confirm_top=confirm_top,
-             confirm_batch=None, max_steps=max_steps, max_iter=max_iter, min_z=min_z, min_excess_share=min_excess_share,
-             thrust=thrust, progress=say)  # fmt: skip
+    g = grow(
+        ship,
+        campaign,
+        layout,
+        ukc_mask=fit_mask,
+        torque_model="combined",
+        smoothness=smoothness,
+        candidates=candidates,
+        base=tuple(base),
+        folds=folds,
+        seed=seed,
+        min_gain=min_gain,
+        confirm_top=confirm_top,
+        confirm_batch=None,
+        max_steps=max_steps,
+        max_iter=max_iter,
+        min_z=min_z,
+        min_excess_share=min_excess_share,
+        thrust=thrust,
+        progress=say,
+    )
     pts, _, _, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
     hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
     hmeas = np.stack([getattr(hsub, k) for k in FORCES])
@@ -252,14 +266,34 @@ def discover(
         trial = evaluate(g.grower.full([*h["active"], *h["added"]])[0])  # fitted during the growth: cached
         best = h["tried"][h["added"]]
         gain = h["current"]["error"] - best["error"]
-        ambiguous = [c[0] for c, r in h["tried"].items() if len(c) == 1 and c != h["added"]
-                     and h["current"]["error"] - r["error"] >= 0.5 * gain and paired_z(r, best) < AMBIGUOUS_Z]  # fmt: skip
-        record = _step_record(name, h["scores"], current, trial, sub, ship, ambiguous=ambiguous,
-                              cv_before=h["current"]["error"], cv_after=best["error"])  # fmt: skip
+        ambiguous = [
+            c[0]
+            for c, r in h["tried"].items()
+            if len(c) == 1
+            and c != h["added"]
+            and h["current"]["error"] - r["error"] >= 0.5 * gain
+            and paired_z(r, best) < AMBIGUOUS_Z
+        ]
+        record = _step_record(
+            name,
+            h["scores"],
+            current,
+            trial,
+            sub,
+            ship,
+            ambiguous=ambiguous,
+            cv_before=h["current"]["error"],
+            cv_after=best["error"],
+        )
         # the held-out tests, outside the whole selection, must confirm each named step
         if not (sufficient and trial["gap"] < (1 - min_gain) * current["gap"]):
-            record["not_named"] = ("not confirmed by the held-out tests" if sufficient else "a partial explanation" if above_noise
-                                   else "within the noise")  # fmt: skip
+            record["not_named"] = (
+                "not confirmed by the held-out tests"
+                if sufficient
+                else "a partial explanation"
+                if above_noise
+                else "within the noise"
+            )
             partial.append(record)
         else:
             steps.append(record)
@@ -277,9 +311,23 @@ def discover(
         # "False alarms"); a named effect must also be named with the knots fitted within the thrust's
         # information, from the effects the selection found (named or not: a named one may need another beside it)
         selected = [e for e in dict.fromkeys([*g.final, *new]) if e not in base]
-        again = discover(ship, campaign, base=base, candidates=selected, ukc=ukc, heldout_fraction=heldout_fraction, seed=seed,
-                         min_z=min_z, smoothness=smoothness, max_iter=max_iter, confirm_top=confirm_top, min_gain=min_gain,
-                         min_excess_share=min_excess_share, folds=folds, thrust="prior")  # fmt: skip
+        again = discover(
+            ship,
+            campaign,
+            base=base,
+            candidates=selected,
+            ukc=ukc,
+            heldout_fraction=heldout_fraction,
+            seed=seed,
+            min_z=min_z,
+            smoothness=smoothness,
+            max_iter=max_iter,
+            confirm_top=confirm_top,
+            min_gain=min_gain,
+            min_excess_share=min_excess_share,
+            folds=folds,
+            thrust="prior",
+        )
         unconfirmed = [e for e in new if e not in again.final]
         if unconfirmed:
             say(f"not named with w_T fitted within the thrust's information: {unconfirmed}")
@@ -296,9 +344,16 @@ def discover(
         final, cv_named = evaluate(g.grower.full(named)[0]), g.grower.cv(named)
     if len(maps) > 1:
         maps[-1] = (maps[-1][0], final["pred"])
-    rejected = [{"effect": "+".join(c), "cv_before": h["current"]["error"], "cv_after": r["error"],
-                 "statistic": h["scores"].get(c[0], {}).get("statistic", float("nan"))}
-                for h in g.history[-1:] for c, r in h["tried"].items()]  # fmt: skip
+    rejected = [
+        {
+            "effect": "+".join(c),
+            "cv_before": h["current"]["error"],
+            "cv_after": r["error"],
+            "statistic": h["scores"].get(c[0], {}).get("statistic", float("nan")),
+        }
+        for h in g.history[-1:]
+        for c, r in h["tried"].items()
+    ]
     regions_final = regions(final["pred"], sub, ship)
     misfits = _component_misfits(cv_named, final["pred"], sub, ship, regions_final) + unexplained(final["pred"], sub, ship)
     misfits, attribution = _attribute(g.grower, named, misfits)

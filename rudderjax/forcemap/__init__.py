@@ -4,7 +4,7 @@ Operating points on a grid
 --------------------------
 A grid point is fixed by the reference speed V_ref and three angles. The propeller's speed
 0.7 pi n D_P and the ship's speed along its course U_s share V_ref
-(:func:`rudderjax.kinematics.grid_points`):
+(:func:`rudderjax.forcemap.grid.grid_points`):
 
     U_s = V_ref sin(eps*),  0.7 pi n D_P = V_ref cos(eps*)
     u = U_s cos(beta),  v = -U_s sin(beta),  r = 2 u tan(gamma) / L_pp

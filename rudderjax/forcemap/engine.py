@@ -13,11 +13,10 @@ import xarray as xr
 
 from ..coefficient_files import to_json as coefficients_to_json
 from ..coefficients import CoefficientsByUKC
-from ..kinematics import reference_speed
 from ..model import select_coefficients
 from ..ship import Ship
 from .executor import Progress, cores, run_chunks
-from .grid import OUTPUTS, check_outputs, grid_axes, grid_kinematics, grid_size
+from .grid import OUTPUTS, check_outputs, grid_axes, grid_kinematics, grid_size, reference_speed
 from .plan import CHUNK_POINTS, plan_chunks, slab_evaluator
 from .sinks import MemorySink, dataset_attrs, open_sink
 
@@ -53,7 +52,7 @@ def force_map(
         delta, eps_star, beta, gamma: grid axes [deg] (scalars or 1-D); see :mod:`rudderjax.forcemap`.
         ukc: under-keel clearance(s), fraction of draft (default 1.0); one coefficient set per value.
         torque_model: "2.9", "5.3" or "5.12".
-        V_ref: reference speed [m/s] (default :func:`rudderjax.kinematics.reference_speed` of the ship).
+        V_ref: reference speed [m/s] (default :func:`rudderjax.forcemap.grid.reference_speed` of the ship).
         chunk_points: points per compiled chunk; the result does not depend on it.
         workers: chunks evaluated at the same time, each in its own thread (default: the CPU cores
             this process may use, with one JAX device; 1 when the chunks are sharded over several devices);

@@ -1,8 +1,11 @@
 """The grid of a force map: its axes [deg], its outputs, and the operating point of every grid point.
 
 The axes are ukc x delta x eps* x beta x gamma. The operating point (u, v, r, n) of a grid point depends
-on (eps*, beta, gamma) only, through :func:`rudderjax.kinematics.grid_points` at one reference speed
-V_ref; the dataset also records the paper's own eps* (4.3), beta (2.1) and gamma (2.2) of every point.
+on (eps*, beta, gamma) only, through :func:`grid_points` at one reference speed V_ref
+(:func:`reference_speed`): U_s = V_ref sin(eps*), 0.7 pi n D_P = V_ref cos(eps*), u = U_s cos(beta),
+v = -U_s sin(beta), r = 2 u tan(gamma) / L_pp, so that V_ref^2 = u^2 + v^2 + (0.7 pi n D_P)^2 over the
+grid; at beta = gamma = 0 this is the paper's eps* (4.3). The dataset also records the paper's own eps*
+(4.3), beta (2.1) and gamma (2.2) of every point.
 """
 
 from __future__ import annotations
@@ -11,10 +14,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..kinematics import apparent_loading_angle, drift_angle, grid_points, reference_speed, yaw_angle
+from ..kinematics import apparent_loading_angle, drift_angle, yaw_angle
 from ..ship import Ship
 
 __all__ = [
+    "reference_speed",
+    "grid_points",
     "OUTPUTS",
     "AXES",
     "AXIS_ATTRS",
@@ -26,6 +31,30 @@ __all__ = [
     "operating_points",
     "nondimensional",
 ]
+
+
+def reference_speed(ship: Ship) -> float:
+    """V_ref = sqrt(u_ref^2 + (0.7 pi n_ref D_P)^2) [m/s] of the ship's reference point (u_ref, n_ref)."""
+    return float(np.hypot(ship.u_ref, 0.7 * np.pi * ship.n_ref * ship.propeller.D_P))
+
+
+def grid_points(ship: Ship, eps_star, beta, gamma, V_ref):
+    """(u [m/s], v [m/s], r [rad/s], n [1/s]) of grid angles (broadcasting), as the module docstring defines them.
+
+    Args:
+        ship: the ship (its L_pp [m] and propeller diameter D_P [m]).
+        eps_star: loading angle of the grid [rad]: U_s = V_ref sin, 0.7 pi n D_P = V_ref cos (eq. (4.3) at beta = 0).
+        beta: drift angle of the grid [rad]: u = U_s cos, v = -U_s sin (eq. (2.1) for U_s > 0).
+        gamma: yaw angle of the grid [rad]: r = 2 u tan / L_pp (eq. (2.2) for u > 0).
+        V_ref: reference speed [m/s], e.g. :func:`reference_speed`.
+    """
+    U_s = V_ref * jnp.sin(eps_star)
+    u = U_s * jnp.cos(beta)
+    v = -U_s * jnp.sin(beta)
+    r = 2.0 * u * jnp.tan(gamma) / ship.L_pp
+    n = V_ref * jnp.cos(eps_star) / (0.7 * jnp.pi * ship.propeller.D_P)
+    return u, v, r, n
+
 
 OUTPUTS = {
     "F_X": ("N", "longitudinal rudder force (x forward)"),
@@ -139,7 +168,7 @@ def operating_points(ship: Ship, eps_star_rad, V_ref=None):
 
     Args:
         ship: the ship; eps_star_rad: loading angles [rad];
-        V_ref: reference speed [m/s] (default :func:`rudderjax.kinematics.reference_speed`).
+        V_ref: reference speed [m/s] (default :func:`reference_speed`).
     """
     u, _, _, n = grid_points(ship, eps_star_rad, 0.0, 0.0, reference_speed(ship) if V_ref is None else V_ref)
     return u, n

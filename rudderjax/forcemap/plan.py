@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._misc import wrap_angle
+from .._numerics import wrap_angle
 from ..model import evaluate_grid
 
 __all__ = ["CHUNK_POINTS", "Chunk", "ChunkPlan", "plan_chunks", "slabs", "grid_hash", "slab_evaluator"]

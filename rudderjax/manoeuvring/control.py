@@ -25,6 +25,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._numerics import as_real
 from ..steering import RudderOrder, ShipMotion, gear_torques
 
 __all__ = [
@@ -34,10 +35,6 @@ __all__ = [
 
 STEERING_MODES = ("servo", "gear", "prescribed")
 _NEVER = 1e12  # the time of a zigzag reversal that has not happened [s]
-
-
-def _real(x):
-    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 def side_sign(side: str) -> float:
@@ -80,9 +77,18 @@ class Manoeuvre(eqx.Module):
     @classmethod
     def table(cls, t, delta, t_n, n, *, n_reversals: int = N_REVERSALS) -> Manoeuvre:
         """An order delta(t) [rad] and propeller rate n(t) [1/s] from tables (1-D, times increasing)."""
-        zero = _real(0.0)
+        zero = as_real(0.0)
         return cls(
-            _real(t), _real(delta), _real(t_n), _real(n), zero, zero, zero, zero + 1.0, zero + 1.0, n_reversals=n_reversals
+            as_real(t),
+            as_real(delta),
+            as_real(t_n),
+            as_real(n),
+            zero,
+            zero,
+            zero,
+            zero + 1.0,
+            zero + 1.0,
+            n_reversals=n_reversals,
         )
 
     @classmethod
@@ -94,11 +100,19 @@ class Manoeuvre(eqx.Module):
         offset, ...): a test run about a measured neutral rudder angle delta_0 (the angle that holds the
         test ship straight) is, in this package's port-starboard symmetric hull, the zigzag with
         offset = -delta_0. The default 0 is the standard zigzag."""
-        knots = _real([0.0, 1.0])
+        knots = as_real([0.0, 1.0])
         return cls(
-            knots, knots * 0.0 + _real(offset), knots, _real(n) * jnp.ones(2), _real(1.0), _real(amplitude), _real(check),
-            _real(first), _real(ramp), n_reversals=int(n_reversals),
-        )  # fmt: skip
+            knots,
+            knots * 0.0 + as_real(offset),
+            knots,
+            as_real(n) * jnp.ones(2),
+            as_real(1.0),
+            as_real(amplitude),
+            as_real(check),
+            as_real(first),
+            as_real(ramp),
+            n_reversals=int(n_reversals),
+        )
 
     def initial_reversals(self):
         return jnp.full((self.n_reversals,), _NEVER, dtype=jnp.result_type(float))

@@ -72,9 +72,18 @@ def wake_coefficients(mship: ManoeuvringShip, w_P):
 
 
 def ship_forces(
-    mship: ManoeuvringShip, u, v, r, n, delta, *, rudder: str = "four-quadrant", propeller: str = "four-quadrant",
-    x_form: str = "difference", torque_model: str = "5.3",
-) -> Forces:  # fmt: skip
+    mship: ManoeuvringShip,
+    u,
+    v,
+    r,
+    n,
+    delta,
+    *,
+    rudder: str = "four-quadrant",
+    propeller: str = "four-quadrant",
+    x_form: str = "difference",
+    torque_model: str = "5.3",
+) -> Forces:
     """Hull, propeller and rudder forces at u, v_m [m/s], r [rad/s], n [1/s] and the rudder angle delta [rad]
     (this package's sign: > 0 trailing edge to port). ``rudder``, ``propeller``, ``x_form`` and ``torque_model``
     choose the components (static)."""

@@ -24,13 +24,11 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._numerics import as_real
+
 __all__ = ["Hull", "HullBetaR", "nondimensional_motion"]
 
 _G = 9.81
-
-
-def _real(x):
-    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 def nondimensional_motion(u, v, r, L_pp):
@@ -76,13 +74,21 @@ class Hull(eqx.Module):
         q = 0.5 * rho * L_pp * d * U2
         X = -self.R0 * sign + self.X_vv * vp**2 + self.X_vr * vp * rp + self.X_rr * rp**2 + self.X_vvvv * vp**4
         Y = (
-            self.Y_v * vp + self.Y_r * rp + self.Y_vvv * vp**3 + self.Y_vvr * vp**2 * rp + self.Y_vrr * vp * rp**2
+            self.Y_v * vp
+            + self.Y_r * rp
+            + self.Y_vvv * vp**3
+            + self.Y_vvr * vp**2 * rp
+            + self.Y_vrr * vp * rp**2
             + self.Y_rrr * rp**3
-        )  # fmt: skip
+        )
         N = (
-            self.N_v * vp + self.N_r * rp + self.N_vvv * vp**3 + self.N_vvr * vp**2 * rp + self.N_vrr * vp * rp**2
+            self.N_v * vp
+            + self.N_r * rp
+            + self.N_vvv * vp**3
+            + self.N_vvr * vp**2 * rp
+            + self.N_vrr * vp * rp**2
             + self.N_rrr * rp**3
-        )  # fmt: skip
+        )
         return q * X, q * Y, q * L_pp * N
 
 
@@ -145,4 +151,4 @@ class HullBetaR(eqx.Module):
 def make_hull(form: str, values: dict):
     """A :class:`Hull` (``form="v-r"``) or :class:`HullBetaR` (``"beta-r"``) from a dict of floats."""
     cls = {"v-r": Hull, "beta-r": HullBetaR}[form]
-    return cls(**{k: _real(v) for k, v in values.items()})
+    return cls(**{k: as_real(v) for k, v in values.items()})

@@ -85,10 +85,22 @@ def trajectory_loss(simulated: Trajectory, measured, *, weights=(1.0, 1.0, 1.0, 
 
 
 def identify(
-    mship: ManoeuvringShip, measured, manoeuvre, names, *, u0=None, dt: float, n_steps: int, save_every: int = 1,
-    adam_steps: int = 100, learning_rate: float = 0.02, lbfgs_steps: int = 30, weights=(1.0, 1.0, 1.0, 1.0),
-    gradient: str = "forward", **options,
-) -> IdentificationResult:  # fmt: skip
+    mship: ManoeuvringShip,
+    measured,
+    manoeuvre,
+    names,
+    *,
+    u0=None,
+    dt: float,
+    n_steps: int,
+    save_every: int = 1,
+    adam_steps: int = 100,
+    learning_rate: float = 0.02,
+    lbfgs_steps: int = 30,
+    weights=(1.0, 1.0, 1.0, 1.0),
+    gradient: str = "forward",
+    **options,
+) -> IdentificationResult:
     """Fit the coefficients ``names`` of ``mship`` to a measured trajectory driven by ``manoeuvre``.
 
     Adam first (robust where the loss has kinks: the gamma_R and wake switches, the steering's tanh), then
@@ -118,9 +130,7 @@ def identify(
 
     def build(zf):
         z = unravel(zf)
-        values = [
-            constrain(zb + zi, k) if k != FREE else zb + s * zi for zb, zi, k, s in zip(z_base, z, kinds, scales)
-        ]  # fmt: skip
+        values = [constrain(zb + zi, k) if k != FREE else zb + s * zi for zb, zi, k, s in zip(z_base, z, kinds, scales)]
         return eqx.tree_at(lambda m: [g(m) for g in getters], mship, values), values
 
     def loss(zf):
@@ -171,6 +181,9 @@ def identify(
         return float(x) if x.ndim == 0 else x.tolist()
 
     return IdentificationResult(
-        ship=ship, values={n: host(v) for n, v in zip(names, values)}, start={n: host(t) for n, t in zip(names, theta0)},
-        history=history, loss=final,
-    )  # fmt: skip
+        ship=ship,
+        values={n: host(v) for n, v in zip(names, values)},
+        start={n: host(t) for n, t in zip(names, theta0)},
+        history=history,
+        loss=final,
+    )

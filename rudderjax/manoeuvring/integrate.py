@@ -20,6 +20,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .._numerics import as_real, rk4_step
 from ..steering import SteeringGear, no_failure, ship_gear
 from .control import STEERING_MODES, Manoeuvre, gear_rates, gear_stops, order_at, propeller_rate_at, servo_rate, zigzag_heading
 from .equations import accelerations, ship_forces, wake_coefficients
@@ -28,10 +29,6 @@ from .ships import ManoeuvringShip
 __all__ = ["Trajectory", "simulate", "SERVO_BAND"]
 
 SERVO_BAND = jnp.deg2rad(1.0)  # rad: the angle error over which the servo's rate saturates
-
-
-def _real(x):
-    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 class Trajectory(NamedTuple):
@@ -65,10 +62,21 @@ class Trajectory(NamedTuple):
 
 
 def simulate(
-    mship: ManoeuvringShip, manoeuvre: Manoeuvre, *, u0=None, dt: float, n_steps: int, save_every: int = 1,
-    rudder: str = "four-quadrant", propeller: str = "four-quadrant", steering: str = "servo", gear: SteeringGear | None = None,
-    failure=None, x_form: str = "difference", torque_model: str = "5.3",
-) -> Trajectory:  # fmt: skip
+    mship: ManoeuvringShip,
+    manoeuvre: Manoeuvre,
+    *,
+    u0=None,
+    dt: float,
+    n_steps: int,
+    save_every: int = 1,
+    rudder: str = "four-quadrant",
+    propeller: str = "four-quadrant",
+    steering: str = "servo",
+    gear: SteeringGear | None = None,
+    failure=None,
+    x_form: str = "difference",
+    torque_model: str = "5.3",
+) -> Trajectory:
     """Integrate the manoeuvring model from a straight run at ``u0`` (default the approach speed ``mship.U0``).
 
     Args:
@@ -91,10 +99,20 @@ def simulate(
         gear = ship_gear(mship.ship, max_rate=mship.max_rate) if steering == "gear" else SteeringGear()
     u0 = mship.U0 if u0 is None else u0
     return _simulate(
-        mship, manoeuvre, _real(u0), _real(dt), gear, no_failure() if failure is None else failure, n_steps=int(n_steps),
-        save_every=int(save_every), rudder=rudder, propeller=propeller, steering=steering, x_form=x_form,
+        mship,
+        manoeuvre,
+        as_real(u0),
+        as_real(dt),
+        gear,
+        no_failure() if failure is None else failure,
+        n_steps=int(n_steps),
+        save_every=int(save_every),
+        rudder=rudder,
+        propeller=propeller,
+        steering=steering,
+        x_form=x_form,
         torque_model=torque_model,
-    )  # fmt: skip
+    )
 
 
 def _rhs_and_outputs(mship, man, gear, fail, options, t, y, reversals):
@@ -128,8 +146,6 @@ def _rhs_and_outputs(mship, man, gear, fail, options, t, y, reversals):
 )
 def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, propeller, steering, x_form, torque_model):
     options = (rudder, propeller, steering, x_form, torque_model)
-    c_stage = _real([0.0, 0.5, 0.5, 1.0])
-    b_stage = _real([1.0, 2.0, 2.0, 1.0]) / 6.0
 
     def active(n_active):
         """Reversal times as the order of a step sees them: the first ``n_active`` long past (so the order
@@ -138,18 +154,9 @@ def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, pr
         return jnp.where(past, -reversals0, reversals0)
 
     def rk4(y, t, h, n_active):
-        """One RK4 step of length h from t. The stages run in a scan of their own, so that the model appears
-        once in the compiled program (compile time)."""
+        """One RK4 step of length h from t, with the reversals the step's order sees."""
         seen = active(n_active)
-
-        def stage(carry, cb):
-            k_prev, acc = carry
-            ci, bi = cb
-            k_i, _ = _rhs_and_outputs(mship, man, gear, fail, options, t + ci * h, y + ci * h * k_prev, seen)
-            return (k_i, acc + bi * k_i), None
-
-        (_, acc), _ = jax.lax.scan(stage, (jnp.zeros_like(y), jnp.zeros_like(y)), (c_stage, b_stage))
-        y1 = y + h * acc
+        y1 = rk4_step(lambda t_i, y_i: _rhs_and_outputs(mship, man, gear, fail, options, t_i, y_i, seen)[0], t, y, h)
         if steering == "gear":  # the rudder stops, inelastic, after each step
             y1 = y1.at[6:8].set(jnp.stack(gear_stops(gear, y1[6], y1[7])))
         return y1
@@ -207,6 +214,21 @@ def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, pr
     out = jax.vmap(outputs)(t, ys, n_active)
     delta_used, rate, delta_order, n, X_R, Y_R, N_R, T, F_Q = out
     return Trajectory(
-        t=t, x=ys[:, 0], y=ys[:, 1], psi=ys[:, 2], u=ys[:, 3], v=ys[:, 4], r=ys[:, 5], delta=delta_used, rate=rate,
-        delta_order=delta_order, n=n, X_R=X_R, Y_R=Y_R, N_R=N_R, T=T, F_Q=F_Q, reversals=reversals,
-    )  # fmt: skip
+        t=t,
+        x=ys[:, 0],
+        y=ys[:, 1],
+        psi=ys[:, 2],
+        u=ys[:, 3],
+        v=ys[:, 4],
+        r=ys[:, 5],
+        delta=delta_used,
+        rate=rate,
+        delta_order=delta_order,
+        n=n,
+        X_R=X_R,
+        Y_R=Y_R,
+        N_R=N_R,
+        T=T,
+        F_Q=F_Q,
+        reversals=reversals,
+    )

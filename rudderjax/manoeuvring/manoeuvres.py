@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics import as_real
 from ..steering import ship_gear
 from .control import Manoeuvre, side_sign
 from .equations import drift_and_yaw, ship_forces
@@ -37,10 +38,6 @@ __all__ = [
 ]
 
 
-def _real(x):
-    return jnp.asarray(x, dtype=jnp.result_type(float))
-
-
 @dataclasses.dataclass
 class ManoeuvreResult:
     """A manoeuvre's figures and trajectory.
@@ -58,21 +55,30 @@ class ManoeuvreResult:
     options: dict
 
 
-def approach_rate(mship: ManoeuvringShip, speed=None, *, rudder="four-quadrant", propeller="four-quadrant", x_form="difference",
-                  torque_model="5.3", iterations: int = 40):  # fmt: skip
+def approach_rate(
+    mship: ManoeuvringShip,
+    speed=None,
+    *,
+    rudder="four-quadrant",
+    propeller="four-quadrant",
+    x_form="difference",
+    torque_model="5.3",
+    iterations: int = 40,
+):
     """The propeller rate n [1/s] of the steady straight run at ``speed`` [m/s] (default ``mship.U0``).
 
     Newton's method on X(u = speed, v = r = delta = 0, n) = 0 in JAX (``vmap``-able; the slope from a
     relative step of 1e-6), from the rate of J = 0.4 at the MMG wake.
     """
-    U = _real(mship.U0 if speed is None else speed)
+    U = as_real(mship.U0 if speed is None else speed)
     h = 1e-6
 
     def newton(_, n):
         # X at n and at n (1 + h) in one broadcast call (one copy of the model in the compiled loop)
         pair = n * jnp.stack([1.0, 1.0 + h])
-        X = ship_forces(mship, U, 0.0, 0.0, pair, 0.0, rudder=rudder, propeller=propeller, x_form=x_form,
-                        torque_model=torque_model).X  # fmt: skip
+        X = ship_forces(
+            mship, U, 0.0, 0.0, pair, 0.0, rudder=rudder, propeller=propeller, x_form=x_form, torque_model=torque_model
+        ).X
         slope = (X[1] - X[0]) / (h * n)
         return jnp.maximum(n - X[0] / slope, 0.05 * n0)
 
@@ -87,8 +93,15 @@ def default_dt(mship: ManoeuvringShip) -> float:
 
 
 def _options(rudder, propeller, steering, x_form, torque_model, gear, failure):
-    return dict(rudder=rudder, propeller=propeller, steering=steering, x_form=x_form, torque_model=torque_model, gear=gear,
-                failure=failure)  # fmt: skip
+    return dict(
+        rudder=rudder,
+        propeller=propeller,
+        steering=steering,
+        x_form=x_form,
+        torque_model=torque_model,
+        gear=gear,
+        failure=failure,
+    )
 
 
 def _run(mship, man, *, u0, duration, dt, options):
@@ -128,10 +141,24 @@ def _public(options):
 
 
 def zigzag(
-    mship: ManoeuvringShip, angle_deg: float = 10.0, check_deg: float | None = None, *, first: str = "starboard", n=None,
-    speed=None, duration=None, dt=None, rudder="four-quadrant", propeller="four-quadrant",
-    steering="servo", x_form="difference", torque_model="5.3", gear=None, failure=None, offset_deg: float = 0.0,
-) -> ManoeuvreResult:  # fmt: skip
+    mship: ManoeuvringShip,
+    angle_deg: float = 10.0,
+    check_deg: float | None = None,
+    *,
+    first: str = "starboard",
+    n=None,
+    speed=None,
+    duration=None,
+    dt=None,
+    rudder="four-quadrant",
+    propeller="four-quadrant",
+    steering="servo",
+    x_form="difference",
+    torque_model="5.3",
+    gear=None,
+    failure=None,
+    offset_deg: float = 0.0,
+) -> ManoeuvreResult:
     """A zigzag ``angle_deg``/``check_deg`` (default check = angle) with the first order to ``first``.
 
     Returns a :class:`ManoeuvreResult` whose metrics are ``overshoot_deg`` (first, second, ...),
@@ -147,16 +174,29 @@ def zigzag(
     duration = 15.0 * mship.time_scale if duration is None else duration
     traj = _run(mship, man, u0=speed, duration=duration, dt=dt, options=options)
     metrics = zigzag_metrics(traj, check_deg=check_deg, first=first)
-    metrics.update(approach_speed_m_s=speed, n_1_s=n, angle_deg=angle_deg, check_deg=check_deg, first=first,
-                   offset_deg=offset_deg)  # fmt: skip
+    metrics.update(
+        approach_speed_m_s=speed, n_1_s=n, angle_deg=angle_deg, check_deg=check_deg, first=first, offset_deg=offset_deg
+    )
     return ManoeuvreResult("zigzag", metrics, traj, mship.name, _public(options))
 
 
 def turning_circle(
-    mship: ManoeuvringShip, angle_deg: float = 35.0, *, first: str = "starboard", n=None, speed=None, duration=None, dt=None,
-    rudder="four-quadrant", propeller="four-quadrant", steering="servo", x_form="difference", torque_model="5.3", gear=None,
+    mship: ManoeuvringShip,
+    angle_deg: float = 35.0,
+    *,
+    first: str = "starboard",
+    n=None,
+    speed=None,
+    duration=None,
+    dt=None,
+    rudder="four-quadrant",
+    propeller="four-quadrant",
+    steering="servo",
+    x_form="difference",
+    torque_model="5.3",
+    gear=None,
     failure=None,
-) -> ManoeuvreResult:  # fmt: skip
+) -> ManoeuvreResult:
     """A turning circle with the rudder ordered to ``angle_deg`` to ``first`` at t = 0.
 
     Metrics: ``advance_m``, ``transfer_m``, ``tactical_diameter_m``, ``L_pp_m``, ``steady_speed_ratio``,
@@ -175,10 +215,22 @@ def turning_circle(
 
 
 def crash_stop(
-    mship: ManoeuvringShip, *, n=None, speed=None, astern_ratio: float = 1.0, reversal_time=None, duration=None, dt=None,
-    rudder="four-quadrant", propeller="four-quadrant", steering="servo", x_form="difference", torque_model="5.3", gear=None,
+    mship: ManoeuvringShip,
+    *,
+    n=None,
+    speed=None,
+    astern_ratio: float = 1.0,
+    reversal_time=None,
+    duration=None,
+    dt=None,
+    rudder="four-quadrant",
+    propeller="four-quadrant",
+    steering="servo",
+    x_form="difference",
+    torque_model="5.3",
+    gear=None,
     failure=None,
-) -> ManoeuvreResult:  # fmt: skip
+) -> ManoeuvreResult:
     """A crash stop: from the approach, the propeller rate is reversed linearly from n to -astern_ratio n over
     ``reversal_time`` (default 0.5 L_pp / U0, 20 s for the full-scale KVLCC2), the rudder held at 0.
 
@@ -200,9 +252,21 @@ def crash_stop(
 
 
 def replay(
-    mship: ManoeuvringShip, t, delta_deg, n, *, speed=None, dt=None, steering="prescribed", rudder="four-quadrant",
-    propeller="four-quadrant", x_form="difference", torque_model="5.3", gear=None, failure=None,
-) -> ManoeuvreResult:  # fmt: skip
+    mship: ManoeuvringShip,
+    t,
+    delta_deg,
+    n,
+    *,
+    speed=None,
+    dt=None,
+    steering="prescribed",
+    rudder="four-quadrant",
+    propeller="four-quadrant",
+    x_form="difference",
+    torque_model="5.3",
+    gear=None,
+    failure=None,
+) -> ManoeuvreResult:
     """The model driven by a measured rudder angle delta(t) [deg, this package's sign] and propeller rate
     n(t) [1/s] from a straight start at ``speed`` (default U0). ``steering="prescribed"`` uses the measured
     angle as it is; ``"servo"`` or ``"gear"`` treat it as the order."""

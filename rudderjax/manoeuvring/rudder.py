@@ -32,6 +32,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._numerics import safe_atan2, safe_sqrt
 from ..model import evaluate
 
 __all__ = ["RudderInteraction", "RUDDER_MODELS", "X_FORMS", "mmg_angle", "mmg_rudder_forces", "four_quadrant_rudder_forces"]
@@ -43,16 +44,6 @@ X_FORMS = ("difference", "direct")
 def mmg_angle(delta):
     """delta_MMG [rad] (> 0 to starboard) from this package's delta [rad] (> 0 trailing edge to port)."""
     return -delta
-
-
-def _safe_sqrt(x):
-    positive = x > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1.0)), 0.0)
-
-
-def _safe_atan2(y, x):
-    zero = (x == 0) & (y == 0)
-    return jnp.where(zero, 0.0, jnp.arctan2(jnp.where(zero, 1.0, y), jnp.where(zero, 1.0, x)))
 
 
 class RudderInteraction(eqx.Module):
@@ -96,23 +87,23 @@ def mmg_rudder_forces(rud: RudderInteraction, u, v, r, delta, w_P, jet_loading, 
         (X_R, Y_R, N_R, F_N [N], alpha_R [rad, MMG sign], U_R [m/s]).
     """
     d = mmg_angle(delta)
-    U = _safe_sqrt(u * u + v * v)
-    beta = _safe_atan2(-v, u)
+    U = safe_sqrt(u * u + v * v)
+    beta = safe_atan2(-v, u)
     r_prime = jnp.where(U > 0, r * L_pp / jnp.where(U > 0, U, 1.0), 0.0)
     beta_R = beta - rud.l_R * r_prime
     gamma_R = jnp.where(beta_R > 0, rud.gamma_R_pos, rud.gamma_R_neg)
     v_R = U * gamma_R * beta_R
     u_P = (1.0 - w_P) * u
-    jet = u_P + rud.kappa * (_safe_sqrt(u_P * u_P + jet_loading) - u_P)
-    u_R = rud.epsilon * _safe_sqrt(rud.eta * jet * jet + (1.0 - rud.eta) * u_P * u_P)
-    alpha_R = d - _safe_atan2(v_R, u_R)
+    jet = u_P + rud.kappa * (safe_sqrt(u_P * u_P + jet_loading) - u_P)
+    u_R = rud.epsilon * safe_sqrt(rud.eta * jet * jet + (1.0 - rud.eta) * u_P * u_P)
+    alpha_R = d - safe_atan2(v_R, u_R)
     U_R2 = u_R * u_R + v_R * v_R
     F_N = 0.5 * rho * rud.A_R * U_R2 * rud.f_alpha * jnp.sin(alpha_R)
     lever = (rud.x_R + rud.a_H * rud.x_H) * L_pp
     X_R = -(1.0 - rud.t_R) * F_N * jnp.sin(d)
     Y_R = -(1.0 + rud.a_H) * F_N * jnp.cos(d)
     N_R = -lever * F_N * jnp.cos(d)
-    return X_R, Y_R, N_R, F_N, alpha_R, _safe_sqrt(U_R2)
+    return X_R, Y_R, N_R, F_N, alpha_R, safe_sqrt(U_R2)
 
 
 def four_quadrant_rudder_forces(rud: RudderInteraction, ship, coefficients, u, v, r, n, delta, *, x_form, torque_model):

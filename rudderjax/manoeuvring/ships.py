@@ -18,10 +18,10 @@ from pathlib import Path
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from ..io import InputError, read_numeric_csv, resolve_path
+from .._numerics import as_real
+from ..io import InputError, read_mmg_csv, read_numeric_csv, resolve_path
 from ..model import select_coefficients
 from ..ship import Ship, builtin_ships, load_ship
 from .hull import Hull, HullBetaR, make_hull
@@ -36,10 +36,6 @@ _BUILTIN = {
     "kcs-full": ("kcs-mmg.toml", "kcs-full"),
     "kcs": ("kcs-mmg.toml", "kcs"),
 }
-
-
-def _real(x):
-    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 class MassProperties(eqx.Module):
@@ -122,17 +118,11 @@ _ONE_MINUS = {"t_P", "w_P0", "t_R"}
 
 
 def _read_transcribed_csv(path: Path, group: str) -> dict:
-    """The values of one group of the transcribed MMG CSV (group, symbol, value, ...), by this module's names."""
-    import csv
-
-    out = {}
-    with path.open(newline="") as fh:
-        for row in csv.DictReader(fh):
-            if row["group"] == group and row["symbol"] in _CSV_SYMBOLS[group]:
-                name = _CSV_SYMBOLS[group][row["symbol"]]
-                value = float(row["value"])
-                out[name] = 1.0 - value if name in _ONE_MINUS else value
-    return out
+    """The values of one group of a transcribed MMG CSV (:func:`rudderjax.io.read_mmg_csv`), by this module's names."""
+    names = _CSV_SYMBOLS[group]
+    values = read_mmg_csv(path).get(group, {})
+    out = {names[symbol]: value for symbol, value in values.items() if symbol in names}
+    return {k: 1.0 - v if k in _ONE_MINUS else v for k, v in out.items()}
 
 
 def _section(doc, path, name, keys, *, csv_group=None):
@@ -219,19 +209,32 @@ def _assemble(ship: Ship, entry, hull, prop, rud, mass, *, name, source) -> Mano
     x_G = float(entry["x_G"])
     q2, q4 = 0.5 * rho * L * L * d, 0.5 * rho * L**4 * d
     masses = MassProperties(
-        m=_real(m), x_G=_real(x_G), I_zG=_real(m * (mass["k_zz"] * L) ** 2),
-        m_x=_real(mass["m_x"] * q2), m_y=_real(mass["m_y"] * q2), J_z=_real(mass["J_z"] * q4),
-    )  # fmt: skip
+        m=as_real(m),
+        x_G=as_real(x_G),
+        I_zG=as_real(m * (mass["k_zz"] * L) ** 2),
+        m_x=as_real(mass["m_x"] * q2),
+        m_y=as_real(mass["m_y"] * q2),
+        J_z=as_real(mass["J_z"] * q4),
+    )
     A_R = rud.pop("A_R_over_Ld", None)
     A_R = float(ship.rudder.A_R) if A_R is None else A_R * L * d
     rudder = RudderInteraction(
-        **{k: _real(v) for k, v in rud.items()}, A_R=_real(A_R), eta=_real(float(ship.propeller.D_P) / float(ship.rudder.height))
+        **{k: as_real(v) for k, v in rud.items()},
+        A_R=as_real(A_R),
+        eta=as_real(float(ship.propeller.D_P) / float(ship.rudder.height)),
     )
     return ManoeuvringShip(
-        name=name, ship=ship, coefficients=select_coefficients(ship.coefficients), mass=masses, hull=hull,
-        propeller=Propeller(**{k: _real(v) for k, v in prop.items()}), rudder=rudder,
-        U0=_real(entry["approach_speed"]), max_rate=_real(np.deg2rad(entry["rudder_rate_deg_s"])), source=source,
-    )  # fmt: skip
+        name=name,
+        ship=ship,
+        coefficients=select_coefficients(ship.coefficients),
+        mass=masses,
+        hull=hull,
+        propeller=Propeller(**{k: as_real(v) for k, v in prop.items()}),
+        rudder=rudder,
+        U0=as_real(entry["approach_speed"]),
+        max_rate=as_real(np.deg2rad(entry["rudder_rate_deg_s"])),
+        source=source,
+    )
 
 
 def mmg_open_water(f_alpha: float, C_D0: float, base_csv, *, attached_deg: float = 40.0, separated_deg: float = 70.0):

@@ -35,15 +35,22 @@ import math
 
 import numpy as np
 
+from ..parameters import IDENTIFIABLE_FLOOR, identifiable
 from .information import Information
 
-__all__ = ["CRITERIA", "Criterion", "criterion", "Design", "select_tests", "evaluate_design", "relaxed", "random_design",
-           "stratified_design"]  # fmt: skip
+__all__ = [
+    "CRITERIA",
+    "Criterion",
+    "criterion",
+    "Design",
+    "select_tests",
+    "evaluate_design",
+    "relaxed",
+    "random_design",
+    "stratified_design",
+]
 
 CRITERIA = ("A-rel", "V", "D", "Ds")
-IDENTIFIABLE = 0.05
-"""A value is identifiable when its standard error is below this fraction of max(|value|, 0.05)."""
-_FLOOR = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,13 +85,15 @@ def reference_identifiable(info: Information, reference: Information | None = No
     """The values identifiable with the reference programme (default: every candidate of ``info`` once)."""
     ref = info if reference is None else reference
     C = np.linalg.inv(ref.total(np.ones(len(ref.tests))))
-    return _identifiable(ref, C)
+    return identifiable_values(ref, C)
 
 
-def _identifiable(info: Information, C: np.ndarray, counts=None) -> np.ndarray:
+def identifiable_values(info: Information, C: np.ndarray, counts=None) -> np.ndarray:
+    """Per value: reached by the design's data (``counts`` of each candidate; default every one) and
+    identifiable with the covariance ``C`` (:func:`rudderjax.parameters.identifiable`)."""
     se = np.sqrt(np.clip(np.diag(C), 0, None))
     reached = info.data_diagonal > 0 if counts is None else _reached(info, counts)
-    return (se < IDENTIFIABLE * np.maximum(np.abs(info.theta), _FLOOR)) & reached
+    return identifiable(se, info.theta) & reached
 
 
 def _reached(info: Information, counts) -> np.ndarray:
@@ -100,7 +109,7 @@ def criterion(info: Information, kind: str = "V", *, targets=None, reference: In
         raise ValueError(f"criterion must be one of {list(CRITERIA)}, got {kind!r}")
     ident = reference_identifiable(info, reference)
     if kind == "A-rel":
-        w = np.where(ident, 1.0 / np.maximum(np.abs(info.theta), _FLOOR) ** 2, 0.0)
+        w = np.where(ident, 1.0 / np.maximum(np.abs(info.theta), IDENTIFIABLE_FLOOR) ** 2, 0.0)
         return Criterion(kind, w / max(int(ident.sum()), 1), np.flatnonzero(ident))
     if kind == "V":
         M = info.total(np.ones(len(info.tests))) - info.prior
@@ -352,8 +361,15 @@ def select_tests(
                 break
     _refresh()
     value = float(np.mean([c.value(C) for c, C in zip(crits, Cs)]))
-    return Design(counts=counts, order=order, value=value, path_tests=path_tests, path_variance=np.asarray(path_var),
-                  exchanges=exchanges, passes=passes)  # fmt: skip
+    return Design(
+        counts=counts,
+        order=order,
+        value=value,
+        path_tests=path_tests,
+        path_variance=np.asarray(path_var),
+        exchanges=exchanges,
+        passes=passes,
+    )
 
 
 def relaxed(
@@ -436,8 +452,14 @@ def relaxed(
             w, value = w + gamma * (s - w), new
     q = max(crit.q, 1)
     efficiency = bound / value0 if crit.kind in ("A-rel", "V") else float(np.exp(-(value0 - bound) / q))
-    return {"plan": value0, "relaxed": value, "bound": float(bound), "efficiency": float(min(efficiency, 1.0)),
-            "criterion": crit.kind, "counted_values": crit.q}  # fmt: skip
+    return {
+        "plan": value0,
+        "relaxed": value,
+        "bound": float(bound),
+        "efficiency": float(min(efficiency, 1.0)),
+        "criterion": crit.kind,
+        "counted_values": crit.q,
+    }
 
 
 def evaluate_design(info: Information, counts, reference: Information | None = None, ref_C=None) -> dict:
@@ -446,11 +468,11 @@ def evaluate_design(info: Information, counts, reference: Information | None = N
     of those values the design still identifies."""
     ref = info if reference is None else reference
     ref_C = np.linalg.inv(ref.total(np.ones(len(ref.tests)))) if ref_C is None else ref_C
-    ref_ident = _identifiable(ref, ref_C)
+    ref_ident = identifiable_values(ref, ref_C)
     C = np.linalg.inv(info.total(counts))
     se, ref_se = np.sqrt(np.clip(np.diag(C), 0, None)), np.sqrt(np.clip(np.diag(ref_C), 0, None))
     ratio = se[ref_ident] / ref_se[ref_ident]
-    ident = _identifiable(info, C, counts)
+    ident = identifiable_values(info, C, counts)
     return {
         "tests": int(np.sum(counts)),
         "reference_identifiable": int(ref_ident.sum()),

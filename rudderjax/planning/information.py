@@ -168,8 +168,12 @@ def default_noise(ship: Ship, prior=None, *, ukc: float = 1.0, torque_model: str
     """The default noise: ``fraction`` of each component's rms over the paper programme at the prior, as
     sigma of F_X, F_Y [N], F_Q [N m] and T_P [N] (the last for simulating a plan, :func:`rudderjax.
     synthetic.generate_campaign`'s ``noise_newtons``)."""
-    c = select_coefficients(ship.coefficients if prior is None else prior, ukc if isinstance(prior, CoefficientsByUKC)
-                            or prior is None and isinstance(ship.coefficients, CoefficientsByUKC) else None)  # fmt: skip
+    c = select_coefficients(
+        ship.coefficients if prior is None else prior,
+        ukc
+        if isinstance(prior, CoefficientsByUKC) or prior is None and isinstance(ship.coefficients, CoefficientsByUKC)
+        else None,
+    )
     pts, _, _ = _points(ship, programme("paper"))
     return fraction * np.sqrt(np.mean(_forces(ship, c, pts, torque_model) ** 2, axis=1))
 
@@ -256,8 +260,16 @@ def candidate_information(
     if tests == programme("paper"):
         ref_diag = data_diag
     else:  # the ridge is set by the paper programme's information, whatever the candidates
-        ref_diag = candidate_information(ship, "paper", prior=prior, ukc=ukc, noise=noise, torque_model=torque_model,
-                                    knot_step_deg=knot_step_deg, smoothness=smoothness).data_diagonal  # fmt: skip
+        ref_diag = candidate_information(
+            ship,
+            "paper",
+            prior=prior,
+            ukc=ukc,
+            noise=noise,
+            torque_model=torque_model,
+            knot_step_deg=knot_step_deg,
+            smoothness=smoothness,
+        ).data_diagonal
     return Information(
         tests=tests,
         samples=samples,
@@ -307,8 +319,11 @@ def prior_draws(prior: Coefficients, draws: int, *, scale: float = 0.1, seed: in
         c = prior
         for direction in ("longitudinal", "lateral"):
             for name in ("K_m", "zeta", "k_Hv", "k_Hr", "uplift"):
-                c = eqx.tree_at(lambda x, d=direction, n=name: getattr(getattr(x, d), n), c,
-                                perturb(name, getattr(getattr(c, direction), name)))  # fmt: skip
+                c = eqx.tree_at(
+                    lambda x, d=direction, n=name: getattr(getattr(x, d), n),
+                    c,
+                    perturb(name, getattr(getattr(c, direction), name)),
+                )
         for name in ("c_P_eps", "c_P_alpha", "F_Q_beta", "F_Q_gamma", "F_Q_eps"):
             c = eqx.tree_at(lambda x, n=name: getattr(x.torque, n), c, perturb(name, getattr(c.torque, name)))
         out.append(c)

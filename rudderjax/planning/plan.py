@@ -23,7 +23,16 @@ import numpy as np
 
 from ..io import InputError, finite_cell, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
-from .design import _identifiable, budget_error, evaluate_design, random_design, relaxed, run_cap, select_tests, stratified_design
+from .design import (
+    budget_error,
+    evaluate_design,
+    identifiable_values,
+    random_design,
+    relaxed,
+    run_cap,
+    select_tests,
+    stratified_design,
+)
 from .information import candidate_information, prior_draws
 
 __all__ = ["PlanResult", "plan_tests", "write_plan", "read_plan", "PLAN_COLUMNS"]
@@ -119,12 +128,20 @@ def plan_tests(
         cert = relaxed(info, budget, d.counts, **kw)
         report = _compare(info, ref, d, budget, cost, random_programmes, seed)
         report.update(
-            ukc=float(u), budget=float(budget), criterion=criterion, targets=list(targets or []), pool=pool,
-            repeats=bool(repeats), max_runs=None if max_runs is None else int(max_runs), robust=int(robust),
+            ukc=float(u),
+            budget=float(budget),
+            criterion=criterion,
+            targets=list(targets or []),
+            pool=pool,
+            repeats=bool(repeats),
+            max_runs=None if max_runs is None else int(max_runs),
+            robust=int(robust),
             costs={t: costs.get(t, 1.0) for t in TEST_TYPES},
             noise_newtons={"F_X": float(info.noise[0]), "F_Y": float(info.noise[1]), "F_Q": float(info.noise[2])},
-            certificate=cert, exchanges=d.exchanges, exchange_passes=d.passes,
-        )  # fmt: skip
+            certificate=cert,
+            exchanges=d.exchanges,
+            exchange_passes=d.passes,
+        )
         out_tests[float(u)] = [info.tests[t] for t in d.order]
         out_report[float(u)] = report
         infos[float(u)] = info
@@ -146,7 +163,7 @@ def _compare(info, ref, d, budget, cost, random_programmes, seed) -> dict:
     strat = evaluate_design(info, stratified_design(info.tests, budget, cost), ref, ref_C)
     ref_se = np.sqrt(np.diag(ref_C))
     random_se = np.median([r["stderr"] for r in randoms], axis=0) if randoms else np.full(info.p, np.nan)
-    ref_ident = _identifiable(ref, ref_C)
+    ref_ident = identifiable_values(ref, ref_C)
     path = []
     for k, var in enumerate(d.path_variance, start=1):  # the SE ratio against the number of tests, along the greedy
         r = np.sqrt(np.clip(var[ref_ident], 0, None)) / ref_se[ref_ident]
@@ -180,7 +197,7 @@ def _compare(info, ref, d, budget, cost, random_programmes, seed) -> dict:
                 "se_plan": float(b),
                 "se_random_median": float(c),
                 "identifiable_full": bool(i),
-            }  # fmt: skip
+            }
             for n, v, a, b, c, i in zip(info.names, info.theta, ref_se, plan["stderr"], random_se, ref_ident)
         ],
     }

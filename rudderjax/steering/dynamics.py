@@ -24,10 +24,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics import as_real, rk4_step
 from ..model import evaluate, select_coefficients
 from ..ship import Ship
 from .gear import SteeringGear, gear_torques
-from .inputs import Failure, RudderOrder, ShipMotion, _real, no_failure
+from .inputs import Failure, RudderOrder, ShipMotion, no_failure
 
 __all__ = ["SteeringRun", "simulate", "crossing_time", "torque_free_angles"]
 
@@ -89,10 +90,20 @@ def simulate(
     """
     # every argument passed explicitly and as an array, so that equal calls share one compiled program
     return _simulate(
-        ship, select_coefficients(coefficients), gear, motion, order, no_failure() if fail is None else fail,
-        _real(delta0), _real(rate0), _real(t0), _real(dt), n_steps=int(n_steps), save_every=int(save_every),
+        ship,
+        select_coefficients(coefficients),
+        gear,
+        motion,
+        order,
+        no_failure() if fail is None else fail,
+        as_real(delta0),
+        as_real(rate0),
+        as_real(t0),
+        as_real(dt),
+        n_steps=int(n_steps),
+        save_every=int(save_every),
         torque_model=torque_model,
-    )  # fmt: skip
+    )
 
 
 def _on_stops(y, stop):
@@ -104,9 +115,7 @@ def _on_stops(y, stop):
 
 
 @functools.partial(jax.jit, static_argnames=("n_steps", "save_every", "torque_model"))
-def _simulate(
-    ship, coefficients, gear, motion, order, fail, delta0, rate0, t0, dt, *, n_steps, save_every, torque_model
-):  # fmt: skip
+def _simulate(ship, coefficients, gear, motion, order, fail, delta0, rate0, t0, dt, *, n_steps, save_every, torque_model):
     """:func:`simulate`, compiled once per static configuration."""
 
     def torques_at(t, y):
@@ -115,22 +124,8 @@ def _simulate(
     def rhs(t, y):
         return jnp.stack([y[1], torques_at(t, y).accel])
 
-    # Classical RK4: stage i is evaluated at y + c_i dt k_(i-1) and weighted by b_i. The stages run in
-    # a scan of their own so that the model appears once in the compiled program (compile time).
-    c_stage = _real([0.0, 0.5, 0.5, 1.0])
-    b_stage = _real([1.0, 2.0, 2.0, 1.0]) / 6.0
-
     def rk4(y, k):
-        t = t0 + k * dt
-
-        def stage(carry, cb):
-            k_prev, acc = carry
-            ci, bi = cb
-            k_i = rhs(t + ci * dt, y + ci * dt * k_prev)
-            return (k_i, acc + bi * k_i), None
-
-        (_, acc), _ = jax.lax.scan(stage, (jnp.zeros_like(y), jnp.zeros_like(y)), (c_stage, b_stage))
-        return _on_stops(y + dt * acc, gear.stop), None
+        return _on_stops(rk4_step(rhs, t0 + k * dt, y, dt), gear.stop), None
 
     def block(y, j):
         y, _ = jax.lax.scan(rk4, y, j * save_every + jnp.arange(save_every))
@@ -143,9 +138,14 @@ def _simulate(
     t = t0 + dt * save_every * jnp.arange(n_saved + 1)
     diag = jax.vmap(torques_at)(t, ys)
     return SteeringRun(
-        t=t, delta=ys[:, 0], rate=ys[:, 1], delta_order=diag.delta_order, Q_SG=diag.Q_SG, F_Q=diag.F_Q,
+        t=t,
+        delta=ys[:, 0],
+        rate=ys[:, 1],
+        delta_order=diag.delta_order,
+        Q_SG=diag.Q_SG,
+        F_Q=diag.F_Q,
         Q_avail=diag.Q_avail,
-    )  # fmt: skip
+    )
 
 
 def crossing_time(t, delta, target):
@@ -166,9 +166,18 @@ def crossing_time(t, delta, target):
 
 
 def torque_free_angles(
-    ship: Ship, coefficients, *, u, n, v=0.0, r=0.0, delta_min_deg=-180.0, delta_max_deg=180.0, step_deg=0.01,
+    ship: Ship,
+    coefficients,
+    *,
+    u,
+    n,
+    v=0.0,
+    r=0.0,
+    delta_min_deg=-180.0,
+    delta_max_deg=180.0,
+    step_deg=0.01,
     torque_model: str = "5.3",
-) -> list[dict]:  # fmt: skip
+) -> list[dict]:
     """The zeros of the model's F_Q(delta) at one ship motion: where the free-running rudder (5.10) can rest.
 
     Scans [delta_min_deg, delta_max_deg] at ``step_deg`` (the whole circle by default; pass the stops,

@@ -47,10 +47,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .._misc import safe_norm
+from .._numerics import as_real, safe_norm
 from ..model import evaluate
 from ..ship import Ship
-from .inputs import Failure, RudderOrder, ShipMotion, _real
+from .inputs import Failure, RudderOrder, ShipMotion
 
 __all__ = ["GEAR_TYPES", "DAMPING_MODELS", "SteeringGear", "default_gear", "GearTorques", "gear_torques"]
 
@@ -67,8 +67,10 @@ _DEFAULT_FRICTION_RATE = math.radians(0.25)  # rad/s
 _DEFAULT_DELTA_BAND = math.radians(1.0)  # rad
 _HARD_OVER = math.radians(35.0)  # rad, the largest order (SOLAS)
 _DEFAULT_STOP = _HARD_OVER + math.radians(2.0)  # rad, the mechanical stops 2 deg beyond hard over
-_KCS_L_PP = 230.0
-_KCS_RHO = 1025.0
+KCS_L_PP = 230.0
+"""L_pp [m] of the full-scale KCS whose gear the defaults are (sec. 5.3.3); :func:`default_gear` scales from it."""
+KCS_RHO = 1025.0
+"""Water density [kg/m^3] of the full-scale KCS gear (sea water)."""
 
 # the fields that default_gear scales and that its overrides may replace
 _SCALED_FIELDS = (
@@ -148,24 +150,27 @@ class SteeringGear(eqx.Module):
         if pitch_damping is None:
             pitch_damping = DAMPING_MODELS[damping_model]
         if damping_model == "paper":
-            extra = {k: v for k, v in (("pitch_damping", pitch_damping), ("damping", damping), ("friction_arm", friction_arm))
-                     if not isinstance(v, jax.core.Tracer) and float(v) != 0.0}  # fmt: skip
+            extra = {
+                k: v
+                for k, v in (("pitch_damping", pitch_damping), ("damping", damping), ("friction_arm", friction_arm))
+                if not isinstance(v, jax.core.Tracer) and float(v) != 0.0
+            }
             if extra:
                 raise ValueError(f"damping_model 'paper' has no damping or friction; got {sorted(extra)} != 0")
-        self.cos_power = _real(GEAR_TYPES[gear])
-        self.Q_max = _real(Q_max)
-        self.max_rate = _real(max_rate)
-        self.m_rudder = _real(m_rudder)
-        self.r_stock = _real(r_stock)
-        self.added_inertia = _real(added_inertia)
-        self.damping = _real(damping)
-        self.pitch_damping = _real(pitch_damping)
-        self.friction_arm = _real(friction_arm)
-        self.friction_rate = _real(friction_rate)
-        self.tau = _real(tau)
-        self.delta_band = _real(delta_band)
-        self.torque_width = _real(torque_width)
-        self.stop = _real(stop)
+        self.cos_power = as_real(GEAR_TYPES[gear])
+        self.Q_max = as_real(Q_max)
+        self.max_rate = as_real(max_rate)
+        self.m_rudder = as_real(m_rudder)
+        self.r_stock = as_real(r_stock)
+        self.added_inertia = as_real(added_inertia)
+        self.damping = as_real(damping)
+        self.pitch_damping = as_real(pitch_damping)
+        self.friction_arm = as_real(friction_arm)
+        self.friction_rate = as_real(friction_rate)
+        self.tau = as_real(tau)
+        self.delta_band = as_real(delta_band)
+        self.torque_width = as_real(torque_width)
+        self.stop = as_real(stop)
 
     @property
     def inertia(self):
@@ -219,13 +224,19 @@ def default_gear(
     base = SteeringGear(gear, damping_model=damping_model)
     fields = base.fields()
     if ship is not None:
-        lam = _KCS_L_PP / float(ship.L_pp)
-        k = float(ship.rho) / _KCS_RHO
+        lam = KCS_L_PP / float(ship.L_pp)
+        k = float(ship.rho) / KCS_RHO
         scale = {
-            "Q_max": k * lam**-4, "max_rate": lam**0.5, "m_rudder": k * lam**-3, "r_stock": 1 / lam,
-            "added_inertia": k * lam**-5, "damping": k * lam**-4.5, "friction_arm": 1 / lam, "friction_rate": lam**0.5,
+            "Q_max": k * lam**-4,
+            "max_rate": lam**0.5,
+            "m_rudder": k * lam**-3,
+            "r_stock": 1 / lam,
+            "added_inertia": k * lam**-5,
+            "damping": k * lam**-4.5,
+            "friction_arm": 1 / lam,
+            "friction_rate": lam**0.5,
             "tau": lam**-0.5,
-        }  # fmt: skip
+        }
         fields = {name: v * scale.get(name, 1.0) for name, v in fields.items()}
     fields.update(overrides)
     return SteeringGear(gear, damping_model=damping_model, **fields)
@@ -273,9 +284,18 @@ def _drive(P, head_up, head_down):
 
 
 def gear_torques(
-    ship: Ship, coefficients, gear: SteeringGear, motion: ShipMotion, order: RudderOrder, fail: Failure, t, delta, rate,
-    *, torque_model: str = "5.3",
-) -> GearTorques:  # fmt: skip
+    ship: Ship,
+    coefficients,
+    gear: SteeringGear,
+    motion: ShipMotion,
+    order: RudderOrder,
+    fail: Failure,
+    t,
+    delta,
+    rate,
+    *,
+    torque_model: str = "5.3",
+) -> GearTorques:
     """The right-hand side of (5.7) at time t [s], rudder angle delta [rad] and rate [rad/s].
 
     See the module docstring for the servo, the hydraulic lock, the torque limit (5.4), (5.8), (5.9), the

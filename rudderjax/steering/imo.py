@@ -17,11 +17,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics import as_real
 from ..model import select_coefficients
 from ..ship import Ship
 from .dynamics import crossing_time, simulate
-from .gear import _KCS_L_PP, SteeringGear
-from .inputs import RudderOrder, ShipMotion, _real, no_failure
+from .gear import KCS_L_PP, SteeringGear
+from .inputs import RudderOrder, ShipMotion, no_failure
 
 __all__ = ["full_speed_condition", "IMOResult", "imo_check", "MinTorque", "min_passing_torque"]
 
@@ -40,7 +41,7 @@ def full_speed_condition(
     J = 0.7 near the KP505 self-propulsion point and 1 - w_T = 0.645 (the MMG value). For the
     full-scale KCS: n = 12.35 * 0.645 / (0.7 * 7.9) = 1.4405 1/s = 86.4 rpm.
     """
-    u = _KCS_FULL_SPEED * math.sqrt(float(ship.L_pp) / _KCS_L_PP) if speed is None else float(speed)
+    u = _KCS_FULL_SPEED * math.sqrt(float(ship.L_pp) / KCS_L_PP) if speed is None else float(speed)
     return u, u * one_minus_w_T / (J * float(ship.propeller.D_P))
 
 
@@ -80,11 +81,20 @@ class _IMOSetup(NamedTuple):
 def _imo_one(ship, c, gear, side, p: _IMOSetup, n_steps, torque_model) -> IMOResult:
     motion = ShipMotion.constant(u=p.u, n=p.n)
     start = side * p.hard_over
-    order = RudderOrder(t=jnp.zeros(2, dtype=start.dtype), delta=jnp.stack([start, -start]), ramp=_real(0.05))
+    order = RudderOrder(t=jnp.zeros(2, dtype=start.dtype), delta=jnp.stack([start, -start]), ramp=as_real(0.05))
     run = simulate(
-        ship, c, gear, motion, order, no_failure(), delta0=start, dt=p.dt, n_steps=n_steps, save_every=1,
+        ship,
+        c,
+        gear,
+        motion,
+        order,
+        no_failure(),
+        delta0=start,
+        dt=p.dt,
+        n_steps=n_steps,
+        save_every=1,
         torque_model=torque_model,
-    )  # fmt: skip
+    )
     t30 = crossing_time(run.t, run.delta, -side * p.target)
     reaches = (jnp.abs(run.delta[-1] + start) < p.tol) & (jnp.abs(run.rate[-1]) < 0.1 * gear.max_rate)
     return IMOResult(t30, reaches, (t30 <= p.limit) & reaches, run.delta[-1], run.t, run.delta, run.rate)
@@ -118,9 +128,14 @@ def _imo_time_and_grad(ship, c, gear, Q, sides, p, *, n_steps, torque_model):
 
 def _imo_setup(u, n, hard_over_deg, target_deg, limit_s, tol_deg, dt) -> _IMOSetup:
     return _IMOSetup(
-        u=_real(u), n=_real(n), hard_over=jnp.deg2rad(_real(hard_over_deg)), target=jnp.deg2rad(_real(target_deg)),
-        limit=_real(limit_s), tol=jnp.deg2rad(_real(tol_deg)), dt=_real(dt),
-    )  # fmt: skip
+        u=as_real(u),
+        n=as_real(n),
+        hard_over=jnp.deg2rad(as_real(hard_over_deg)),
+        target=jnp.deg2rad(as_real(target_deg)),
+        limit=as_real(limit_s),
+        tol=jnp.deg2rad(as_real(tol_deg)),
+        dt=as_real(dt),
+    )
 
 
 def imo_check(
@@ -155,8 +170,8 @@ def imo_check(
     kw = dict(n_steps=int(round(duration / dt)), torque_model=torque_model)
     c = select_coefficients(coefficients)
     if Q_max is not None:
-        return _imo_torques(ship, c, gear, _real(Q_max), _real(sides), p, **kw)
-    return _imo_sides(ship, c, gear, _real(sides), p, **kw)
+        return _imo_torques(ship, c, gear, as_real(Q_max), as_real(sides), p, **kw)
+    return _imo_sides(ship, c, gear, as_real(sides), p, **kw)
 
 
 class MinTorque(NamedTuple):
@@ -193,18 +208,18 @@ class _Search(NamedTuple):
         """Whether every side passes at each torque of ``Qs`` [N m], and whether every side's 35 -> 30 time is
         within the limit there: one batched run."""
         kw = dict(n_steps=self.n_steps, torque_model=self.torque_model)
-        res = _imo_torques(self.ship, self.c, self.gear, _real(Qs), self.sides, self.p, **kw)
+        res = _imo_torques(self.ship, self.c, self.gear, as_real(Qs), self.sides, self.p, **kw)
         return np.asarray(res.passes).all(axis=1), (np.asarray(res.time_35_to_30) <= np.asarray(self.p.limit)).all(axis=1)
 
     def at(self, Q) -> IMOResult:
         """The check at one torque Q [N m]."""
-        g = eqx.tree_at(lambda x: x.Q_max, self.gear, _real(Q))
+        g = eqx.tree_at(lambda x: x.Q_max, self.gear, as_real(Q))
         return _imo_sides(self.ship, self.c, g, self.sides, self.p, n_steps=self.n_steps, torque_model=self.torque_model)
 
     def time_and_grad(self, Q):
         """The slower side's 35 -> 30 time [s] at Q [N m] and its derivative d time / d Q [s/(N m)]."""
         kw = dict(n_steps=self.n_steps, torque_model=self.torque_model)
-        return _imo_time_and_grad(self.ship, self.c, self.gear, _real(Q), self.sides, self.p, **kw)
+        return _imo_time_and_grad(self.ship, self.c, self.gear, as_real(Q), self.sides, self.p, **kw)
 
 
 def _bracket(search: _Search, lo, hi, points, rounds):
@@ -312,7 +327,7 @@ def min_passing_torque(
     arguments are those of :func:`imo_check`.
     """
     p = _imo_setup(u, n, hard_over_deg, target_deg, limit_s, tol_deg, dt)
-    search = _Search(ship, select_coefficients(coefficients), gear, _real(sides), p, int(round(duration / dt)), torque_model)
+    search = _Search(ship, select_coefficients(coefficients), gear, as_real(sides), p, int(round(duration / dt)), torque_model)
     limit = float(limit_s)
     bracket = _bracket(search, float(Q_lo), float(Q_hi), points, rounds)
     if bracket is None:

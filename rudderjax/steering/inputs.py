@@ -15,6 +15,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._numerics import as_real
+
 __all__ = [
     "ShipMotion",
     "RudderOrder",
@@ -28,11 +30,6 @@ __all__ = [
     "half_pistons",
     "oil_loss",
 ]
-
-
-def _real(x):
-    """``x`` as an array of the default float dtype (float64 when x64 is on)."""
-    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 class ShipMotion(eqx.Module):
@@ -51,19 +48,19 @@ class ShipMotion(eqx.Module):
     def constant(cls, *, u, n, v=0.0, r=0.0) -> ShipMotion:
         """A steady motion (u, v [m/s], r [rad/s], n [1/s]), e.g. straight ahead at the approach condition."""
         two = jnp.ones(2, dtype=jnp.result_type(float))
-        return cls(t=_real([0.0, 1.0]), u=_real(u) * two, v=_real(v) * two, r=_real(r) * two, n=_real(n) * two)
+        return cls(t=as_real([0.0, 1.0]), u=as_real(u) * two, v=as_real(v) * two, r=as_real(r) * two, n=as_real(n) * two)
 
     @classmethod
     def history(cls, t, *, u, n, v=0.0, r=0.0) -> ShipMotion:
         """A time history: ``t`` [s] increasing, u, v, n, r arrays on it (or scalars, held constant)."""
-        t = _real(t)
+        t = as_real(t)
         if t.ndim != 1 or t.size < 2:
             raise ValueError("ShipMotion.history: t must be a 1-D array of at least 2 times")
         if not isinstance(t, jax.core.Tracer) and not bool(jnp.all(jnp.diff(t) > 0)):
             raise ValueError("ShipMotion.history: t must be strictly increasing")
 
         def on_t(x):
-            return jnp.broadcast_to(_real(x), t.shape)
+            return jnp.broadcast_to(as_real(x), t.shape)
 
         return cls(t=t, u=on_t(u), v=on_t(v), r=on_t(r), n=on_t(n))
 
@@ -97,12 +94,12 @@ class RudderOrder(eqx.Module):
 
 def table_order(t, delta_deg, *, ramp=0.05) -> RudderOrder:
     """A rudder order from a table: ``delta_deg[i]`` [deg] from time ``t[i]`` [s] on (``delta_deg[0]`` at first)."""
-    t, delta = _real(t), jnp.deg2rad(_real(delta_deg))
+    t, delta = as_real(t), jnp.deg2rad(as_real(delta_deg))
     if t.shape != delta.shape or t.ndim != 1 or t.size < 1:
         raise ValueError("table_order: t and delta_deg must be 1-D arrays of the same length")
     if t.size == 1:
         t, delta = jnp.concatenate([t, t]), jnp.concatenate([delta, delta])
-    return RudderOrder(t=t, delta=delta, ramp=_real(ramp))
+    return RudderOrder(t=t, delta=delta, ramp=as_real(ramp))
 
 
 def step_order(delta_deg, *, t_step=0.0, initial_deg=0.0, ramp=0.05) -> RudderOrder:
@@ -151,7 +148,7 @@ def failure(kind: str, t_fail=0.0, *, ramp=0.05) -> Failure:
     if kind not in _FAILURES:
         raise ValueError(f"failure must be one of {sorted(_FAILURES)}, got {kind!r}")
     rate, torque = _FAILURES[kind]
-    return Failure(t_fail=_real(t_fail), rate_factor=_real(rate), torque_factor=_real(torque), ramp=_real(ramp))
+    return Failure(t_fail=as_real(t_fail), rate_factor=as_real(rate), torque_factor=as_real(torque), ramp=as_real(ramp))
 
 
 def no_failure() -> Failure:

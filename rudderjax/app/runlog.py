@@ -37,7 +37,7 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["RunLog", "StudyError", "WORKER_ENV", "add_study_arguments", "run_study"]
+__all__ = ["RunLog", "StudyError", "WORKER_ENV", "add_study_arguments", "run_study", "freeze", "cores"]
 
 # XLA on one thread in each worker, so that W workers on W cores do not start W pools of W threads each
 # (no difference was measurable on the shared 2-core machine: docs/performance.md, "Studies on Dask").
@@ -63,8 +63,8 @@ class RunLog:
 
     def find(self, spec: dict) -> dict | None:
         """The run of task ``spec`` (the first whose fields equal the spec's), or None."""
-        key = _freeze(spec)
-        return next((r for r in self.runs if _freeze({k: r.get(k) for k in spec}) == key), None)
+        key = freeze(spec)
+        return next((r for r in self.runs if freeze({k: r.get(k) for k in spec}) == key), None)
 
 
 class StudyError(RuntimeError):
@@ -75,12 +75,12 @@ class StudyError(RuntimeError):
         self.spec = spec
 
 
-def _freeze(x):
+def freeze(x):
     """A hashable form of a JSON value that compares as the value does (1 == 1.0, lists as tuples)."""
     if isinstance(x, dict):
-        return tuple(sorted((k, _freeze(v)) for k, v in x.items()))
+        return tuple(sorted((k, freeze(v)) for k, v in x.items()))
     if isinstance(x, list | tuple):
-        return tuple(_freeze(v) for v in x)
+        return tuple(freeze(v) for v in x)
     return x
 
 
@@ -89,7 +89,7 @@ def _task(run: Callable, spec: dict):
     the command line (the workers share what each compiled), the result and its seconds."""
     import jax
 
-    from rudderjax.app.compilation_cache import enable_compilation_cache
+    from .compilation_cache import enable_compilation_cache
 
     jax.config.update("jax_enable_x64", True)
     enable_compilation_cache()
@@ -161,11 +161,14 @@ def run_study(
     if workers < 0:
         raise ValueError(f"workers must be >= 0, got {workers}")
     where = (
-        "this process" if workers == 0 and scheduler is None and client is None
-        else "the given client" if client is not None
-        else f"the cluster at {scheduler}" if scheduler is not None
+        "this process"
+        if workers == 0 and scheduler is None and client is None
+        else "the given client"
+        if client is not None
+        else f"the cluster at {scheduler}"
+        if scheduler is not None
         else f"a LocalCluster of {workers} worker{'s' * (workers != 1)}"
-    )  # fmt: skip
+    )
     print(f"study: {total} tasks, {done0} already in {log.path}, {len(todo)} to run in {where}", flush=True)
     t0 = time.perf_counter()
     finished = 0
@@ -182,8 +185,11 @@ def run_study(
         finished += 1
         elapsed = time.perf_counter() - t0
         left = elapsed / finished * (len(todo) - finished)
-        print(f"[{done0 + finished}/{total}] {describe(r)} ({seconds:.0f} s; {_duration(elapsed)} elapsed, "
-              f"about {_duration(left)} left)", flush=True)  # fmt: skip
+        print(
+            f"[{done0 + finished}/{total}] {describe(r)} ({seconds:.0f} s; {_duration(elapsed)} elapsed, "
+            f"about {_duration(left)} left)",
+            flush=True,
+        )
 
     def failed(spec, e):
         return StudyError(f"task {json.dumps(spec)} failed: {type(e).__name__}: {e} (finished tasks kept in {log.path})", spec)

@@ -1,9 +1,11 @@
-"""Numerically safe primitives shared by the physics modules.
+"""Numerical primitives shared by every module: the guards, the float dtype, the RK4 step.
 
 Every quadrant branch of the model is selected with ``jnp.where``. A ``where`` that guards a
 ``sqrt``, ``arctan2`` or division must also keep the *unselected* branch finite, or its gradient is
 NaN even though its value is discarded (the "double-where" trick, as in jax-md
-``jax_md/util.py:safe_mask``). All such guards live here, once.
+``jax_md/util.py:safe_mask``). All such guards live here, once; so do :func:`as_real` (an array of
+the default float dtype) and :func:`rk4_step` (the classical Runge-Kutta step of the steering and
+manoeuvring integrators).
 """
 
 from __future__ import annotations
@@ -11,7 +13,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["safe_sqrt", "signed_sqrt", "signed_square", "safe_norm", "safe_atan2", "wrap_angle"]
+__all__ = ["as_real", "safe_sqrt", "signed_sqrt", "signed_square", "safe_norm", "safe_atan2", "wrap_angle", "rk4_step"]
+
+
+def as_real(x):
+    """``x`` as an array of the default float dtype (float64 when x64 is on)."""
+    return jnp.asarray(x, dtype=jnp.result_type(float))
 
 
 def safe_sqrt(x):
@@ -145,3 +152,23 @@ def safe_atan2(y, x):
 def wrap_angle(x):
     """Wrap an angle in radians to [-pi, pi)."""
     return (x + jnp.pi) % (2 * jnp.pi) - jnp.pi
+
+
+def rk4_step(rhs, t, y, h):
+    """One classical Runge-Kutta (RK4) step of length ``h`` from ``(t, y)`` of ``dy/dt = rhs(t, y)``.
+
+    Stage i is evaluated at ``y + c_i h k_(i-1)`` and weighted by ``b_i`` (c = 0, 1/2, 1/2, 1;
+    b = 1/6, 1/3, 1/3, 1/6). The stages run in a ``lax.scan`` of their own, so that ``rhs`` appears once
+    in the compiled program (compile time).
+    """
+    c_stage = as_real([0.0, 0.5, 0.5, 1.0])
+    b_stage = as_real([1.0, 2.0, 2.0, 1.0]) / 6.0
+
+    def stage(carry, cb):
+        k_prev, acc = carry
+        ci, bi = cb
+        k_i = rhs(t + ci * h, y + ci * h * k_prev)
+        return (k_i, acc + bi * k_i), None
+
+    (_, acc), _ = jax.lax.scan(stage, (jnp.zeros_like(y), jnp.zeros_like(y)), (c_stage, b_stage))
+    return y + h * acc

@@ -6,7 +6,7 @@ For each noise seed a hidden truth is drawn: the prior with smooth perturbations
 programme, the plan, ``randoms`` random programmes and a stratified "paper-like" programme of the
 plan's size are simulated at the same noise in newtons (:func:`rudderjax.planning.default_noise` at the
 prior unless given), and each is fitted with the calibration's default (:func:`rudderjax.fit_ukc`,
-growth). Each fit is one task of the study runner (:mod:`rudderjax.runlog`: Dask distributed, resumable).
+growth). Each fit is one task of the study runner (:mod:`rudderjax.app.runlog`: Dask distributed, resumable).
 
 The programmes of one seed share their noise (common random numbers): every programme's campaign is
 the rows of the full programme's campaign for the tests it has in common with it, and only a test
@@ -36,22 +36,44 @@ import json
 
 import numpy as np
 
+from .runlog import freeze
+
 __all__ = ["verification_tasks", "run_task", "summarise", "shared_runs", "DEFAULT_EFFECTS", "PERTURBATION"]
 
 DEFAULT_EFFECTS = ("cp_loading", "straightening_drift", "jet_swirl")
 PERTURBATION = 0.15
 
 
-def verification_tasks(*, ship: str, plan: str, ukc: float, seeds: int, randoms: int, pool: str = "paper",
-                       prior: str | None = None, effects=DEFAULT_EFFECTS, perturbation: float = PERTURBATION,
-                       noise=None, schedule: str = "growth", stratified: bool = True) -> list:  # fmt: skip
+def verification_tasks(
+    *,
+    ship: str,
+    plan: str,
+    ukc: float,
+    seeds: int,
+    randoms: int,
+    pool: str = "paper",
+    prior: str | None = None,
+    effects=DEFAULT_EFFECTS,
+    perturbation: float = PERTURBATION,
+    noise=None,
+    schedule: str = "growth",
+    stratified: bool = True,
+) -> list:
     """The task specs (JSON-able): one fit per seed and programme; ``pool`` is the full programme the plan
     is compared with and the source of the random and stratified programmes; ``schedule`` the fit's
     (the calibration's default, growth; a notebook's short run may take "graduated"); ``stratified``:
     include the stratified programme."""
-    common = dict(ship=ship, plan=str(plan), ukc=float(ukc), pool=pool, prior=prior, effects=list(effects),
-                  perturbation=float(perturbation), noise=None if noise is None else [float(x) for x in noise],
-                  schedule=schedule)  # fmt: skip
+    common = dict(
+        ship=ship,
+        plan=str(plan),
+        ukc=float(ukc),
+        pool=pool,
+        prior=prior,
+        effects=list(effects),
+        perturbation=float(perturbation),
+        noise=None if noise is None else [float(x) for x in noise],
+        schedule=schedule,
+    )
     names = ["full", "plan", *(["stratified"] if stratified else []), *(f"random-{k}" for k in range(randoms))]
     return [{**common, "seed": s, "programme": p} for s in range(seeds) for p in names]
 
@@ -63,17 +85,16 @@ def shared_runs(tasks: list, runs: list, size: int) -> list:
     Everything else of the spec (ship, ukc, pool, prior, effects, perturbation, noise, schedule, seed,
     programme) must be equal. Returned as runs of ``tasks`` (their ``plan`` this one's, ``reused_from`` the
     other's); a task of the plan itself is never shared."""
-    from ..runlog import _freeze
 
     def key(spec):
-        return _freeze({k: v for k, v in spec.items() if k != "plan"})
+        return freeze({k: v for k, v in spec.items() if k != "plan"})
 
     fields = [k for k in tasks[0] if k != "plan"] if tasks else []
     other = {}
     for r in runs:
         if r.get("programme") == "plan" or (r.get("programme") != "full" and r.get("tests") != size):
             continue
-        other.setdefault(_freeze({k: r.get(k) for k in fields}), r)
+        other.setdefault(freeze({k: r.get(k) for k in fields}), r)
     out = []
     for t in tasks:
         r = other.get(key(t)) if t["programme"] != "plan" else None
@@ -86,8 +107,8 @@ def _setup(spec):
     from ..coefficient_files import load_coefficients
     from ..model import select_coefficients
     from ..parameters import refine_tables
+    from ..planning.information import default_noise
     from ..ship import load_ship
-    from .information import default_noise
 
     ship = load_ship(spec["ship"])
     prior = load_coefficients(spec["prior"]) if spec["prior"] else None
@@ -98,8 +119,8 @@ def _setup(spec):
 
 
 def _truth(spec, c0):
+    from ..planning.information import prior_draws
     from ..synthetic import with_effects
-    from .information import prior_draws
 
     truth = prior_draws(c0, 1, scale=spec["perturbation"], seed=10_000 + spec["seed"])[0]
     return with_effects(truth, [(e, 1.0) for e in spec["effects"]], seed=spec["seed"]) if spec["effects"] else truth
@@ -108,9 +129,9 @@ def _truth(spec, c0):
 def _tests(spec):
     """(pool indices of the programme's tests, its tests not in the pool): a pool test run twice is listed
     twice; the full programme is the whole pool (the paper programme unless the plan came from another)."""
+    from ..planning.design import random_design, stratified_design
+    from ..planning.plan import read_plan
     from ..programme import programme
-    from .design import random_design, stratified_design
-    from .plan import read_plan
 
     pool = programme(spec["pool"])
     name = spec["programme"]
@@ -174,8 +195,10 @@ def run_task(spec: dict) -> dict:
     pts = [jnp.asarray(getattr(full, k)) for k in ("u", "v", "r", "n")]  # the full programme's samples
     delta = jnp.deg2rad(jnp.asarray(full.delta))
     fitted, real = evaluate(ship, res.coefficients, *pts, delta), evaluate(ship, truth, *pts, delta)
-    rms = [float(np.sqrt(np.mean((np.asarray(getattr(fitted, k)) - np.asarray(getattr(real, k))) ** 2)) / noise[j])
-           for j, k in enumerate(("F_X", "F_Y", "F_Q"))]  # fmt: skip
+    rms = [
+        float(np.sqrt(np.mean((np.asarray(getattr(fitted, k)) - np.asarray(getattr(real, k))) ** 2)) / noise[j])
+        for j, k in enumerate(("F_X", "F_Y", "F_Q"))
+    ]
     return {
         "tests": tests,
         "names": list(res.names),
@@ -214,8 +237,11 @@ def summarise(runs: list, targets: list) -> dict:
         return hit / n if n else float("nan")
 
     def identifiable(rs):
-        return float(np.mean([sum(r["identifiable"][r["names"].index(nm)] for nm in targets if nm in r["names"]) / len(targets)
-                              for r in rs]))  # fmt: skip
+        return float(
+            np.mean(
+                [sum(r["identifiable"][r["names"].index(nm)] for nm in targets if nm in r["names"]) / len(targets) for r in rs]
+            )
+        )
 
     full = rms_errors(by["full"])
     held_full = np.mean([r["heldout_rms"] for r in by["full"]], axis=0)
