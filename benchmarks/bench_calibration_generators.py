@@ -57,14 +57,15 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
     if schedule == "growth":
         layout = cal.start_coefficients(ship, "null", ukc=ukc, knot_step_deg=knot_step)
         table, info = cal.wake_from_thrust(ship, sub, layout.w_T, smoothness=smoothness)
-        problem.set_prior(*thrust_prior(table, info, wi))  # the thrust's information on the knots it identifies
-        effects = res.model["effects"]
+        prior = thrust_prior(table, info, wi)  # the thrust's information on the knots it identifies
+        problem = cal.Problem(ship, res.coefficients, torque_model=torque_model, smoothness=smoothness, prior=prior)
+        effects = res.model.effects
         separate = "separate_xy" in effects
         pairs = base_directions(index, separate=separate, w_T_knots=np.arange(wi.size))  # every w_T knot fitted
         for name in effects:
             pairs += effect_directions(name, index, separate=separate)
         P = cal.directions_matrix(pairs, index.n)
-        factor = res.model["smoothness"] / smoothness
+        factor = res.model.smoothness / smoothness
         problem.set_pattern(pts, np.ones(index.n, bool))
     else:
         free = ~unused & ~index.matches(["swirl"])  # the full-table schedules hold the jet swirl at its start value
@@ -72,7 +73,8 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
             table = cal.wake_from_thrust(
                 ship, sub, cal.start_coefficients(ship, None, ukc=ukc, knot_step_deg=knot_step).w_T, smoothness=smoothness
             )[0]
-            problem.set_prior(*thrust_prior(table, res.wake, wi))
+            prior = thrust_prior(table, res.wake, wi)
+            problem = cal.Problem(ship, res.coefficients, torque_model=torque_model, smoothness=smoothness, prior=prior)
         P = np.eye(index.n)[:, free]
         factor = 1.0
         problem.set_pattern(pts, free)
@@ -91,7 +93,7 @@ def _errors(ship, campaign, res, schedule, **opts):
     moved = np.any(P != 0, axis=1)
     for e in unc.ESTIMATORS:
         if schedule == "growth":  # the bias-aware ones with the selection bias of the effects the model left out
-            omitted = unc.omitted_directions(problem.index, res.model["effects"])
+            omitted = unc.omitted_directions(problem.index, res.model.effects)
             se, no_grad = unc.direction_errors(problem, z, P, args, rows, estimator=e, clusters=clusters, omitted=omitted)
         else:  # the bias-aware ones with the selection bias of the jet swirl, which the full-table schedules hold
             held = problem.index.matches(["swirl"])
@@ -135,7 +137,7 @@ def _row(gname, seed, schedule, u, res, errors, truth, seconds):
         "same_loss": bool(res.same_loss),
         "same_independent": bool(res.same_loss) and not res.starts[-1]["start"].startswith("restart"),
         "losses": [s["loss"] for s in res.starts],
-        "effects": None if res.model is None else res.model["effects"],
+        "effects": None if res.model is None else res.model.effects,
         "seconds": seconds,
         "reported_vs_recomputed": check,
         "details": {
@@ -255,7 +257,7 @@ def main(argv=None):
                     camp,
                     heldout_fraction=0.2,
                     seed=seed,
-                    schedule=schedule,
+                    schedule=rj.calibration.Growth() if schedule == "growth" else rj.calibration.Staged(schedule),
                     smoothness=opts["smoothness"],
                     knot_step_deg=opts["knot_step"],
                     torque_model=opts["torque_model"],

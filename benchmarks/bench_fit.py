@@ -53,7 +53,7 @@ def main(argv=None):
     print(f"campaign: {len(camp)} samples at ukc {args.ukc} ({args.size}); start: {args.start}; scipy {scipy.__version__}")
 
     # rudderjax: the joint schedule, one start; first call compiles, the second reuses the compilation
-    opts = dict(ukc=args.ukc, start=start, second_start=False, schedule="joint", max_iter=200)
+    opts = dict(ukc=args.ukc, schedule=cal.Staged("joint", start=start, second_start=False), max_iter=200)
     t0 = time.perf_counter()
     res = cal.fit_ukc(ship, camp, **opts)
     t_cold = time.perf_counter() - t0

@@ -43,11 +43,13 @@ def main(argv=None):
     for label, schedule in (("graduated (first call)", "graduated"), ("graduated (again)", "graduated"), ("growth", "growth")):
         growth.levenberg_marquardt = counted if schedule == "growth" else plain
         t0 = time.perf_counter()
-        res = rj.fit_campaign(ship, camp, schedule=schedule)
+        res = rj.fit_campaign(
+            ship, camp, schedule=rj.calibration.Growth() if schedule == "growth" else rj.calibration.Staged(schedule)
+        )
         times[label] = time.perf_counter() - t0
         extra = ""
         if schedule == "growth":
-            models = {u: r.model["effects"] for u, r in res.per_ukc.items()}
+            models = {u: r.model.effects for u, r in res.per_ukc.items()}
             extra = f"; {len(calls)} LM calls of the selection, {sum(calls)} iterations; models {models}"
         print(f"{label:24s} {times[label]:8.1f} s   held-out R2 F_X / F_Y / F_Q {r2(res)}{extra}", flush=True)
     growth.levenberg_marquardt = plain

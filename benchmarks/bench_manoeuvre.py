@@ -1,4 +1,4 @@
-"""Manoeuvring benchmark: the targets of docs/guides/manoeuvring.md, measured.
+"""Manoeuvring benchmark: the targets of docs/validation.md ("Targets, measured"), measured.
 
     python benchmarks/bench_manoeuvre.py            # everything (about 15 minutes on 2 cores with diffrax)
     python benchmarks/bench_manoeuvre.py --quick    # skip the MARIN comparison and the diffrax section
@@ -86,15 +86,15 @@ def straight_run(ship):
 
 def against_numpy(ship):
     ref = NumpyMMG(ship)
-    n = float(mv.approach_rate(ship, rudder="mmg", propeller="mmg"))
+    n = float(mv.approach_rate(ship, rudder=ship.mmg_rudder, propeller=ship.mmg_thrust))
     tau, U0 = ship.time_scale, float(ship.U0)
     print("2. MMG components against the NumPy transcription (starboard first; target 0.2 deg, 1 %)")
     for angle in (10.0, 20.0):
-        z = mv.zigzag(ship, angle, n=n, rudder="mmg", propeller="mmg").metrics["overshoot_deg"][:2]
+        z = mv.zigzag(ship, angle, n=n, rudder=ship.mmg_rudder, propeller=ship.mmg_thrust).metrics["overshoot_deg"][:2]
         r = ref.zigzag(angle, angle, n, U0, 15 * tau)
         diff = np.round(np.subtract(z, r), 4)
         print(f"   {angle:g}/{angle:g}: model {np.round(z, 3)}, NumPy {np.round(r, 3)}, diff {diff} deg")
-    t = mv.turning_circle(ship, 35.0, n=n, rudder="mmg", propeller="mmg").metrics
+    t = mv.turning_circle(ship, 35.0, n=n, rudder=ship.mmg_rudder, propeller=ship.mmg_thrust).metrics
     a, td = ref.turning(35.0, n, U0, 25 * tau)
     ea, et = 100 * (t["advance_m"] / a - 1), 100 * (t["tactical_diameter_m"] / abs(td) - 1)
     print(
@@ -103,15 +103,22 @@ def against_numpy(ship):
     )
 
 
+def _components(ship, name):
+    """The rudder and the thrust model by name: "four-quadrant" (this package's) or "mmg" (the ship's MMG ones)."""
+    if name == "mmg":
+        return dict(rudder=ship.mmg_rudder, propeller=ship.mmg_thrust)
+    return dict(rudder=mv.FourQuadrantRudder(), propeller=mv.FourQuadrantThrust())
+
+
 def against_marin(ship):
     print("3. against the MARIN free-running tests (SIMMAN 2008); targets: turning 5 %, 20/20 2.5 deg, 10/10 3 / 6 deg")
     rows = {}
-    for rudder, prop in (("four-quadrant", "four-quadrant"), ("mmg", "mmg")):
-        n = float(mv.approach_rate(ship, rudder=rudder, propeller=prop))
+    for rudder in ("four-quadrant", "mmg"):
+        n = float(mv.approach_rate(ship, **_components(ship, rudder)))
         for side, ref in MARIN.items():
-            t = mv.turning_circle(ship, 35.0, first=side, n=n, rudder=rudder, propeller=prop).metrics
-            z10 = mv.zigzag(ship, 10.0, first=side, n=n, rudder=rudder, propeller=prop).metrics["overshoot_deg"][:2]
-            z20 = mv.zigzag(ship, 20.0, first=side, n=n, rudder=rudder, propeller=prop).metrics["overshoot_deg"][:2]
+            t = mv.turning_circle(ship, 35.0, first=side, n=n, **_components(ship, rudder)).metrics
+            z10 = mv.zigzag(ship, 10.0, first=side, n=n, **_components(ship, rudder)).metrics["overshoot_deg"][:2]
+            z20 = mv.zigzag(ship, 20.0, first=side, n=n, **_components(ship, rudder)).metrics["overshoot_deg"][:2]
             e = {
                 "advance": 100 * (t["advance_m"] / ref["advance_m"] - 1),
                 "tactical": 100 * (t["tactical_diameter_m"] / ref["tactical_diameter_m"] - 1),
@@ -160,8 +167,8 @@ def ship_point_R0_reduction(ship, scale=45.7, *, roughness=True):
 def _marin_row(ship, rudder, *, n=None, offset_deg=0.0, scale=1.0):
     """Advance, tactical diameter [full-scale m] and the first two 10/10 and 20/20 overshoots, both sides."""
     if n is None:
-        n = float(mv.approach_rate(ship, rudder=rudder, propeller=rudder))
-    kw = dict(n=n, rudder=rudder, propeller=rudder)
+        n = float(mv.approach_rate(ship, **_components(ship, rudder)))
+    kw = dict(n=n, **_components(ship, rudder))
     row = {"rpm": n * 60.0 / math.sqrt(scale)}
     for side in MARIN:
         t = mv.turning_circle(ship, 35.0, first=side, **kw).metrics

@@ -150,7 +150,9 @@ def main(argv=None):
             fit_module.levenberg_marquardt = growth_module.levenberg_marquardt = stand_in
             try:
                 t = time.perf_counter()
-                fit_module.fit_ukc(ship, camp, ukc=ukc, schedule=schedule)
+                fit_module.fit_ukc(
+                    ship, camp, ukc=ukc, schedule=fit_module.Growth() if schedule == "growth" else fit_module.Staged(schedule)
+                )
                 wall = time.perf_counter() - t
             finally:
                 fit_module.levenberg_marquardt = growth_module.levenberg_marquardt = solver.levenberg_marquardt

@@ -34,7 +34,7 @@ def _score(ship, campaign, chosen_ids):
         out[k] = float(np.sqrt(np.mean(err**2)))
         pooled.append(err / np.std(getattr(campaign, k)))
     out["pooled"] = float(np.sqrt(np.mean(np.concatenate(pooled) ** 2)))
-    out["effects"] = res.model["effects"] if res.model else None
+    out["effects"] = res.model.effects if res.model else None
     out["seconds"] = float(res.seconds)
     return out
 
@@ -48,7 +48,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     import rudderjax as rj
-    from rudderjax.planning import candidate_information, select_tests
+    from rudderjax.planning import candidate_information, criterion_named, select_tests
 
     ship = rj.load_ship("kvlcc2-hmri")
     campaign = rj.load_campaign("builtin:examples/kvlcc2_hmri_rudder_angle.csv")
@@ -57,7 +57,7 @@ def main(argv=None):
     print(f"{len(info.tests)} runs, {info.p} values; information in {time.perf_counter() - t0:.1f} s", flush=True)
     rows = []
     for kind in args.criteria:
-        d = select_tests(info, args.budget, kind=kind, reference=info)
+        d = select_tests(info, args.budget, criterion=criterion_named(kind), reference=info)
         ids = [info.tests[t].test_id for t in d.order]
         s = _score(ship, campaign, ids)
         rows.append({"subset": f"plan ({kind})", "runs": sorted(ids), **s})

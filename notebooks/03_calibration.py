@@ -55,7 +55,7 @@ print(len(campaign), "samples in", len(set(campaign.test_id.tolist())), "tests;"
 # (docs/guides/calibration.md).
 
 # %%
-fit = rj.fit_campaign(ship, campaign, start="null", schedule="graduated", progress=print)
+fit = rj.fit_campaign(ship, campaign, schedule=rj.calibration.Staged("graduated", start="null"), progress=print)
 for split, stats in (("fitting samples", fit.stats_fit), ("held-out tests", fit.stats_heldout)):
     print(f"\n{split}:  component  slope   intercept    R^2      rmse")
     for k, s in stats.items():

@@ -66,8 +66,8 @@ print("\nwhere the plain model disagrees (share of each component's residual sum
 for x in report.localisation_base[:6]:
     print(f"  {x['component']}, {x['bin']}: {x['share']:.0%} (mean square {x['mean_square']:.3g})")
 for s in report.steps:
-    print(f"\nnamed: {s['effect']} -- {s['where']}")
-    print(f"  score statistic {s['statistic']:.1f} on {s['df']} df, held-out gap {s['gap_before']:.4f} -> {s['gap_after']:.4f}")
+    print(f"\nnamed: {s.effect} -- {s.where}")
+    print(f"  score statistic {s.statistic:.1f} on {s.df} df, held-out gap {s.gap_before:.4f} -> {s.gap_after:.4f}")
 print("\nfinal model: plain +", report.final, "; unexplained:", report.unexplained or "nothing")
 
 # %% [markdown]

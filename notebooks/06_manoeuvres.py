@@ -60,7 +60,13 @@ print(
 runs = []
 for angle in (10.0, 20.0):
     four = mv.zigzag(ship, angle, n=n)
-    mmg = mv.zigzag(ship, angle, n=float(mv.approach_rate(ship, rudder="mmg", propeller="mmg")), rudder="mmg", propeller="mmg")
+    mmg = mv.zigzag(
+        ship,
+        angle,
+        n=float(mv.approach_rate(ship, rudder=ship.mmg_rudder, propeller=ship.mmg_thrust)),
+        rudder=ship.mmg_rudder,
+        propeller=ship.mmg_thrust,
+    )
     print(
         f"{angle:g}/{angle:g}: overshoots {np.round(four.metrics['overshoot_deg'][:2], 2)} deg (MMG rudder "
         f"{np.round(mmg.metrics['overshoot_deg'][:2], 2)}), time to the second execute "

@@ -22,7 +22,7 @@
 # fitted as a user would, and the actual errors compared with the truth.
 #
 # The test suite runs this notebook at a small size (the 30-test programme, a budget of 10, one hidden
-# truth, the graduated fit schedule); `docs/guides/planning.md` has the paper-size numbers.
+# truth, the graduated fit schedule); `docs/validation.md` has the paper-size numbers.
 
 # %%
 # %matplotlib inline

@@ -178,13 +178,7 @@ def load_campaign(path) -> Campaign:
     if not path.is_file():
         raise InputError(f"{path}: file not found")
     header, rows = _read_rows(path)
-    if len(set(header)) != len(header):
-        raise InputError(f"{path}: duplicated column names in header {header}")
-    missing = [c for c in REQUIRED if c not in header]
-    if missing:
-        raise InputError(f"{path}: missing required column(s) {missing}; header is {header}")
-    if not rows:
-        raise InputError(f"{path}: no data rows")
+    _check_header(path, header, rows)
     col = {h: j for j, h in enumerate(header)}
     n_rows = len(rows)
     numeric = {k: np.empty(n_rows) for k in _NUMERIC + FORCES}
@@ -218,16 +212,7 @@ def load_campaign(path) -> Campaign:
     test_id = np.asarray(text["test_id"], dtype=str)
     _check_duplicates(path, header, rows, test_id, optional.get("sample"), lines)
     _check_ranges(path, numeric, optional, lines, test_id)
-    for k in (*FORCES, "T_P"):
-        f = numeric[k] if k in numeric else optional.get(k)
-        if f is None:
-            continue
-        measured = np.isfinite(f)
-        if measured.any() and np.all(f[measured] == 0):
-            raise InputError(
-                f"{path}, column {k!r}: every measured value is exactly 0 (lines {lines[measured][0]}..{lines[measured][-1]}); "
-                "leave the cells empty if the component was not measured"
-            )
+    _check_not_all_zero(path, numeric, optional, lines)
     delta = numeric["delta"]
     if np.all(np.abs(delta) <= 0.62) and np.any(np.abs(delta - np.round(delta)) > 1e-9):
         i = int(np.argmax(np.abs(delta)))
@@ -247,6 +232,31 @@ def load_campaign(path) -> Campaign:
         source=str(path),
         lines=lines,
     )
+
+
+def _check_header(path, header, rows):
+    """One-line errors for duplicated or missing required columns and for a file without data rows."""
+    if len(set(header)) != len(header):
+        raise InputError(f"{path}: duplicated column names in header {header}")
+    missing = [c for c in REQUIRED if c not in header]
+    if missing:
+        raise InputError(f"{path}: missing required column(s) {missing}; header is {header}")
+    if not rows:
+        raise InputError(f"{path}: no data rows")
+
+
+def _check_not_all_zero(path, numeric, optional, lines):
+    """A force or T_P column whose measured values are all exactly 0 is an error (it was not measured)."""
+    for k in (*FORCES, "T_P"):
+        f = numeric[k] if k in numeric else optional.get(k)
+        if f is None:
+            continue
+        measured = np.isfinite(f)
+        if measured.any() and np.all(f[measured] == 0):
+            raise InputError(
+                f"{path}, column {k!r}: every measured value is exactly 0 (lines {lines[measured][0]}..{lines[measured][-1]}); "
+                "leave the cells empty if the component was not measured"
+            )
 
 
 def _check_ranges(path, numeric, optional, lines, test_id):

@@ -166,6 +166,34 @@ def check_torque_truth(coefficients, torque_model: str) -> None:
             )
 
 
+def _noise_free(ship, truth, matrix, ukc, null, torque_model) -> dict:
+    """The campaign's columns without noise: every test of ``matrix`` at every ukc, the model's forces and
+    the thrust (4.1) at the truth's w_T(eps*)."""
+    cols = {
+        k: [] for k in ("test_id", "test_type", "sample", "t", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")
+    }
+    keys = ("u", "v", "r", "n", "delta")
+    flat = {k: np.concatenate([t[k] for t in matrix]) for k in keys}  # one model call per ukc, one compilation
+    for uk in ukc:
+        c = with_null(ship, select_coefficients(truth, uk if isinstance(truth, CoefficientsByUKC) else None), null)
+        u, v, r, n, d = (jnp.asarray(flat[k]) for k in keys)
+        f = evaluate(ship, c, u, v, r, n, jnp.deg2rad(d), torque_model=torque_model)
+        w_T = c.w_T(apparent_loading_angle(u, n, D_P=ship.propeller.D_P))
+        T_P = thrust(ship.propeller.C_T, u, n, rho=ship.rho, D_P=ship.propeller.D_P, w_T=w_T)
+        for j, test in enumerate(matrix):
+            m = test["t"].size
+            cols["test_id"] += [f"ukc{100 * uk:03.0f}-{test['test_type']}-{j:04d}"] * m
+            cols["test_type"] += [test["test_type"]] * m
+            cols["sample"].append(np.arange(m))
+            cols["t"].append(test["t"])
+            cols["ukc"].append(np.full(m, float(uk)))
+        for k in keys:
+            cols[k].append(flat[k])
+        for k, x in (("F_X", f.F_X), ("F_Y", f.F_Y), ("F_Q", f.F_Q), ("T_P", T_P)):
+            cols[k].append(np.asarray(x, float))
+    return {k: np.concatenate(v) if k not in ("test_id", "test_type") else np.asarray(v, dtype=str) for k, v in cols.items()}
+
+
 def generate_campaign(
     ship: Ship,
     truth=None,
@@ -226,29 +254,7 @@ def generate_campaign(
     matrix = captive_programme(ship, size, tests)
     if not matrix:
         raise ValueError("no tests to run")
-    cols = {
-        k: [] for k in ("test_id", "test_type", "sample", "t", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")
-    }
-    keys = ("u", "v", "r", "n", "delta")
-    flat = {k: np.concatenate([t[k] for t in matrix]) for k in keys}  # one model call per ukc, one compilation
-    for uk in ukc:
-        c = with_null(ship, select_coefficients(truth, uk if isinstance(truth, CoefficientsByUKC) else None), null)
-        u, v, r, n, d = (jnp.asarray(flat[k]) for k in keys)
-        f = evaluate(ship, c, u, v, r, n, jnp.deg2rad(d), torque_model=torque_model)
-        w_T = c.w_T(apparent_loading_angle(u, n, D_P=ship.propeller.D_P))
-        T_P = thrust(ship.propeller.C_T, u, n, rho=ship.rho, D_P=ship.propeller.D_P, w_T=w_T)
-        for j, test in enumerate(matrix):
-            m = test["t"].size
-            cols["test_id"] += [f"ukc{100 * uk:03.0f}-{test['test_type']}-{j:04d}"] * m
-            cols["test_type"] += [test["test_type"]] * m
-            cols["sample"].append(np.arange(m))
-            cols["t"].append(test["t"])
-            cols["ukc"].append(np.full(m, float(uk)))
-        for k in keys:
-            cols[k].append(flat[k])
-        for k, x in (("F_X", f.F_X), ("F_Y", f.F_Y), ("F_Q", f.F_Q), ("T_P", T_P)):
-            cols[k].append(np.asarray(x, float))
-    arrays = {k: np.concatenate(v) if k not in ("test_id", "test_type") else np.asarray(v, dtype=str) for k, v in cols.items()}
+    arrays = _noise_free(ship, truth, matrix, ukc, null, torque_model)
     if q4_oscillation:
         q4 = (arrays["u"] < 0) & (arrays["n"] > 0)
         scale = 0.5 * float(ship.rho) * float(ship.rudder.A_R) * (0.7 * np.pi * arrays["n"] * float(ship.propeller.D_P)) ** 2

@@ -22,6 +22,7 @@ Writes DIR/controls.json and DIR/controls.md.
 """
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -72,10 +73,10 @@ def run_one(task: dict) -> dict:
         "seed": seed,
         **info,
         "named": rep.final,
-        "partial": [s["effect"] for s in rep.partial],
+        "partial": [s.effect for s in rep.partial],
         "unexplained": [u["where"] for u in rep.unexplained],
         "gap_base": rep.gap_base,
-        "cv": rep.cv,
+        "cv": dataclasses.asdict(rep.cv),
         "seconds": time.perf_counter() - t,
     }
 

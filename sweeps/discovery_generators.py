@@ -42,7 +42,7 @@ def _yes(ok: bool) -> str:
 
 
 def _named(rep) -> list:
-    return [e for s in rep.steps for e in s["effect"].split("+")]
+    return [e for s in rep.steps for e in s.effect.split("+")]
 
 
 def run_one(task: dict) -> dict:
@@ -55,22 +55,22 @@ def run_one(task: dict) -> dict:
     rep = discover(ship, camp)
     named = _named(rep)
     first = rep.steps[0] if rep.steps else None
-    ambiguous = sorted({a for s in rep.steps for a in (s.get("ambiguous_with") or [])})
-    alone = len(effects) == 1 and bool(first) and first["effect"] == effects[0] and named == [effects[0]]
+    ambiguous = sorted({a for s in rep.steps for a in (s.ambiguous_with or [])})
+    alone = len(effects) == 1 and bool(first) and first.effect == effects[0] and named == [effects[0]]
     if len(effects) == 1:
-        ok, ok_excess = alone and rep.gap_final <= 0.5 * rep.gap_base, alone and rep.cv["closed"] >= 0.5
+        ok, ok_excess = alone and rep.gap_final <= 0.5 * rep.gap_base, alone and rep.cv.closed >= 0.5
     else:
         ok = ok_excess = set(effects) <= set(named)
     return {
         **info,
         "named": named,
-        "first": first["effect"] if first else None,
+        "first": first.effect if first else None,
         "ambiguous_with": ambiguous,
-        "partial": [s["effect"] for s in rep.partial],
+        "partial": [s.effect for s in rep.partial],
         "unexplained": [u["where"] for u in rep.unexplained],
         "gap_base": rep.gap_base,
         "gap_final": rep.gap_final,
-        "closed": rep.cv["closed"],
+        "closed": rep.cv.closed,
         "success": ok,
         "success_excess": ok_excess,
         "seconds": time.perf_counter() - t,

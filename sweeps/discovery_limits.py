@@ -56,9 +56,9 @@ def run_one(task: dict) -> dict:
         "amplitude": amplitude,
         "seed": seed,
         "named": rep.final,
-        "first": first["effect"] if first else None,
+        "first": first.effect if first else None,
         "gap_base": rep.gap_base,
-        "gap_after_first": first["gap_after"] if first else rep.gap_base,
+        "gap_after_first": first.gap_after if first else rep.gap_base,
         "gap_final": rep.gap_final,
         "unexplained": len(rep.unexplained),
     }

@@ -85,7 +85,7 @@ def run_one(task: dict) -> dict:
         "effect": task["effect"],
         **info,
         "named": rep.final,
-        "partial": [s["effect"] for s in rep.partial],
+        "partial": [s.effect for s in rep.partial],
         "unexplained": unexplained,
         "attribution": rep.attribution,
         **judge(task["effect"], rep.final, unexplained),

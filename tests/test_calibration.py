@@ -13,7 +13,7 @@ from rudderjax import calibration as cal
 from rudderjax import load_coefficients
 from rudderjax.app.cli import main
 from rudderjax.app.fit_report import write_fit_report
-from rudderjax.calibration import fit_campaign, fit_ukc, heldout_mask, regression_stats, wake_from_thrust
+from rudderjax.calibration import Staged, fit_campaign, fit_ukc, heldout_mask, regression_stats, wake_from_thrust
 from rudderjax.calibration.probes import hat_weights
 from rudderjax.calibration.solver import damped_step, gram, select_columns
 from rudderjax.parameters import parameters, relayout
@@ -41,7 +41,7 @@ def small_1():
 @pytest.fixture(scope="module")
 def recovery(small_1):
     held = heldout_mask(small_1, 0.2)
-    return fit_ukc(_forward_shift_kcs(), small_1, start="null", heldout=held, schedule="graduated")
+    return fit_ukc(_forward_shift_kcs(), small_1, heldout=held, schedule=Staged("graduated", start="null"))
 
 
 def test_regression_stats_are_the_papers_trend_line():
@@ -130,7 +130,7 @@ def test_a_second_start_that_stops_short_is_flagged(kcs, small_1, tmp_path):
     """Two starts that end at different losses (here the null start given two iterations per stage
     against the ship's set): same_loss is False, the lower loss is kept, and the report says so."""
     held = heldout_mask(small_1, 0.2)
-    res = fit_ukc(kcs, small_1, start=None, second_start="null", heldout=held, schedule="joint", max_iter=2)
+    res = fit_ukc(kcs, small_1, heldout=held, schedule=Staged("joint", second_start="null"), max_iter=2)
     losses = [s["loss"] for s in res.starts]
     assert [s["start"] for s in res.starts] == ["ship coefficients", "second start"]
     assert res.loss == min(losses) == losses[0]
@@ -161,7 +161,7 @@ def test_huber_resists_outliers(kcs):
     truth = np.asarray(parameters(cal.start_coefficients(kcs, None))[0])
     err = {}
     for huber in (None, 0.05):
-        res = fit_ukc(kcs, dirty, start=None, second_start=False, schedule="joint", huber=huber)
+        res = fit_ukc(kcs, dirty, schedule=Staged("joint", second_start=False, huber=huber))
         ok = res.identifiable & np.array([n.startswith("lateral.") for n in res.names])
         err[huber] = np.sqrt(np.mean((res.theta[ok] - truth[ok]) ** 2))
     assert err[0.05] < 0.5 * err[None], err
@@ -172,7 +172,7 @@ def test_unmeasured_torque_is_left_out_and_counted(kcs):
     F_Q = camp.F_Q.copy()
     gone = np.char.find(camp.test_id.astype(str), "drift") >= 0
     F_Q[gone] = np.nan
-    res = fit_ukc(kcs, dataclasses.replace(camp, F_Q=F_Q), start=None, second_start=False, schedule="joint", max_iter=15)
+    res = fit_ukc(kcs, dataclasses.replace(camp, F_Q=F_Q), schedule=Staged("joint", second_start=False), max_iter=15)
     assert res.counts["F_Q"]["not_measured"] == int(gone.sum())
     assert res.counts["F_X"]["not_measured"] == 0
     assert res.stats_fit["F_Q"]["n"] == int((~gone).sum())
@@ -223,7 +223,7 @@ def test_fit_command_writes_report_and_a_coefficient_file_forcemap_accepts(kcs, 
 def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
     camp = generate_campaign(kcs, size="small", noise=0.02, seed=3, ukc=(0.5, 0.1))
     messages = []
-    fit = fit_campaign(kcs, camp, start=None, second_start=False, schedule="joint", max_iter=20, progress=messages.append)
+    fit = fit_campaign(kcs, camp, schedule=Staged("joint", second_start=False), max_iter=20, progress=messages.append)
     assert fit.coefficients.ukc == (0.5, 0.1) and len(messages) == 2
     n_fit = sum(r.stats_fit["F_Y"]["n"] for r in fit.per_ukc.values())
     assert fit.stats_fit["F_Y"]["n"] == n_fit
@@ -248,7 +248,7 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
     columns[::7] = False  # some knots of a table held
     wi = prob.index("w_T")[[3, 7, 8, 15]]  # prior rows on w_T knots (the thrust's information), one held
     U = np.triu(np.random.default_rng(1).uniform(0.5, 2.0, (4, 4)))
-    prob.set_prior(wi, U, prob.forward(z)[wi] + 0.01)
+    prob = cal.Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber, prior=(wi, U, prob.forward(z)[wi] + 0.01))
     prob.set_pattern(pts, columns)
     assert prob.pattern.n_passes <= 13  # far fewer forward passes than parameters
     dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args)) * columns[None, :]
@@ -364,8 +364,23 @@ def test_the_thrust_knots_are_fitted_with_the_thrust_as_prior_rows(kcs, small_1)
     idx, U, mu = thrust_prior(table, info, np.arange(ok.size))
     np.testing.assert_allclose(U.T @ U, info["information"][np.ix_(ok, ok)], rtol=1e-9, atol=1e-9 * np.abs(U.T @ U).max())
     assert np.array_equal(idx, np.flatnonzero(ok)) and np.array_equal(mu, np.asarray(table.values)[ok])
-    res = rj.fit_ukc(kcs, small_1, ukc=1.0, start="null", second_start=False, schedule="graduated", max_iter=30)
+    res = rj.fit_ukc(kcs, small_1, ukc=1.0, schedule=Staged("graduated", start="null", second_start=False), max_iter=30)
     wT = res.theta[res.index("w_T")][ok]
     assert np.any(wT != mu)  # fitted, not held
     assert np.all(np.abs(wT - mu) < 5 * info["stderr"][ok])
     assert np.all(np.isfinite(res.stderr[res.index("w_T")][ok]))
+
+
+def test_a_schedule_is_an_object_and_an_option_that_does_not_apply_cannot_be_passed(kcs, small_1):
+    """Growth() takes no start, Huber loss or wake; Staged checks its stage list, wake and start; a
+    schedule named by a string is refused (it would be a switch that silently ignores options)."""
+    with pytest.raises(TypeError):
+        cal.Growth(start="null")
+    with pytest.raises(ValueError, match="Staged schedule must be one of"):
+        Staged("growth")
+    with pytest.raises(ValueError, match="wake must be one of"):
+        Staged("graduated", wake="thrusts")
+    with pytest.raises(ValueError, match="start must be None, 'null' or a coefficient set"):
+        Staged("joint", start="ship")
+    with pytest.raises(TypeError, match=r"schedule must be Growth\(\) or Staged"):
+        fit_ukc(kcs, small_1, schedule="graduated")

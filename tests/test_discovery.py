@@ -85,8 +85,8 @@ def test_hidden_effect_is_named_first_and_the_gap_halves(kcs, name):
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, AMPLITUDE[name])))
     assert rep.steps, f"{name}: nothing named (base gap {rep.gap_base:.4f})"
     first = rep.steps[0]
-    assert first["effect"] == name, [s["effect"] for s in rep.steps]
-    assert first["gap_after"] <= 0.5 * first["gap_before"], first
+    assert first.effect == name, [s.effect for s in rep.steps]
+    assert first.gap_after <= 0.5 * first.gap_before, first
 
 
 def test_two_hidden_effects_are_both_found(kcs):
@@ -207,7 +207,7 @@ def test_an_effect_the_thrust_prior_does_not_name_is_not_named(kcs, tmp_path, mo
     rep = real(kcs, camp)
     assert calls == [["eta_free"]]  # asked once, with the named effect as its only candidate
     assert rep.final == [] and rep.steps == [], rep.final
-    assert [(p["effect"], p["not_named"]) for p in rep.partial] == [("eta_free", workflow.THRUST_PRIOR_REASON)]
+    assert [(p.effect, p.not_named) for p in rep.partial] == [("eta_free", workflow.THRUST_PRIOR_REASON)]
     assert rep.gap_final == pytest.approx(rep.gap_base, rel=1e-9)
     assert [m[0] for m in rep.maps] == ["base"]
     write_discovery_report(rep, kcs, tmp_path)
@@ -236,8 +236,8 @@ def test_discover_command(kcs, tmp_path):
 def test_random_shapes_are_named_first(kcs, name, shape_seed):
     """Random shapes of the same size as the nominal ones (rudderjax.discovery.Shapes), another noise seed."""
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, 1.0, seed=shape_seed), seed=3))
-    assert rep.steps and rep.steps[0]["effect"] == name, rep.final
-    assert rep.steps[0]["gap_after"] <= 0.5 * rep.steps[0]["gap_before"]
+    assert rep.steps and rep.steps[0].effect == name, rep.final
+    assert rep.steps[0].gap_after <= 0.5 * rep.steps[0].gap_before
 
 
 @pytest.mark.parametrize(
@@ -246,8 +246,8 @@ def test_random_shapes_are_named_first(kcs, name, shape_seed):
 def test_named_first_down_to_the_measured_detection_limit(kcs, name, amplitude):
     """At the detection limit measured by sweeps/discovery_limits.py (docs/guides/discovery.md), noise seed 11."""
     rep = discover(kcs, _campaign(kcs, with_effect(plain_coefficients(kcs), name, amplitude), seed=11))
-    assert rep.steps and rep.steps[0]["effect"] == name, rep.final
-    assert rep.steps[0]["gap_after"] < rep.steps[0]["gap_before"]
+    assert rep.steps and rep.steps[0].effect == name, rep.final
+    assert rep.steps[0].gap_after < rep.steps[0].gap_before
 
 
 def test_regions_find_a_one_signed_misfit_and_nothing_in_noise(kcs):
@@ -303,10 +303,10 @@ def test_a_mimic_selected_in_place_of_the_hidden_effect_is_reported_ambiguous(kc
     camp = generate_campaign(kcs, truth, size="paper", noise=0.02, seed=1, ukc=(1.0,), torque_model="combined")
     rep = discover(kcs, camp.select(np.isin(camp.test_type, ["drift_yaw", "rudder_sweep"])))
     records = rep.steps + rep.partial
-    assert any("straightening" in r["effect"] for r in records), [r["effect"] for r in records]
+    assert any("straightening" in r.effect for r in records), [r.effect for r in records]
     for r in records:
-        if "straightening_yaw" in r["effect"].split("+") and "straightening_drift" not in r["effect"].split("+"):
-            assert "straightening_drift" in r["ambiguous_with"], r
+        if "straightening_yaw" in r.effect.split("+") and "straightening_drift" not in r.effect.split("+"):
+            assert "straightening_drift" in r.ambiguous_with, r
     assert "straightening_yaw" not in rep.final or "straightening_drift" in rep.final, rep.final
 
 

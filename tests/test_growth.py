@@ -129,6 +129,10 @@ def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
         (["--huber", "0"], "--huber"),
         (["--knot-step", "0"], "--knot-step"),
         (["--ukc", "0.3"], "--ukc"),
+        # options of the full-table schedules, which the growth (the default) does not take
+        (["--start", "null"], "--start applies to the full-table schedules"),
+        (["--no-second-start"], "--no-second-start applies"),
+        (["--huber", "0.5"], "--huber applies"),
     ],
 )
 def test_bad_fit_settings_are_one_line_errors_before_any_work(tmp_path, capsys, bad, culprit):
@@ -211,21 +215,27 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
 def test_an_addition_must_be_significant_test_by_test():
     """The signed-rank score of per-test differences: every test better is a large z, a gain carried by
     one test is not; a pair must beat each of its effects alone."""
-    from rudderjax.calibration.growth import _chosen, _passes, paired_z
+    from rudderjax.calibration import CVSummary, Selection
+    from rudderjax.calibration.crossval import paired_z
+
+    def cv(error, per_test):
+        return CVSummary(error=error, r2={}, per_test=per_test, floor=0.0)
 
     rng = np.random.default_rng(0)
-    a = {"error": 1.0, "per_test": np.full(30, 1 / 30)}
-    everywhere = {"error": 0.5, "per_test": a["per_test"] * rng.uniform(0.3, 0.7, 30)}
-    one_test = {"error": 0.5, "per_test": a["per_test"] + rng.normal(0, 1e-3, 30)}
-    one_test["per_test"][0] -= 0.5
+    a = cv(1.0, np.full(30, 1 / 30))
+    everywhere = cv(0.5, a.per_test * rng.uniform(0.3, 0.7, 30))
+    one_test = cv(0.5, a.per_test + rng.normal(0, 1e-3, 30))
+    one_test.per_test[0] -= 0.5
     assert paired_z(a, everywhere) > 4.7  # all 30 differences positive: the largest z of 30 tests, 4.78
     assert paired_z(a, one_test) < 2.0
-    assert _passes({("x",): everywhere}, a, 0.05, 1.0)
-    assert not _passes({("x",): one_test}, a, 0.05, 1.0)
-    assert _passes({("x",): one_test}, a, 0.05, 0.0)  # the gain alone
-    assert not _passes({("x",): {"error": 0.97, "per_test": everywhere["per_test"]}}, a, 0.05, 1.0)  # < 5 %
-    alone = {"error": 0.51, "per_test": everywhere["per_test"] * 1.02}
-    assert not _passes({("x",): alone, ("y",): a, ("x", "y"): everywhere}, a, 0.05, 1.0)  # y adds nothing to x
+    rule, gain_alone = Selection(min_gain=0.05, min_z=1.0), Selection(min_gain=0.05, min_z=0.0)
+    assert rule.passes({("x",): everywhere}, a)
+    assert not rule.passes({("x",): one_test}, a)
+    assert gain_alone.passes({("x",): one_test}, a)  # the gain alone
+    assert not rule.passes({("x",): cv(0.97, everywhere.per_test)}, a)  # < 5 %
+    alone = cv(0.51, everywhere.per_test * 1.02)
+    assert not rule.passes({("x",): alone, ("y",): a, ("x", "y"): everywhere}, a)  # y adds nothing to x
     # the model added is the best of those that pass: a lower error carried by one test does not block it
-    assert _chosen({("x",): everywhere, ("w",): {**one_test, "error": 0.4}}, a, 0.05, 1.0) == ("x",)
-    assert _chosen({("w",): {**one_test, "error": 0.4}}, a, 0.05, 1.0) is None
+    lower_one_test = cv(0.4, one_test.per_test)
+    assert rule.chosen({("x",): everywhere, ("w",): lower_one_test}, a) == ("x",)
+    assert rule.chosen({("w",): lower_one_test}, a) is None

@@ -7,6 +7,7 @@ compile time would dominate (about 10 s per configuration on 2 cores). The full-
 benchmarks/bench_manoeuvre.py.
 """
 
+import dataclasses
 import json
 import math
 
@@ -20,7 +21,15 @@ from scipy.integrate import solve_ivp
 import rudderjax.manoeuvring as mv
 from rudderjax.io import InputError
 
-MMG = dict(rudder="mmg", propeller="mmg")
+
+def _names(cls):
+    """The field names of a component (its numbers; a ClassVar such as ``name`` is not one)."""
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def mmg(ship):
+    """The MMG standard rudder and thrust polynomial of a manoeuvring ship's data file, as simulate takes them."""
+    return dict(rudder=ship.mmg_rudder, propeller=ship.mmg_thrust)
 
 
 class NumpyMMG:
@@ -39,8 +48,11 @@ class NumpyMMG:
             f(getattr(M, k)) for k in ("m", "x_G", "I_zG", "m_x", "m_y", "J_z")
         )
         self.h = {k: f(getattr(ms.hull, k)) for k in mv.Hull.__dataclass_fields__}
-        self.p = {k: f(getattr(ms.propeller, k)) for k in mv.Propeller.__dataclass_fields__}
-        self.q = {k: f(getattr(ms.rudder, k)) for k in mv.RudderInteraction.__dataclass_fields__}
+        self.p = {k: f(getattr(ms.propeller, k)) for k in _names(mv.PropellerInteraction)}
+        self.p |= {k: f(getattr(ms.mmg_thrust, k)) for k in _names(mv.MMGThrust)}
+        self.q = {k: f(getattr(ms.interaction, k)) for k in _names(mv.RudderInteraction)}
+        self.q |= {k: f(getattr(ms.mmg_rudder, k)) for k in _names(mv.MMGRudder)}
+        self.q["eta"] = f(s.propeller.D_P) / f(s.rudder.height)
         self.rate, self.band = f(ms.max_rate), math.radians(1.0)
 
     def forces(self, u, v, r, n, d):
@@ -137,14 +149,14 @@ def model():
 
 @pytest.fixture(scope="module")
 def n_mmg(model):
-    return float(mv.approach_rate(model, **MMG))
+    return float(mv.approach_rate(model, **mmg(model)))
 
 
 @jax.jit
 def _forces_4q(model, u, v, r, n, delta):
     """The four-quadrant rudder's and the MMG rudder's forces (four-quadrant thrust) in one compiled call."""
-    a = mv.ship_forces(model, u, v, r, n, delta, rudder="mmg", propeller="four-quadrant")
-    b = mv.ship_forces(model, u, v, r, n, delta, rudder="four-quadrant", propeller="four-quadrant")
+    a = mv.ship_forces(model, u, v, r, n, delta, rudder=model.mmg_rudder, propeller=mv.FourQuadrantThrust())
+    b = mv.ship_forces(model, u, v, r, n, delta, rudder=mv.FourQuadrantRudder(), propeller=mv.FourQuadrantThrust())
     return jnp.stack([a.X_R, a.Y_R, a.N_R]), jnp.stack([b.X_R, b.Y_R, b.N_R])
 
 
@@ -156,7 +168,7 @@ def test_sign_conversion_once(model):
         assert float(forces[1]) > 0 and float(forces[2]) < 0
     ref = NumpyMMG(model)
     u, v, r, n = 1.1, -0.05, 0.02, 11.0
-    forces = jax.jit(lambda d: jnp.stack(mv.ship_forces(model, u, v, r, n, d, **MMG)[7:10]))
+    forces = jax.jit(lambda d: jnp.stack(mv.ship_forces(model, u, v, r, n, d, **mmg(model))[7:10]))
     for delta in (-0.4, -0.1, 0.0, 0.2, 0.6):
         np.testing.assert_allclose(forces(delta), ref.forces(u, v, r, n, -delta), rtol=1e-10, atol=1e-9)
 
@@ -172,7 +184,7 @@ def test_four_quadrant_rudder_equals_mmg_rudder_at_small_drift(model):
 
 @pytest.fixture(scope="module")
 def zigzag_mmg(model, n_mmg):
-    return mv.zigzag(model, 10.0, n=n_mmg, **MMG)
+    return mv.zigzag(model, 10.0, n=n_mmg, **mmg(model))
 
 
 def test_mmg_model_equals_numpy_transcription(model, n_mmg, zigzag_mmg):
@@ -182,7 +194,7 @@ def test_mmg_model_equals_numpy_transcription(model, n_mmg, zigzag_mmg):
     U0, tau = float(model.U0), model.time_scale
     z = zigzag_mmg
     np.testing.assert_allclose(z.metrics["overshoot_deg"][:2], ref.zigzag(10.0, 10.0, n_mmg, U0, 15 * tau), atol=0.01)
-    t = mv.turning_circle(model, 35.0, n=n_mmg, duration=12 * tau, **MMG)
+    t = mv.turning_circle(model, 35.0, n=n_mmg, duration=12 * tau, **mmg(model))
     advance, tactical = ref.turning(35.0, n_mmg, U0, 12 * tau)
     np.testing.assert_allclose([t.metrics["advance_m"], t.metrics["tactical_diameter_m"]], [advance, abs(tactical)], rtol=1e-3)
 
@@ -195,9 +207,9 @@ def test_zigzag_offset(model, n_mmg, zigzag_mmg):
     man = mv.Manoeuvre.make_zigzag(0.2, 0.2, -1.0, n_mmg, offset=0.01)
     reversals = man.initial_reversals().at[0].set(2.0)
     np.testing.assert_allclose([order_at(man, 1.0, reversals), order_at(man, 3.0, reversals)], [-0.19, 0.21], atol=1e-12)
-    same = mv.zigzag(model, 10.0, n=n_mmg, offset_deg=0.0, **MMG)
+    same = mv.zigzag(model, 10.0, n=n_mmg, offset_deg=0.0, **mmg(model))
     assert same.metrics["overshoot_deg"] == zigzag_mmg.metrics["overshoot_deg"]
-    shifted = mv.zigzag(model, 10.0, n=n_mmg, offset_deg=1.0, duration=60.0, **MMG)  # starboard first: -10 + 1
+    shifted = mv.zigzag(model, 10.0, n=n_mmg, offset_deg=1.0, duration=60.0, **mmg(model))  # starboard first: -10 + 1
     np.testing.assert_allclose(np.rad2deg(shifted.trajectory.delta_order[1:5]), -9.0, atol=1e-9)
 
 
@@ -220,7 +232,7 @@ def test_straight_run_holds_the_approach_speed(model, four_quadrant):
     assert tr.t[-1] >= 100.0 - 1e-9
     np.testing.assert_allclose(tr.u, float(model.U0), rtol=1e-6)
     assert np.max(np.abs(tr.psi)) < 1e-9 and np.max(np.abs(tr.v)) < 1e-9
-    assert 0.9 * four_quadrant["n"] < float(mv.approach_rate(model, **MMG)) < 1.1 * four_quadrant["n"]
+    assert 0.9 * four_quadrant["n"] < float(mv.approach_rate(model, **mmg(model))) < 1.1 * four_quadrant["n"]
 
 
 def test_four_quadrant_and_mmg_rudders_agree(model, n_mmg, four_quadrant, zigzag_mmg):
@@ -228,7 +240,7 @@ def test_four_quadrant_and_mmg_rudders_agree(model, n_mmg, four_quadrant, zigzag
     manoeuvres to about 0.5 deg and 1 % (what differs: the k_Hv(beta) table, the profile drag)."""
     z_mmg = zigzag_mmg.metrics["overshoot_deg"]
     np.testing.assert_allclose(four_quadrant["zigzag"].metrics["overshoot_deg"][:2], z_mmg[:2], atol=0.5)
-    t_mmg = mv.turning_circle(model, 35.0, n=n_mmg, **MMG).metrics
+    t_mmg = mv.turning_circle(model, 35.0, n=n_mmg, **mmg(model)).metrics
     for key in ("advance_m", "tactical_diameter_m"):
         np.testing.assert_allclose(four_quadrant["turning"].metrics[key], t_mmg[key], rtol=0.02)
 
@@ -239,19 +251,19 @@ def test_crash_stop_through_quadrant_2(model, four_quadrant):
     assert tr.n[-1] < 0 and 0 < m["time_to_stop_s"] < tr.t[-1]
     assert m["track_reach_m"] > 2 * float(model.L_pp) and abs(m["lateral_deviation_m"]) < 1e-6 * m["track_reach_m"]
     with pytest.raises(ValueError, match="quadrant 2"):
-        mv.crash_stop(model, rudder="mmg")
+        mv.crash_stop(model, rudder=model.mmg_rudder)
 
 
 def _mmg_run(model, man, n_steps=400):
-    return mv.simulate(model, man, dt=model.time_scale / 100, n_steps=n_steps, save_every=4, **MMG)
+    return mv.simulate(model, man, dt=model.time_scale / 100, n_steps=n_steps, save_every=4, **mmg(model))
 
 
 def test_vmap_of_the_approach(model, n_mmg):
     """vmap over the approach speed equals the approach solved one speed at a time."""
     speeds = jnp.array([0.8, 1.179])
-    batch = jax.vmap(lambda U: mv.approach_rate(model, U, **MMG))(speeds)
+    batch = jax.vmap(lambda U: mv.approach_rate(model, U, **mmg(model)))(speeds)
     np.testing.assert_allclose(batch[1], n_mmg, rtol=1e-12)
-    np.testing.assert_allclose(batch[0], float(mv.approach_rate(model, 0.8, **MMG)), rtol=1e-12)
+    np.testing.assert_allclose(batch[0], float(mv.approach_rate(model, 0.8, **mmg(model))), rtol=1e-12)
 
 
 def test_gradient_through_the_simulation(model, n_mmg):
@@ -260,10 +272,10 @@ def test_gradient_through_the_simulation(model, n_mmg):
     man = mv.Manoeuvre.make_zigzag(jnp.deg2rad(10.0), jnp.deg2rad(5.0), -1.0, n_mmg)
 
     def final_heading(theta):
-        ship = eqx.tree_at(lambda m: (m.hull.N_r, m.rudder.a_H), model, (theta[0], theta[1]))
+        ship = eqx.tree_at(lambda m: (m.hull.N_r, m.interaction.a_H), model, (theta[0], theta[1]))
         return _mmg_run(ship, man, n_steps=240).psi[-1]
 
-    theta = jnp.array([float(model.hull.N_r), float(model.rudder.a_H)])
+    theta = jnp.array([float(model.hull.N_r), float(model.interaction.a_H)])
     assert float(jnp.max(_mmg_run(model, man, n_steps=240).reversals[:1])) < 1e11  # a reversal is inside
     reverse = jax.grad(final_heading)(theta)
     h = 1e-6
@@ -276,26 +288,26 @@ def test_identification_recovers_and_predicts(model, n_mmg):
     predicts the 20/20 zigzag it never saw."""
     dt, n_steps = model.time_scale / 100, 1200
     man10 = mv.Manoeuvre.make_zigzag(np.deg2rad(10.0), np.deg2rad(10.0), -1.0, n_mmg)
-    measured = mv.simulate(model, man10, dt=dt, n_steps=n_steps, save_every=4, **MMG)
-    start = eqx.tree_at(lambda m: (m.hull.N_r, m.rudder.a_H), model, (model.hull.N_r * 1.1, model.rudder.a_H * 0.9))
+    measured = mv.simulate(model, man10, dt=dt, n_steps=n_steps, save_every=4, **mmg(model))
+    start = eqx.tree_at(lambda m: (m.hull.N_r, m.interaction.a_H), model, (model.hull.N_r * 1.1, model.interaction.a_H * 0.9))
     fit = mv.identify(
         start,
         measured,
         man10,
-        ["hull.N_r", "rudder.a_H"],
+        ["hull.N_r", "interaction.a_H"],
         dt=dt,
         n_steps=n_steps,
         save_every=4,
         adam_steps=25,
         lbfgs_steps=15,
-        **MMG,
+        **mmg(model),
     )
-    np.testing.assert_allclose([fit.values["hull.N_r"], fit.values["rudder.a_H"]], [-0.049, 0.312], rtol=1e-6)
+    np.testing.assert_allclose([fit.values["hull.N_r"], fit.values["interaction.a_H"]], [-0.049, 0.312], rtol=1e-6)
     assert fit.loss < 1e-12 < fit.history[0]
     man20 = mv.Manoeuvre.make_zigzag(np.deg2rad(20.0), np.deg2rad(20.0), -1.0, n_mmg)
 
     def overshoots(ship):
-        tr = mv.Trajectory(*(np.asarray(x) for x in mv.simulate(ship, man20, dt=dt, n_steps=n_steps, save_every=4, **MMG)))
+        tr = mv.Trajectory(*(np.asarray(x) for x in mv.simulate(ship, man20, dt=dt, n_steps=n_steps, save_every=4, **mmg(ship))))
         return np.array(mv.zigzag_metrics(tr, check_deg=20.0, first="starboard")["overshoot_deg"][:2])
 
     truth = overshoots(model)
@@ -307,7 +319,7 @@ def test_replay_of_a_measured_run(model, zigzag_mmg):
     """Driven by the rudder angle and propeller rate of a run, the model reproduces the run."""
     z = zigzag_mmg.trajectory
     keep = z.t <= 40.0
-    r = mv.replay(model, z.t[keep], np.rad2deg(z.delta[keep]), z.n[keep], **MMG).trajectory
+    r = mv.replay(model, z.t[keep], np.rad2deg(z.delta[keep]), z.n[keep], **mmg(model)).trajectory
     np.testing.assert_allclose(np.interp(z.t[keep][-1], r.t, r.psi), z.psi[keep][-1], atol=np.deg2rad(0.05))
 
 
@@ -333,10 +345,10 @@ def test_data_files_are_what_their_headers_say(tmp_path):
     keep = kp["J"] <= 1.0
     k2, k1, k0 = np.polyfit(kp["J"][keep], kp["KT"][keep], 2)
     np.testing.assert_allclose(
-        [float(kcs.propeller.k_0), float(kcs.propeller.k_1), float(kcs.propeller.k_2)], [k0, k1, k2], atol=1e-4
+        [float(kcs.mmg_thrust.k_0), float(kcs.mmg_thrust.k_1), float(kcs.mmg_thrust.k_2)], [k0, k1, k2], atol=1e-4
     )
     assert isinstance(kcs.hull, mv.HullBetaR) and float(kcs.propeller.t_P) == pytest.approx(0.207)
-    assert float(kcs.rudder.A_R) == pytest.approx(0.01823 * 230 * 10.8)
+    assert float(kcs.mmg_rudder.A_R) == pytest.approx(0.01823 * 230 * 10.8)
     full, small_ship = mv.load_manoeuvring_ship("kvlcc2"), mv.load_manoeuvring_ship("kvlcc2-model")
     assert float(full.mass.m) == pytest.approx(1025 * 312600) and float(full.propeller.x_P) == -0.48
     assert float(small_ship.max_rate) == pytest.approx(math.radians(15.69))
@@ -417,3 +429,15 @@ def test_steering_gear_in_the_loop():
     assert lag > math.radians(0.5)
     assert np.max(np.abs(np.interp(strong.t, weak.t, weak.y) - strong.y)) > 1.0
     assert np.max(np.abs(weak.delta)) <= float(ship_gear(kcs.ship).stop) + 1e-12
+
+
+def test_the_rudder_and_the_thrust_are_objects(model):
+    """A rudder or thrust model named by a string is refused; the MMG ones carry the data file's values and
+    the four-quadrant rudder its X_R form (an unknown form is refused)."""
+    with pytest.raises(TypeError, match="rudder must be"):
+        mv.ship_forces(model, 1.0, 0.0, 0.0, 5.0, 0.1, rudder="mmg")
+    with pytest.raises(TypeError, match="propeller must be"):
+        mv.ship_forces(model, 1.0, 0.0, 0.0, 5.0, 0.1, propeller="mmg")
+    with pytest.raises(ValueError, match="x_form must be one of"):
+        mv.FourQuadrantRudder(x_form="net")
+    assert mv.FourQuadrantRudder().name == "four-quadrant" and model.mmg_rudder.name == "mmg"

@@ -12,7 +12,8 @@ import pytest
 
 from rudderjax.io import InputError
 from rudderjax.planning import Information, candidate_information, relaxed, select_tests
-from rudderjax.planning.design import _gain_one, _gains, _Groups, _second, criterion, evaluate_design, stratified_design
+from rudderjax.planning.criteria import Ds, criterion_named
+from rudderjax.planning.design import _gain_one, _gains, _Groups, evaluate_design, stratified_design
 from rudderjax.planning.plan import read_plan, write_plan
 from rudderjax.programme import CaptiveTest, programme, run_samples
 from rudderjax.synthetic import generate_campaign
@@ -131,7 +132,7 @@ def test_a_second_plan_reuses_the_fits_that_do_not_depend_on_the_plan(tmp_path, 
         }
 
     monkeypatch.setattr(plan_verify, "_run", fake_fit)
-    monkeypatch.setattr("rudderjax.planning.design.reference_identifiable", identifiable)
+    monkeypatch.setattr("rudderjax.planning.criteria.reference_identifiable", identifiable)
     names = types.SimpleNamespace(names=["lateral.K_m@+0deg", "lateral.zeta@+0deg"])  # the information's names only
     monkeypatch.setattr("rudderjax.planning.information.candidate_information", lambda *a, **k: names)
     pool = programme("small")
@@ -263,12 +264,12 @@ def _value(info, crit, counts):
 @pytest.mark.parametrize("kind", ["A-rel", "V", "D", "Ds"])
 def test_block_update_gains_equal_the_criterion_recomputed(kind):
     info = _random_info()
-    crit = criterion(info, kind, targets=["lateral.K_m"])
+    crit = criterion_named(kind, ["lateral.K_m"]).bind(info)
     counts = np.zeros(len(info.tests))
     counts[[1, 5, 9]] = 1
     C = np.linalg.inv(info.total(counts))
     gains = _gains(_Groups(info), C, crit, len(info.tests))
-    G = _second(C, crit)
+    G = crit.second(C)
     for t in range(len(info.tests)):
         more = counts.copy()
         more[t] += 1
@@ -280,8 +281,8 @@ def test_block_update_gains_equal_the_criterion_recomputed(kind):
 def test_lazy_greedy_is_the_plain_greedy_for_d():
     """log det is submodular: the lazy greedy takes the same tests as evaluating every gain at every step."""
     info = _random_info(seed=3)
-    d = select_tests(info, 8, kind="D", exchange=False, reference=info)
-    crit = criterion(info, "D")
+    d = select_tests(info, 8, criterion=criterion_named("D"), exchange=False, reference=info)
+    crit = criterion_named("D").bind(info)
     counts, order = np.zeros(len(info.tests)), []
     for _ in range(8):
         C = np.linalg.inv(info.total(counts))
@@ -294,13 +295,13 @@ def test_lazy_greedy_is_the_plain_greedy_for_d():
 @pytest.mark.parametrize("kind", ["A-rel", "V", "D"])
 def test_exchange_never_worsens_and_the_relaxed_bound_holds(kind):
     info = _random_info(seed=5)
-    greedy = select_tests(info, 6, kind=kind, exchange=False, reference=info)
-    swapped = select_tests(info, 6, kind=kind, exchange=True, reference=info)
+    greedy = select_tests(info, 6, criterion=criterion_named(kind), exchange=False, reference=info)
+    swapped = select_tests(info, 6, criterion=criterion_named(kind), exchange=True, reference=info)
     assert swapped.value <= greedy.value + 1e-12
-    cert = relaxed(info, 6, swapped.counts, kind=kind, reference=info, iterations=200)
+    cert = relaxed(info, 6, swapped.counts, criterion=criterion_named(kind), reference=info, iterations=200)
     assert cert["bound"] <= cert["relaxed"] + 1e-12 <= cert["plan"] + 2e-12
     assert 0 < cert["efficiency"] <= 1
-    crit = criterion(info, kind)
+    crit = criterion_named(kind).bind(info)
     rng = np.random.default_rng(0)
     for _ in range(30):  # no plan of the budget beats the bound
         counts = np.zeros(len(info.tests))
@@ -318,7 +319,7 @@ def test_repeats_costs_and_budget():
     with pytest.raises(ValueError, match="exceeds the cost of every candidate"):
         select_tests(info, 100, reference=info)
     with pytest.raises(ValueError, match="Ds needs"):
-        criterion(info, "Ds")
+        Ds(())
 
 
 def test_a_cap_on_repeated_runs_holds_in_the_plan_and_its_certificate():
@@ -332,7 +333,7 @@ def test_a_cap_on_repeated_runs_holds_in_the_plan_and_its_certificate():
     # the capped relaxation lies above the uncapped plan here (0.301 against 0.219): a bound that ignored the
     # cap could not, as it would bound the uncapped plans too
     assert cert["bound"] > free.value
-    crit = criterion(info, "V")
+    crit = criterion_named("V").bind(info)
     rng = np.random.default_rng(1)
     for _ in range(30):  # no plan with at most two runs of a test beats the capped bound
         counts = np.zeros(len(info.tests))
@@ -364,13 +365,13 @@ def test_a_plan_of_the_small_pool_beats_random_programmes(kcs, small_info):
 
     rng = np.random.default_rng(1)
     draws = [random_design(len(small_info.tests), 10, rng) for _ in range(10)]
-    d = select_tests(small_info, 10, kind="A-rel", reference=small_info, max_passes=1)
+    d = select_tests(small_info, 10, criterion=criterion_named("A-rel"), reference=small_info, max_passes=1)
     plan = evaluate_design(small_info, d.counts)
     randoms = [evaluate_design(small_info, counts)["se_ratio_median"] for counts in draws]
     assert plan["se_ratio_median"] < min(randoms)
     assert plan["se_ratio_median"] >= 1.0 - 1e-9  # a subset never beats the whole programme on its median
-    crit = criterion(small_info, "V")
-    v = select_tests(small_info, 10, kind="V", reference=small_info, max_passes=1)
+    crit = criterion_named("V").bind(small_info)
+    v = select_tests(small_info, 10, criterion=criterion_named("V"), reference=small_info, max_passes=1)
     assert _value(small_info, crit, v.counts) < min(_value(small_info, crit, counts) for counts in draws)
     full = evaluate_design(small_info, np.ones(len(small_info.tests)))
     assert full["se_ratio_median"] == pytest.approx(1.0) and full["identifiable"] == full["reference_identifiable"]
@@ -384,19 +385,19 @@ def test_a_measured_campaigns_runs_are_candidates_with_their_own_samples(kcs, sm
     assert [t.test_type for t in info.tests] == [t.test_type for t in small_info.tests]
     for a, b in zip(info.factor, small_info.factor):
         np.testing.assert_allclose(a.T @ a, b.T @ b, rtol=1e-9, atol=1e-9 * np.abs(b.T @ b).max())
-    d = select_tests(info, 5, kind="V", reference=info, max_passes=1)
+    d = select_tests(info, 5, criterion=criterion_named("V"), reference=info, max_passes=1)
     assert d.counts.sum() == 5
 
 
 def test_the_robust_criterion_averages_over_prior_sets():
     """Averaging over copies of one prior is that prior's plan; over two priors, a plan of the mean criterion."""
     info = _random_info(seed=11)
-    single = select_tests(info, 5, kind="D", reference=info, exchange=False)
-    double = select_tests([info, info], 5, kind="D", reference=info, exchange=False)
+    single = select_tests(info, 5, criterion=criterion_named("D"), reference=info, exchange=False)
+    double = select_tests([info, info], 5, criterion=criterion_named("D"), reference=info, exchange=False)
     assert double.path_tests == single.path_tests
     other = dataclasses.replace(info, factor=[2.0 * f if k % 2 else f for k, f in enumerate(info.factor)])
-    both = select_tests([info, other], 5, kind="D", reference=info)
-    crit = criterion(info, "D")
+    both = select_tests([info, other], 5, criterion=criterion_named("D"), reference=info)
+    crit = criterion_named("D").bind(info)
     mean = lambda c: 0.5 * (_value(info, crit, c) + _value(other, crit, c))  # noqa: E731
     assert np.isclose(both.value, mean(both.counts))
     assert mean(both.counts) <= mean(single.counts) + 1e-12  # the robust plan is no worse on the mean criterion

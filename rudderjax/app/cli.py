@@ -222,6 +222,23 @@ def _campaign(args) -> int:
     return 0
 
 
+def _fit_schedule(args, load_coefficients):
+    """``--schedule`` and the options of a full-table schedule as :class:`rudderjax.calibration.Growth` or
+    :class:`~rudderjax.calibration.Staged`; an option the growth does not take is a one-line error."""
+    from ..calibration import Growth, Staged
+
+    if args.schedule == "growth":
+        given = [
+            o for o, v in (("--start", args.start), ("--no-second-start", args.no_second_start), ("--huber", args.huber)) if v
+        ]
+        if given:
+            raise InputError(f"{given[0]} applies to the full-table schedules (--schedule graduated, paper or joint), not growth")
+        return Growth()
+    start = args.start or "ship"
+    start = {"null": "null", "ship": None}[start] if start in ("null", "ship") else load_coefficients(start)
+    return Staged(args.schedule, start=start, second_start=not args.no_second_start, huber=args.huber)
+
+
 def _fit(args) -> int:
     from pathlib import Path
 
@@ -235,7 +252,7 @@ def _fit(args) -> int:
     check_folder(args.out, names=REPORT_FILES, inputs=(args.campaign,))  # before any work
     ship = load_ship(args.ship)
     campaign = load_campaign(args.campaign)
-    start = {"null": "null", "ship": None}.get(args.start) if args.start in ("null", "ship") else load_coefficients(args.start)
+    schedule = _fit_schedule(args, load_coefficients)
     present = sorted({float(u) for u in campaign.ukc}, reverse=True)
     levels = present if not args.ukc else args.ukc
     for u in levels:
@@ -252,13 +269,10 @@ def _fit(args) -> int:
         heldout_fraction=args.heldout,
         seed=args.seed,
         progress=lambda m: print("  " + m, flush=True),
-        start=start,
         knot_step_deg=args.knot_step,
         smoothness=args.smoothness,
-        huber=args.huber,
         torque_model=args.torque_model,
-        schedule=args.schedule,
-        second_start=not args.no_second_start,
+        schedule=schedule,
     )
     with output_folder(args.out, names=REPORT_FILES, inputs=(args.campaign,)) as staging:
         files = write_fit_report(fit, campaign, ship, staging)
@@ -266,10 +280,10 @@ def _fit(args) -> int:
         print(f"wrote {Path(args.out) / f.name}")
     for u, r in fit.per_ukc.items():
         if r.model is not None:
-            cv = ", ".join(f"{k} {v:.4f}" for k, v in r.model["cv_r2"].items())
+            cv = ", ".join(f"{k} {v:.4f}" for k, v in r.model.cv_r2.items())
             print(
-                f"  ukc {u:g}: model plain + {r.model['effects'] or 'nothing'}; cross-validated R2 {cv}; "
-                f"{r.model['fitted_values']} values fitted"
+                f"  ukc {u:g}: model plain + {r.model.effects or 'nothing'}; cross-validated R2 {cv}; "
+                f"{r.model.fitted_values} values fitted"
             )
     for split, stats in (("fit", fit.stats_fit), ("held out", fit.stats_heldout)):
         shown = [f"{k} R2 {s['r2']:.5f} slope {s['slope']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in stats.items()]
@@ -396,6 +410,7 @@ def _plan(args) -> int:
     from pathlib import Path
 
     from ..coefficient_files import load_coefficients
+    from ..planning.criteria import criterion_named
     from ..ship import load_ship
     from .outputs import check_folder, output_folder
     from .plan_report import PLAN_FILES, write_plan_report
@@ -430,8 +445,7 @@ def _plan(args) -> int:
             args.budget,
             prior=prior,
             ukc=tuple(args.ukc),
-            criterion=args.criterion,
-            targets=args.targets or None,
+            criterion=criterion_named(args.criterion, args.targets),
             pool=args.pool,
             reference=args.reference,
             repeats=args.repeats,

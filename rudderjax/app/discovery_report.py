@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -17,7 +18,40 @@ from ..ship import Ship
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["residual_maps", "write_discovery_report"]
+__all__ = ["report_dict", "residual_maps", "write_discovery_report"]
+
+
+def report_dict(report: DiscoveryReport) -> dict:
+    """The report as ``report.json`` holds it: every field but the maps and the samples, records as
+    dicts (a step's ``not_named`` only where it was not named), NumPy scalars as numbers."""
+    out = {}
+    for key in (f.name for f in dataclasses.fields(report) if f.name not in ("maps", "samples")):
+        value = getattr(report, key)
+        if key in ("steps", "partial"):
+            value = [_step_dict(s) for s in value]
+        elif key == "rejected":
+            value = [dataclasses.asdict(t) for t in value]
+        elif key == "cv":
+            value = {} if value is None else dataclasses.asdict(value)
+        out[key] = _plain(value)
+    return out
+
+
+def _step_dict(step) -> dict:
+    d = dataclasses.asdict(step)
+    if d["not_named"] is None:
+        del d["not_named"]
+    return d
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return x
 
 
 def residual_maps(report: DiscoveryReport, ship: Ship) -> Figure:
@@ -82,7 +116,7 @@ def write_discovery_report(report: DiscoveryReport, ship: Ship, out_dir) -> list
     """Write report.json, report.md and residual_maps.png (the residual maps before and after each step)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    doc = report.to_json()
+    doc = report_dict(report)
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=float))
     residual_maps(report, ship).savefig(out / "residual_maps.png", dpi=100)
     (out / "report.md").write_text(_markdown(doc))
@@ -126,7 +160,29 @@ def _markdown(report: dict) -> str:
     for x in report["localisation_base"][:12]:
         lines.append(f"| {x['component']} | {x['bin']} | {x['share']:.1%} | {x['mean_square']:.3g} | {x['n']} |")
     lines += _regions_table(report.get("regions_base", []), "Where the base model lies on one side of the measurements")
-    cv = report.get("cv", {})
+    lines += _steps_section(report)
+    lines += _not_named_section(report)
+    if report["rejected"]:
+        lines += ["", "Cross-validated at the last step, none earning its place:", ""]
+        for r in report["rejected"]:
+            lines.append(f"- {r['effect']}: cross-validated error {r['cv_before']:.4g} -> {r['cv_after']:.4g}")
+    lines += ["", f"Final model: plain + {report['final'] or 'nothing'}; held-out gap {report['gap_final']:.4f}.", ""]
+    lines += _unexplained_section(report)
+    if not report["unexplained"]:
+        lines += [
+            f"No bin's mean squared residual is above 5 x the noise level ({LARGE_BIN[1]:g} x in bins of {LARGE_BIN[0]} samples "
+            "or more; the noise level is the median of the tests' own mean "
+            "squares; with one sample per test that median is the model's error itself, so a misfit shared by "
+            f"every test is not seen here: compare the held-out gap, {report['gap_final']:.4f})."
+        ]
+    lines += _regions_table(report.get("regions_final", []), "Where the final model lies on one side of the measurements")
+    lines += ["", "![residual maps](residual_maps.png)", ""]
+    return "\n".join(lines)
+
+
+def _steps_section(report: dict) -> list:
+    """The steps table and each named effect's where and ambiguity."""
+    lines = []
     lines += [
         "",
         "## Steps",
@@ -150,6 +206,13 @@ def _markdown(report: dict) -> str:
                 f"  Ambiguous between {s['effect']} and {', '.join(s['ambiguous_with'])}: both lower the "
                 "cross-validated error and the data do not tell them apart (paired z < 2)."
             ]
+    return lines
+
+
+def _not_named_section(report: dict) -> list:
+    """The additions not named, by reason."""
+    lines = []
+    cv = report.get("cv", {})
     within = [s for s in report.get("partial", []) if s.get("not_named") == "within the noise"]
     if within:
         lines += [
@@ -178,11 +241,12 @@ def _markdown(report: dict) -> str:
             "thrust's values, not with them fitted within the thrust's information (their standard errors); "
             "the forces saw the thrust fit's error, not a missing effect.",
         ]
-    if report["rejected"]:
-        lines += ["", "Cross-validated at the last step, none earning its place:", ""]
-        for r in report["rejected"]:
-            lines.append(f"- {r['effect']}: cross-validated error {r['cv_before']:.4g} -> {r['cv_after']:.4g}")
-    lines += ["", f"Final model: plain + {report['final'] or 'nothing'}; held-out gap {report['gap_final']:.4f}.", ""]
+    return lines
+
+
+def _unexplained_section(report: dict) -> list:
+    """What the final model leaves unexplained, and the attribution between components."""
+    lines = []
     if report["unexplained"]:
         lines += ["## Unexplained (no library effect helps)", ""]
         lines += [
@@ -225,13 +289,4 @@ def _markdown(report: dict) -> str:
             f"least {OWN_SHARE:.0%} of its mean squared residual): one set of coefficients cannot fit them "
             "together.",
         ]
-    if not report["unexplained"]:
-        lines += [
-            f"No bin's mean squared residual is above 5 x the noise level ({LARGE_BIN[1]:g} x in bins of {LARGE_BIN[0]} samples "
-            "or more; the noise level is the median of the tests' own mean "
-            "squares; with one sample per test that median is the model's error itself, so a misfit shared by "
-            f"every test is not seen here: compare the held-out gap, {report['gap_final']:.4f})."
-        ]
-    lines += _regions_table(report.get("regions_final", []), "Where the final model lies on one side of the measurements")
-    lines += ["", "![residual maps](residual_maps.png)", ""]
-    return "\n".join(lines)
+    return lines

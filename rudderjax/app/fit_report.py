@@ -17,6 +17,7 @@ F_mod = slope F_meas + intercept, its R^2, and the rmse in N or N m)::
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -34,7 +35,17 @@ if TYPE_CHECKING:
 
 REPORT_FILES = ("coefficients.json", "report.json", "report.md", "scatter.png", "tables.png", "residuals.png")
 
-__all__ = ["REPORT_FILES", "marked", "write_fit_report", "ukc_key", "report_dict", "fit_scatter", "fit_tables", "fit_residuals"]
+__all__ = [
+    "REPORT_FILES",
+    "marked",
+    "model_dict",
+    "write_fit_report",
+    "ukc_key",
+    "report_dict",
+    "fit_scatter",
+    "fit_tables",
+    "fit_residuals",
+]
 
 _UNITS = {"F_X": "N", "F_Y": "N", "F_Q": "N m"}
 
@@ -74,6 +85,23 @@ def marked(stats: dict) -> dict:
     return out
 
 
+def model_dict(m) -> dict:
+    """A :class:`rudderjax.calibration.fit.GrowthSummary` as ``report.json`` holds it (docs/files.md)."""
+    return {
+        "schedule": "growth",
+        "effects": list(m.effects),
+        "steps": [dataclasses.asdict(s) for s in m.steps],
+        "rejected_last_step": [dataclasses.asdict(t) for t in m.rejected_last_step],
+        "cv_error": m.cv_error,
+        "cv_r2": dict(m.cv_r2),
+        "cv_base": {"error": m.cv_base.error, "r2": dict(m.cv_base.r2)},
+        "folds": m.folds,
+        "smoothness": m.smoothness,
+        "fitted_values": m.fitted_values,
+        "left_at_null": list(m.left_at_null),
+    }
+
+
 def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
     """The content of ``report.json`` for a :class:`rudderjax.calibration.CampaignFit`."""
     per_ukc = {ukc_key(u): marked(r.stats_fit) for u, r in fit.per_ukc.items()}
@@ -95,7 +123,7 @@ def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
             "parameters": len(r.names),
             "not_identifiable": r.reasons,
             "seconds": r.seconds,
-            **({"model": r.model} if r.model is not None else {}),
+            **({"model": model_dict(r.model)} if r.model is not None else {}),
         }
     return _clean(
         {

@@ -131,8 +131,16 @@ def run_manoeuvre_case(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     runs = {}
+    # the command line's names of the components, as the objects of rudderjax.manoeuvring
+    rudders = {"four-quadrant": mv.FourQuadrantRudder(x_form=x_form), "mmg": mship.mmg_rudder}
+    thrusts = {"four-quadrant": mv.FourQuadrantThrust(), "mmg": mship.mmg_thrust}
+    if propeller not in thrusts or (rudder not in rudders and rudder != "both"):
+        raise InputError(
+            f"--rudder {rudder!r}, --propeller {propeller!r}: "
+            "the rudder is four-quadrant, mmg or both; the thrust four-quadrant or mmg"
+        )
     for rud in ("four-quadrant", "mmg") if rudder == "both" else (rudder,):
-        options = dict(rudder=rud, propeller=propeller, steering=steering, x_form=x_form, gear=gear)
+        options = dict(rudder=rudders[rud], propeller=thrusts[propeller], steering=steering, gear=gear)
         runs[rud] = _run(
             mship,
             case,
@@ -146,12 +154,17 @@ def run_manoeuvre_case(
             duration=duration,
             dt=dt,
         )
+    return _write(mship, case, runs, out, angle=angle, replay=replay, both=rudder == "both")
+
+
+def _write(mship, case, runs, out: Path, *, angle, replay, both) -> dict:
+    """``result.json``, ``timeseries.csv`` and the figures of the runs (the first the main one; with
+    ``both`` the MMG rudder's beside it, under ``"mmg_rudder"`` and columns ``mmg_*``). Returns the result."""
     main = next(iter(runs.values()))
     result = {"ship": mship.name, "case": case, **main.options, **main.metrics}
-    if rudder == "both":
-        result["mmg_rudder"] = runs["mmg"].metrics
     columns = _columns(main.trajectory)
-    if rudder == "both":
+    if both:
+        result["mmg_rudder"] = runs["mmg"].metrics
         columns.update(_columns(runs["mmg"].trajectory, prefix="mmg_"))
     (out / "result.json").write_text(json.dumps(_json_ready(result), indent=1))
     _write_csv(out / "timeseries.csv", columns)
@@ -161,10 +174,8 @@ def run_manoeuvre_case(
     save_figure(plot_track(named, L_pp=L, B=B, title=f"{mship.name}: {case}"), out / "track.png")
     save_figure(plot_time_histories(named, title=f"{mship.name}: {case}", measured=replay), out / "timeseries.png")
     if case == "turning":
-        save_figure(
-            plot_turning(main.trajectory, main.metrics, L_pp=L, B=B, title=f"{mship.name}: {angle:g} deg turning circle"),
-            out / "turning.png",
-        )
+        title = f"{mship.name}: {angle:g} deg turning circle"
+        save_figure(plot_turning(main.trajectory, main.metrics, L_pp=L, B=B, title=title), out / "turning.png")
     return result
 
 

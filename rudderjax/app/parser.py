@@ -147,7 +147,9 @@ def _fit_options(sub, fmt) -> None:
     fi.add_argument("--out", required=True, help="output folder (coefficients.json, report.json, report.md, PNG)")
     fi.add_argument("--ukc", type=number(low=0, low_open=True), nargs="*", default=None, help="ukc values to fit (default: all)")
     fi.add_argument(
-        "--start", default="ship", help="full-table schedules: start 'ship' (its coefficients), 'null' or a coefficient file"
+        "--start",
+        default=None,
+        help="full-table schedules: start 'ship' (its coefficients; the default), 'null' or a coefficient file",
     )
     fi.add_argument("--no-second-start", action="store_true", help="full-table schedules: skip the second start")
     fi.add_argument(

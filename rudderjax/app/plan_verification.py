@@ -183,14 +183,15 @@ def run_task(spec: dict) -> dict:
     and identifiable flags by value name, and the held-out force rms (in units of the noise)."""
     import jax.numpy as jnp
 
-    from ..calibration import fit_ukc
+    from ..calibration import Growth, Staged, fit_ukc
     from ..model import evaluate
     from ..parameters import parameters, relayout
 
     ship, c0, noise = _setup(spec)
     truth = _truth(spec, c0)
     campaign, tests, full = _campaign(spec, ship, truth, noise)
-    res = fit_ukc(ship, campaign, ukc=spec["ukc"], schedule=spec.get("schedule", "growth"))
+    name = spec.get("schedule", "growth")
+    res = fit_ukc(ship, campaign, ukc=spec["ukc"], schedule=Growth() if name == "growth" else Staged(name))
     true_values = np.asarray(parameters(relayout(res.coefficients, truth))[0])
     pts = [jnp.asarray(getattr(full, k)) for k in ("u", "v", "r", "n")]  # the full programme's samples
     delta = jnp.deg2rad(jnp.asarray(full.delta))

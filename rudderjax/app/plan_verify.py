@@ -31,7 +31,7 @@ def verify_command(args) -> int:
             raise InputError(
                 '--workers: Dask distributed is not installed (pip install "rudderjax[studies]"), or use --workers 0'
             ) from None
-    from ..planning.design import reference_identifiable
+    from ..planning.criteria import reference_identifiable
     from ..planning.information import candidate_information
     from ..ship import load_ship
     from .plan_verification import shared_runs, summarise, verification_tasks

@@ -160,15 +160,7 @@ def run_study(
     workers = cores() if workers is None else workers
     if workers < 0:
         raise ValueError(f"workers must be >= 0, got {workers}")
-    where = (
-        "this process"
-        if workers == 0 and scheduler is None and client is None
-        else "the given client"
-        if client is not None
-        else f"the cluster at {scheduler}"
-        if scheduler is not None
-        else f"a LocalCluster of {workers} worker{'s' * (workers != 1)}"
-    )
+    where = _where(workers, scheduler, client)
     print(f"study: {total} tasks, {done0} already in {log.path}, {len(todo)} to run in {where}", flush=True)
     t0 = time.perf_counter()
     finished = 0
@@ -209,6 +201,17 @@ def run_study(
         print(f"\ninterrupted: {kept}; {resume_hint} to resume", flush=True)
         raise SystemExit(130) from None
     return [log.find(t) for t in tasks]
+
+
+def _where(workers, scheduler, client) -> str:
+    """Where the tasks run, in words."""
+    if workers == 0 and scheduler is None and client is None:
+        return "this process"
+    if client is not None:
+        return "the given client"
+    if scheduler is not None:
+        return f"the cluster at {scheduler}"
+    return f"a LocalCluster of {workers} worker{'s' * (workers != 1)}"
 
 
 def _run_distributed(todo, run, record, failed, *, workers, scheduler, client):

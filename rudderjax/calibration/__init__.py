@@ -8,9 +8,12 @@ The modules, in the order the data flow through them:
 - :mod:`.residuals`, :mod:`.problem`: the compiled residuals of a ship, layout and loss;
 - :mod:`.probes`: the sparse Jacobian from probes of the looked-up values;
 - :mod:`.solver`: Levenberg-Marquardt on those Jacobians;
-- :mod:`.schedule`: the stages of a fit;
+- :mod:`.schedule`: the stages of a full-table fit;
+- :mod:`.crossval`, :mod:`.score`, :mod:`.growth`, :mod:`.starts`: cross-validation by test, score tests,
+  the model growth (:class:`Grower`, :func:`grow`) and its starts;
 - :mod:`.uncertainty`: Gauss-Newton standard errors and identifiability;
-- :mod:`.fit`: :func:`fit_ukc` and :func:`fit_campaign`.
+- :mod:`.fit`: :func:`fit_ukc` and :func:`fit_campaign`, with a schedule: :class:`Growth` (default) or
+  :class:`Staged` (every table value).
 
 Constraints by reparameterisation (:mod:`rudderjax.parameters`): K_m and eta in (0, 1) by a sigmoid;
 zeta, k_Hv, k_Hr and the uplift > 0 by a softplus; w_T < 1 as 1 - softplus; delta0, the torque tables
@@ -21,14 +24,20 @@ differences of every periodic table, and an optional Huber loss against outliers
 from .arrays import bucket as bucket
 from .arrays import campaign_arrays as campaign_arrays
 from .arrays import component_scales as component_scales
+from .crossval import CVSummary as CVSummary
 from .crossval import fold_ids as fold_ids
 from .fit import GROWTH as GROWTH
 from .fit import CampaignFit as CampaignFit
 from .fit import FitResult as FitResult
+from .fit import Growth as Growth
+from .fit import GrowthSummary as GrowthSummary
+from .fit import Staged as Staged
 from .fit import fit_campaign as fit_campaign
 from .fit import fit_ukc as fit_ukc
 from .fit import start_coefficients as start_coefficients
-from .growth import Growth as Growth
+from .growth import Grower as Grower
+from .growth import GrownModel as GrownModel
+from .growth import Selection as Selection
 from .growth import grow as grow
 from .probes import ProbePattern as ProbePattern
 from .problem import Problem as Problem

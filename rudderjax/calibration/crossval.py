@@ -3,6 +3,7 @@ test-by-test comparison of two models (:mod:`rudderjax.calibration.growth`'s mod
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 
 import numpy as np
@@ -10,7 +11,25 @@ from scipy import stats
 
 from ..campaign import FORCES, Campaign
 
-__all__ = ["fold_ids", "cv_summary", "median_over_tests", "paired_z"]
+__all__ = ["CVSummary", "fold_ids", "cv_summary", "median_over_tests", "paired_z"]
+
+
+@dataclasses.dataclass(frozen=True)
+class CVSummary:
+    """The cross-validated error of a model (:func:`cv_summary`).
+
+    Attributes:
+        error: the mean over the measured components of the held-out SS over the SS about the mean.
+        r2: per measured component, 1 - its error (the cross-validated R^2).
+        per_test: each test's share of ``error`` (they sum to it), to compare two models test by test.
+        floor: the error the noise alone would leave (per component the median over tests of the mean
+            squared held-out residual, times the samples, over the SS about the mean; then the mean).
+    """
+
+    error: float
+    r2: dict
+    per_test: np.ndarray = dataclasses.field(repr=False)
+    floor: float
 
 
 def fold_ids(campaign: Campaign, folds: int = 5, seed: int = 0) -> np.ndarray:
@@ -38,13 +57,9 @@ def median_over_tests(sq, ok, test_index) -> float:
     return float(np.median(np.bincount(test_index, sq, tests)[counts > 0] / counts[counts > 0]))
 
 
-def cv_summary(sq, meas, ok, test_index) -> dict:
-    """The cross-validated error of held-out squared residuals ``sq`` (3 x samples; 0 where not measured).
-
-    Per measured component the held-out SS over the SS about the mean; "error" their mean and "r2" 1 -
-    each. "per_test": each test's share of "error" (they sum to it), to compare two models test by test.
-    "floor": the error the noise alone would leave (per component the median over tests of the mean
-    squared held-out residual, times the samples, over the SS about the mean; then the mean)."""
+def cv_summary(sq, meas, ok, test_index) -> CVSummary:
+    """The cross-validated error (:class:`CVSummary`) of held-out squared residuals ``sq`` (3 x samples; 0
+    where not measured) of the measurements ``meas`` (``ok`` where measured; ``test_index`` per sample)."""
     sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
     measured = np.flatnonzero(sst > 0)
     tests = test_index.max() + 1
@@ -53,20 +68,20 @@ def cv_summary(sq, meas, ok, test_index) -> dict:
         per_test += np.bincount(test_index, sq[i], tests) / sst[i] / measured.size
         floor.append(median_over_tests(sq[i], ok[i], test_index) * ok[i].sum() / sst[i])
         err[FORCES[i]] = float(sq[i].sum() / sst[i])
-    return {
-        "error": float(np.mean(list(err.values()))),
-        "r2": {k: 1.0 - e for k, e in err.items()},
-        "per_test": per_test,
-        "floor": float(np.mean(floor)),
-    }
+    return CVSummary(
+        error=float(np.mean(list(err.values()))),
+        r2={k: 1.0 - e for k, e in err.items()},
+        per_test=per_test,
+        floor=float(np.mean(floor)),
+    )
 
 
-def paired_z(a: dict, b: dict) -> float:
+def paired_z(a: CVSummary, b: CVSummary) -> float:
     """How surely model b's held-out errors lie below model a's, test by test: the normal score of
     Wilcoxon's signed-rank statistic of the per-test differences (a - b; zero differences left out, ties
     corrected). Ranks, not sizes: an effect that acts in a few tests (quadrant 4, the bollard tests)
     scores as surely as one that acts everywhere, and one large test does not decide it."""
-    d = np.asarray(a["per_test"]) - np.asarray(b["per_test"])
+    d = np.asarray(a.per_test) - np.asarray(b.per_test)
     d = d[d != 0]
     n = d.size
     if n == 0:

@@ -49,16 +49,101 @@ from .statistics import heldout_mask, regression_stats
 from .uncertainty import DEFAULT_ESTIMATOR, direction_errors, identifiability, omitted_directions, standard_errors
 from .wake import thrust_prior, wake_from_thrust
 
-__all__ = ["FitResult", "CampaignFit", "start_coefficients", "fit_ukc", "fit_campaign", "GROWTH", "NULL_START"]
+__all__ = [
+    "FitResult",
+    "CampaignFit",
+    "GrowthSummary",
+    "Growth",
+    "Staged",
+    "start_coefficients",
+    "fit_ukc",
+    "fit_campaign",
+    "GROWTH",
+    "NULL_START",
+]
 
 GROWTH = "growth"
 NULL_START = {"K_m": 0.6, "zeta": 1.0, "w_T": 0.0}
 """The null start (``start="null"``): :func:`rudderjax.plain_coefficients` with these constants, a
 deliberately poor start (K_m = 0.6, zeta = 1, w_T = 0, one k_H = 0.5, eta = D_P/b)."""
 _TORQUE = ("torque.c_P_eps", "torque.c_P_alpha", "torque.F_Q_beta", "torque.F_Q_gamma", "torque.F_Q_eps")
+WAKE_SOURCES = ("auto", "thrust", "fit")
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
+class Growth:
+    """The default schedule: the plain model grown by cross-validated effects
+    (:mod:`rudderjax.calibration.growth`), then refitted from further starts until two agree
+    (:func:`rudderjax.calibration.starts.grown_starts`). Its starts and its w_T (the thrust's information
+    where T_P is measured) are its own: it takes no ``start``, ``huber`` or ``wake``."""
+
+    @property
+    def name(self) -> str:
+        return GROWTH
+
+
+@dataclasses.dataclass(frozen=True)
+class Staged:
+    """A full-table schedule: every table value fitted by staged Levenberg-Marquardt (module docstring).
+
+    Attributes:
+        name: the stages, a key of :data:`SCHEDULES` ("graduated", "paper", "joint").
+        start: None (the ship's set), "null" (:data:`NULL_START` on the ship's knots) or a coefficient set.
+        second_start: repeat the fit from a second start and compare the losses: True (null if the first
+            start is not "null", else the ship's set), False, or a start as for ``start``.
+        huber: Huber threshold on the normalised residuals (None: least squares).
+        wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
+        tol: per Levenberg-Marquardt run, the relative loss improvement that stops it.
+        pad_to: pad the fitting samples to this length with zero weight (at least their count), so that
+            fits of several ukc or held-out splits share one compilation (:func:`fit_campaign` pads every
+            ukc to the largest); None: no padding (padding costs time in every residual).
+    """
+
+    name: str = "graduated"
+    start: object = None
+    second_start: object = True
+    huber: float | None = None
+    wake: str = "auto"
+    tol: float = 1e-10
+    pad_to: int | None = None
+
+    def __post_init__(self):
+        if self.name not in SCHEDULES:
+            raise ValueError(f"Staged schedule must be one of {list(SCHEDULES)}, got {self.name!r}")
+        if self.wake not in WAKE_SOURCES:
+            raise ValueError(f"wake must be one of {WAKE_SOURCES}, got {self.wake!r}")
+        if isinstance(self.start, str) and self.start != "null":
+            raise ValueError(f"start must be None, 'null' or a coefficient set, got {self.start!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GrowthSummary:
+    """The model a :class:`Growth` fit chose (:attr:`FitResult.model`).
+
+    Attributes:
+        effects: the effects added to the plain model, in order.
+        steps: the growth's :class:`rudderjax.calibration.growth.Step` records; rejected_last_step: the
+            :class:`rudderjax.calibration.growth.Trial` records of its last round.
+        cv_error: the final model's cross-validated error; cv_r2: its cross-validated R^2 per component.
+        cv_base: the plain model's :class:`rudderjax.calibration.crossval.CVSummary`.
+        folds: the cross-validation's folds; smoothness: the smoothness weight chosen.
+        fitted_values: the rank of the data Jacobian along the model's directions (the values the data fix).
+        left_at_null: the coefficients the model does not move (no evidence for them).
+    """
+
+    effects: list
+    steps: tuple
+    rejected_last_step: tuple
+    cv_error: float
+    cv_r2: dict
+    cv_base: object
+    folds: int
+    smoothness: float
+    fitted_values: int
+    left_at_null: list
+
+
+@dataclasses.dataclass(frozen=True)
 class FitResult:
     """A fitted coefficient set with its uncertainty and statistics (one ukc).
 
@@ -79,7 +164,7 @@ class FitResult:
         mask: the samples of this ukc in the campaign; heldout: which of those are held out.
         seconds: wall time of the fit.
         traces: per start, per stage: (seconds since the stage's first residual, loss) per accepted step.
-        model: for the "growth" schedule, the chosen model (:func:`growth_summary`); None otherwise.
+        model: for the :class:`Growth` schedule, the chosen model (:class:`GrowthSummary`); None otherwise.
     """
 
     coefficients: Coefficients
@@ -157,19 +242,18 @@ def _run_start(problem, c, stages, stage_args, base_free, *, max_iter, tol):
     return loss, z, its, conv, log, traces
 
 
-def _wake(ship, sub, problem, c_start, wake, smoothness, base_free):
-    """w_T from the thrust identity where the campaign has T_P: (table or None, info); the problem gets
-    the thrust's information on the knots it identifies as prior rows."""
+def _wake(ship, sub, c_start, wake, smoothness, w_T_index):
+    """w_T from the thrust identity where the campaign has T_P: (table or None, info, prior): the prior
+    rows of the problem are the thrust's information on the knots it identifies (None without)."""
     has_thrust = sub.T_P is not None and np.isfinite(sub.T_P).any()
     if wake == "thrust" and not has_thrust:
         raise ValueError("wake='thrust' needs a campaign with measured T_P")
     if not (wake == "thrust" or (wake == "auto" and has_thrust)):
-        return None, {"source": "fitted"}
+        return None, {"source": "fitted"}, None
     table, info = wake_from_thrust(ship, sub, c_start.w_T, smoothness=smoothness)
     # the knots the thrust identifies start at its values and are fitted with the forces, the thrust's
-    # information on them as prior rows (thrust_prior); ``base_free`` is left as it is
-    problem.set_prior(*thrust_prior(table, info, problem.index("w_T")))
-    return table, {"source": "thrust identity (4.1)", **info}
+    # information on them as prior rows (thrust_prior)
+    return table, {"source": "thrust identity (4.1)", **info}, thrust_prior(table, info, w_T_index)
 
 
 def fit_ukc(
@@ -177,113 +261,118 @@ def fit_ukc(
     campaign: Campaign,
     *,
     ukc: float = 1.0,
-    start=None,
-    second_start: bool | object = True,
+    schedule: Growth | Staged | None = None,
     knot_step_deg: float = 15.0,
     smoothness: float = 0.01,
-    huber: float | None = None,
     heldout: np.ndarray | None = None,
     torque_model: str = "5.3",
-    schedule: str = "growth",
-    wake: str = "auto",
     max_iter: int = 60,
-    tol: float = 1e-10,
-    pad_to: int | None = None,
     progress=None,
 ) -> FitResult:
     """Fit all coefficients at one ukc (see the module docstring).
 
     Args:
-        ship: the ship (its propeller, rudder and, for ``start=None``, its coefficients).
+        ship: the ship (its propeller, rudder and, for the ship's start, its coefficients).
         campaign: the campaign; the samples at ``ukc`` are used.
-        start: None (the ship's set), "null" (the plain model on the ship's knots) or a coefficient set.
-        second_start: repeat the fit from a second start and compare the losses: True (null if the
-            first start is not "null", else the ship's set), False, or a start as for ``start``.
+        schedule: :class:`Growth` (default: the plain model grown by cross-validated effects) or
+            :class:`Staged` (every table value, with its start, second start, Huber loss and wake).
         knot_step_deg: the uniform knot spacing added to every table.
-        smoothness: weight of the second-difference penalty; huber: Huber threshold (None = least squares).
+        smoothness: weight of the second-difference penalty.
         heldout: boolean mask over the campaign of held-out samples (not fitted; reported apart).
         torque_model: "2.9", "5.3", "5.12" or "combined".
-        schedule: "growth" (default: the plain model grown by cross-validated effects,
-            :mod:`rudderjax.calibration.growth`; ``start``, ``second_start``, ``huber``, ``wake`` and
-            ``pad_to`` do not apply), or a key of :data:`SCHEDULES` for every table value: "graduated",
-            "paper" or "joint".
+        max_iter: per Levenberg-Marquardt run, the iteration limit.
         progress: a callable given a line per growth step (e.g. ``print``).
-        wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
-        max_iter, tol: per Levenberg-Marquardt run, the iteration limit and the relative loss improvement that stops it.
-        pad_to: pad the fitting samples to this length with zero weight (at least their count), so that
-            fits of several ukc or held-out splits share one compilation (:func:`fit_campaign` pads every
-            ukc to the largest); None: no padding (padding costs time in every residual).
     """
     t0 = time.perf_counter()
-    if schedule not in (GROWTH, *SCHEDULES):
-        raise ValueError(f"schedule must be one of {[GROWTH, *SCHEDULES]}, got {schedule!r}")
+    schedule = Growth() if schedule is None else schedule
+    if not isinstance(schedule, (Growth, Staged)):
+        raise TypeError(f"schedule must be Growth() or Staged(...), got {schedule!r}")
     sel = np.isclose(campaign.ukc, ukc)
     if not sel.any():
         raise ValueError(f"the campaign has no samples at ukc = {ukc}")
     held = np.zeros(len(campaign), bool) if heldout is None else np.asarray(heldout, bool)
-    fit_mask = sel & ~held
-    if schedule == GROWTH:
-        options = dict(knot_step_deg=knot_step_deg, smoothness=smoothness, torque_model=torque_model, max_iter=max_iter)
-        return _fit_grown(ship, campaign, sel, held, ukc=ukc, t0=t0, progress=progress, **options)
+    options = dict(
+        ukc=ukc, t0=t0, knot_step_deg=knot_step_deg, smoothness=smoothness, torque_model=torque_model, max_iter=max_iter
+    )
+    if isinstance(schedule, Growth):
+        return _fit_grown(ship, campaign, sel, held, progress=progress, **options)
+    return _fit_staged(ship, campaign, sel, held, schedule, **options)
 
+
+def _fit_staged(ship, campaign, sel, held, schedule: Staged, *, ukc, t0, knot_step_deg, smoothness, torque_model, max_iter):
+    """fit_ukc with a :class:`Staged` schedule: the stages from every start, the uncertainty, the statistics."""
+    fit_mask = sel & ~held
+    start, pad_to = schedule.start, schedule.pad_to
     # the problem: layout, compiled residuals, the fitting samples and their scales
     c_start = start_coefficients(ship, start, ukc=ukc, knot_step_deg=knot_step_deg)
-    problem = Problem(ship, c_start, torque_model=torque_model, smoothness=smoothness, huber=huber)
     n_fit = int(fit_mask.sum())
     if pad_to is not None and pad_to < n_fit:
         raise ValueError(f"pad_to = {pad_to} is below the {n_fit} fitting samples at ukc {ukc:g}")
     pts, meas, w, sub = campaign_arrays(campaign, fit_mask, n_fit if pad_to is None else int(pad_to))
     scale = component_scales(sub)
+    wT_table, wake_info, prior = _wake(ship, sub, c_start, schedule.wake, smoothness, parameters(c_start)[1]("w_T"))
+    problem = Problem(ship, c_start, torque_model=torque_model, smoothness=smoothness, huber=schedule.huber, prior=prior)
     unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
     # the full-table schedules fit the paper's model: the jet swirl (beyond the paper) is held at its
     # start value (the growth schedule adds it where cross-validation supports it)
     held_swirl = problem.index.matches(["swirl"])
     base_free = ~unused & ~held_swirl
-    wT_table, wake_info = _wake(ship, sub, problem, c_start, wake, smoothness, base_free)
 
     # the starts through the stages
-    stages = SCHEDULES[schedule]
+    stages = SCHEDULES[schedule.name]
     stage_args = _stage_args(stages, pts, meas, w, scale, len(sub), float(ship.propeller.D_P))
     problem.set_pattern(pts, base_free)
     results = []
-    for label, c in _starts(ship, start, second_start, c_start, ukc=ukc, knot_step_deg=knot_step_deg):
+    for label, c in _starts(ship, start, schedule.second_start, c_start, ukc=ukc, knot_step_deg=knot_step_deg):
         c = relayout(c_start, c if wT_table is None else _with_w_T(c, wT_table))
-        results.append((label, *_run_start(problem, c, stages, stage_args, base_free, max_iter=max_iter, tol=tol)))
+        results.append((label, *_run_start(problem, c, stages, stage_args, base_free, max_iter=max_iter, tol=schedule.tol)))
     label, loss, z, its, conv, _, _ = min(results, key=lambda r: r[1])
     losses = [r[1] for r in results]
     same = bool(max(losses) - min(losses) <= 1e-3 * max(min(losses), 1e-12))
 
-    theta = problem.forward(z)
     stderr, identifiable, reasons = _uncertainty(
         problem, z, base_free, stage_args[-1], wake_info, unused, torque_model, sub.test_id, held_swirl
     )
     for i in np.flatnonzero(held_swirl):
         reasons[problem.names[i]] = "held at its start value: the full-table schedules fit the paper's model (growth adds it)"
-    pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
-    return FitResult(
-        coefficients=problem.coefficients(z),
-        index=problem.index,
-        names=problem.names,
-        theta=theta,
-        stderr=stderr,
-        identifiable=identifiable,
-        reasons=reasons,
+    return _result(
+        (problem, z, campaign, sel, held, t0),
+        (stderr, identifiable, reasons),
         loss=loss,
         iterations=its,
         converged=conv,
         stages=[{"start": r[0], "loss": r[1], "stages": r[5]} for r in results],
         starts=[{"start": r[0], "loss": r[1]} for r in results],
         same_loss=same,
+        wake=wake_info,
+        traces=[r[6] for r in results],
+    )
+
+
+def _result(fit, errors, **fields) -> FitResult:
+    """The :class:`FitResult` of ``fit`` = (problem, z, campaign, sel, held, t0): the fit ``z`` of ``problem``
+    at the samples ``sel`` (``held`` held out), begun at ``t0``, with ``errors`` = (stderr, identifiable,
+    reasons): what every schedule reports the same way (the set, the statistics, the counts), and ``fields``."""
+    problem, z, campaign, sel, held, t0 = fit
+    stderr, identifiable, reasons = errors
+    pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
+    return FitResult(
+        coefficients=problem.coefficients(z),
+        index=problem.index,
+        names=problem.names,
+        theta=problem.forward(z),
+        stderr=stderr,
+        identifiable=identifiable,
+        reasons=reasons,
         stats_fit=stats_fit,
         stats_heldout=stats_heldout,
-        counts=campaign.select(fit_mask).counts(),
+        counts=campaign.select(sel & ~held).counts(),
         excluded={"held out (whole tests)": int((sel & held).sum())},
-        wake=wake_info,
         predicted=pred,
         mask=sel,
         heldout=held[sel],
         seconds=time.perf_counter() - t0,
-        traces=[r[6] for r in results],
+        **fields,
     )
 
 
@@ -317,7 +406,7 @@ def _with_w_T(c: Coefficients, table) -> Coefficients:
     return eqx.tree_at(lambda x: x.w_T, c, table)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class CampaignFit:
     """Per-ukc fits of a campaign, with pooled statistics (the paper's Tables 2 and 3)."""
 
@@ -352,18 +441,20 @@ def fit_campaign(
         else [float(x) for x in np.atleast_1d(ukc)]
     )
     held = heldout_mask(campaign, heldout_fraction, seed) if heldout_fraction else np.zeros(len(campaign), bool)
-    pad_to = max(int((np.isclose(campaign.ukc, u) & ~held).sum()) for u in levels)  # one compilation for every ukc
-    if options.get("schedule", GROWTH) == GROWTH:
-        pad_to = None  # the growth pads its folds itself
+    schedule = options.pop("schedule", None) or Growth()
+    if (
+        isinstance(schedule, Staged) and schedule.pad_to is None
+    ):  # one compilation for every ukc (the growth pads its folds itself)
+        schedule = dataclasses.replace(schedule, pad_to=max(int((np.isclose(campaign.ukc, u) & ~held).sum()) for u in levels))
     per = {}
     for u in levels:
-        res = per[u] = fit_ukc(ship, campaign, ukc=u, heldout=held, pad_to=pad_to, **options)
+        res = per[u] = fit_ukc(ship, campaign, ukc=u, heldout=held, schedule=schedule, **options)
         if progress is not None:
             r2 = (
                 ", ".join(f"{k} {s['r2']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in res.stats_heldout.items())
                 or "(nothing held out)"
             )
-            how = f"after {res.iterations} iterations" if res.model is None else f"plain + {res.model['effects'] or 'nothing'}"
+            how = f"after {res.iterations} iterations" if res.model is None else f"plain + {res.model.effects or 'nothing'}"
             progress(f"ukc {u:g}: loss {res.loss:.5g} {how}, held-out R2 {r2} ({res.seconds:.1f} s)")
     # pooled statistics over all ukc
     pred = np.full((3, len(campaign)), np.nan)
@@ -385,7 +476,7 @@ def fit_campaign(
         n_samples=int(in_fit.sum()),
         torque_model=options.get("torque_model", "5.3"),
         seconds=time.perf_counter() - t0,
-        schedule=options.get("schedule", GROWTH),
+        schedule=schedule.name,
     )
 
 
@@ -431,55 +522,34 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
     for i, nm in enumerate(problem.names):
         if not moved[i] and not unused[i]:
             reasons[nm] = "held at the plain model's value: not in the grown model (no cross-validated evidence for it)"
-    pred, stats_fit, stats_heldout = _statistics(problem, z, campaign, sel, held)
-    return FitResult(
-        coefficients=problem.coefficients(z),
-        index=problem.index,
-        names=problem.names,
-        theta=theta,
-        stderr=stderr,
-        identifiable=identifiable,
-        reasons=reasons,
+    growth_stage = {"stage": "growth", "loss": g.loss, "iterations": 0, "free": g.fitted_values}
+    has_thrust = sub.T_P is not None and np.isfinite(sub.T_P).any()
+    return _result(
+        (problem, z, campaign, sel, held, t0),
+        (stderr, identifiable, reasons),
         loss=min(losses),
         iterations=0,
         converged=True,
-        stages=[
-            {
-                "start": "plain model",
-                "loss": g.loss,
-                "stages": [{"stage": "growth", "loss": g.loss, "iterations": 0, "free": g.fitted_values}],
-            }
-        ],
+        stages=[{"start": "plain model", "loss": g.loss, "stages": [growth_stage]}],
         starts=[{k: v for k, v in st.items() if k != "z"} for st in starts],
         same_loss=same,
-        stats_fit=stats_fit,
-        stats_heldout=stats_heldout,
-        counts=campaign.select(fit_mask).counts(),
-        excluded={"held out (whole tests)": int((sel & held).sum())},
-        wake={"source": "thrust identity (4.1)" if sub.T_P is not None and np.isfinite(sub.T_P).any() else "fitted"},
-        predicted=pred,
-        mask=sel,
-        heldout=held[sel],
-        seconds=time.perf_counter() - t0,
+        wake={"source": "thrust identity (4.1)" if has_thrust else "fitted"},
         model=growth_summary(g, problem),
     )
 
 
-def growth_summary(g, problem) -> dict:
-    """The chosen model of a growth fit, JSON-ready: effects added with their cross-validated errors,
-    the cross-validated R^2, the smoothness, the values the data fix, the coefficients left at their null."""
+def growth_summary(g, problem) -> GrowthSummary:
+    """The chosen model of a growth fit: its :class:`GrowthSummary`."""
     moved = np.any(g.P != 0, axis=1)
-    left = [c for c, idx in problem.index.groups.items() if not moved[idx].any()]
-    return {
-        "schedule": GROWTH,
-        "effects": list(g.final),
-        "steps": g.steps,
-        "rejected_last_step": g.rejected,
-        "cv_error": g.cv_error,
-        "cv_r2": g.cv_r2,
-        "cv_base": g.cv_base,
-        "folds": g.folds,
-        "smoothness": g.smoothness,
-        "fitted_values": g.fitted_values,
-        "left_at_null": left,
-    }
+    return GrowthSummary(
+        effects=list(g.final),
+        steps=g.steps,
+        rejected_last_step=g.rejected,
+        cv_error=g.cv_error,
+        cv_r2=g.cv_r2,
+        cv_base=g.cv_base,
+        folds=g.folds,
+        smoothness=g.smoothness,
+        fitted_values=g.fitted_values,
+        left_at_null=[c for c, idx in problem.index.groups.items() if not moved[idx].any()],
+    )

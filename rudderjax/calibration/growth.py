@@ -52,7 +52,7 @@ from ..campaign import Campaign
 from ..effects import EFFECTS, base_directions, effect_directions
 from ..parameters import parameters
 from .arrays import campaign_arrays, component_scales
-from .crossval import cv_summary, fold_ids, median_over_tests, paired_z
+from .crossval import CVSummary, cv_summary, fold_ids, median_over_tests, paired_z
 from .problem import Problem
 from .schedule import torque_tables_used
 from .score import directions_matrix, score_tests
@@ -62,11 +62,14 @@ from .wake import thrust_prior, wake_from_thrust
 __all__ = [
     "CONFIRM_BATCH",
     "MIN_Z",
-    "Growth",
-    "fold_ids",
+    "GrownModel",
+    "Grower",
+    "Round",
+    "Selection",
+    "Step",
+    "Trial",
     "grow",
     "graduated_fit",
-    "paired_z",
     "SMOOTHNESS_FACTORS",
     "SELECTION_TOL",
 ]
@@ -77,14 +80,12 @@ SELECTION_TOL = 1e-7
 MIN_Z = 1.0
 """The signed-rank score (:func:`paired_z`) an addition's gain must reach besides ``min_gain``: the
 one-standard-error rule of cross-validation (Hastie, Tibshirani & Friedman, *The Elements of
-Statistical Learning*, sec. 7.10) test by test. On a small campaign a 5 % gain can be a few tests'
-noise: on the 23 fitting runs of the HMRI KVLCC2 campaign, w_T(eps*) gained 6.8 % at z = 0.8. A
-Bonferroni-corrected level (z >= 2.8 for four candidates at 0.01) missed effects of a quarter of
-their nominal size on the 22 fitting tests of the small KCS programme (eta: a 71 % gain at z = 1.5)."""
+Statistical Learning*, sec. 7.10) test by test, so that a gain carried by a few tests is not an
+addition (measured: docs/validation.md, "Constants")."""
 CONFIRM_BATCH = 2
 """Per step the leading candidates are cross-validated this many at a time, in score order, until the
-best so far passes: on the small random-tables campaign (seed 3) every step added the effect that
-cross-validating all four leading candidates added, at 1.6 cross-validations a step instead of 4."""
+best so far passes (the same additions as all of them at a fraction of the cost: docs/validation.md,
+"Constants")."""
 SMOOTHNESS_FACTORS = (1.0, 10.0, 100.0)
 """Multipliers of the smoothness weight tried by cross-validation when the model has a table effect."""
 # the coefficients whose tables or values each effect moves, to tell which components it reaches
@@ -95,35 +96,112 @@ _TORQUE_EFFECTS = {
 }
 
 
-@dataclasses.dataclass
-class Growth:
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """One forward ("add") or backward ("remove") step of the growth: the effect (a pair joined by "+")
+    and the cross-validated error before and after it."""
+
+    action: str
+    effect: str
+    cv_before: float
+    cv_after: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """A model cross-validated at the last forward round and not added: its effect (a pair joined by
+    "+") and the cross-validated error before and with it."""
+
+    effect: str
+    cv_before: float
+    cv_after: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Round:
+    """One forward round of the growth.
+
+    Attributes:
+        active: the effects in the model at its start; current: that model's :class:`CVSummary`.
+        scores: every remaining candidate's score test at that model's fit (:func:`score_tests`).
+        tried: the models cross-validated, by the tuple of effects added, with their :class:`CVSummary`.
+        added: the effects added (a tuple of one or two), None at the last round.
+    """
+
+    active: tuple
+    scores: dict
+    current: CVSummary
+    tried: dict
+    added: tuple | None
+
+
+@dataclasses.dataclass(frozen=True)
+class Selection:
+    """The rule an addition must pass (module docstring, step 3).
+
+    Attributes:
+        min_gain: the relative drop of the cross-validated error an effect must bring (and keep, to stay).
+        min_z: the signed-rank score (:func:`paired_z`) the gain must also reach (:data:`MIN_Z`; 0 or less:
+            the gain alone).
+        min_excess_share: None, or the share of the current model's error above its noise floor an addition
+            must also close (the discovery's rule for naming an effect).
+    """
+
+    min_gain: float = 0.05
+    min_z: float = MIN_Z
+    min_excess_share: float | None = None
+
+    def passes(self, tried: dict, current: CVSummary, key: tuple | None = None) -> bool:
+        """Whether the tried model ``key`` (default: the one of lowest error) lowers the cross-validated
+        error by at least ``min_gain`` (relative) with a test-by-test signed-rank score of at least
+        ``min_z``; a pair must also lower it by ``min_gain`` below each of its effects alone, where those
+        were tried (both are needed); with ``min_excess_share``, close that share of the current model's
+        error above its noise floor."""
+        if not tried:
+            return False
+        key = min(tried, key=lambda c: tried[c].error) if key is None else key
+        best = tried[key]
+        if best.error > (1 - self.min_gain) * current.error:
+            return False
+        if any(best.error > (1 - self.min_gain) * tried[(c,)].error for c in key if len(key) > 1 and (c,) in tried):
+            return False
+        if self.min_excess_share is not None:
+            if current.error - best.error < self.min_excess_share * (current.error - current.floor):
+                return False
+        return self.min_z <= 0 or paired_z(current, best) >= self.min_z
+
+    def chosen(self, tried: dict, current: CVSummary) -> tuple | None:
+        """The model of lowest cross-validated error among the ``tried`` ones that pass, or None."""
+        passing = [key for key in tried if self.passes(tried, current, key)]
+        return min(passing, key=lambda c: tried[c].error) if passing else None
+
+
+@dataclasses.dataclass(frozen=True)
+class GrownModel:
     """The model chosen by :func:`grow` and its final fit.
 
     Attributes:
         final: the effects added to the plain model, in order.
-        steps: per forward or backward step: action ("add" / "remove"), effect, cv_before, cv_after.
-        rejected: candidates tried and not added (effect, cv_before, cv_after) at the last step.
+        steps: the forward and backward :class:`Step` records, in order.
+        rejected: the :class:`Trial` records of the last forward round (candidates tried and not added).
         cv_error: cross-validated error of the final model; cv_r2: per measured component, 1 - its error.
-        cv_base: the plain model's cross-validated error and R^2 per component.
+        cv_base: the plain model's :class:`CVSummary` (base effects included).
         smoothness: the smoothness weight chosen; folds: the number of folds.
         z, P: the final fit (unconstrained parameters) and its directions; fitted_values: the rank of
             the data Jacobian along P (the values the data fix).
         loss: the final loss; problem: the :class:`Problem`; w_T_free: w_T knots fitted with the forces (all:
             those the thrust identifies with the thrust's information as prior rows).
-        history: per forward step: the effects in the model ("active"), its cross-validation
-            ("current", :func:`rudderjax.calibration.crossval.cv_summary`), every candidate's score test ("scores"), the models
-            cross-validated ("tried", by tuple of effects) and the one added (None at the last step).
-        cv_final: the final model's cross-validation; grower: the (cached) fits and cross-validation of
-            any model on the same samples (``grower.full(effects)``, ``grower.cv(effects)``; base effects
-            included).
+        history: the forward :class:`Round` records.
+        cv_final: the final model's :class:`CVSummary`; grower: the :class:`Grower` (its cached fits and
+            cross-validation of any model on the same samples).
     """
 
     final: list
-    steps: list
-    rejected: list
+    steps: tuple
+    rejected: tuple
     cv_error: float
     cv_r2: dict
-    cv_base: dict
+    cv_base: CVSummary
     smoothness: float
     folds: int
     z: np.ndarray
@@ -132,9 +210,9 @@ class Growth:
     loss: float
     problem: Problem = dataclasses.field(repr=False)
     w_T_free: np.ndarray = dataclasses.field(repr=False)
-    history: list = dataclasses.field(default_factory=list, repr=False)
-    cv_final: dict = dataclasses.field(default_factory=dict, repr=False)
-    grower: object = dataclasses.field(default=None, repr=False)
+    history: tuple = dataclasses.field(default=(), repr=False)
+    cv_final: CVSummary | None = dataclasses.field(default=None, repr=False)
+    grower: Grower | None = dataclasses.field(default=None, repr=False)
 
 
 class _Data:
@@ -149,18 +227,33 @@ class _Data:
         return tuple(jnp.asarray(a) for a in (self.pts, self.meas, self.w, self.scale, factor))
 
 
-class _Grower:
-    """The problem on the plain model's layout, the folds and the fit of a list of effects.
+class Grower:
+    """Fits and cross-validation of any model (a list of effects added to the plain model) at one ukc.
 
-    Fits are cached by model (the set of effects and the smoothness multiplier). A model's fit on all
-    samples is the better of two: from the plain model's null with graduated smoothing, and from the
-    nearest model already fitted (fewest effects apart; one it contains first: the added effects at
-    their null make it that model exactly), projected onto its directions. Its fold fits start from
-    that fit, at its smoothness only. Selection fits stop at a relative
-    improvement of ``SELECTION_TOL`` per iteration, the final one at 1e-10.
+    The problem on the plain model's layout, the folds (:func:`fold_ids`), and per model (the set of
+    effects and a smoothness multiplier), cached:
+
+    * :meth:`full`: its fit on all samples, the better of two: from the plain model's null with graduated
+      smoothing, and from the nearest model already fitted (fewest effects apart; one it contains first:
+      the added effects at their null make it that model exactly), projected onto its directions;
+    * :meth:`cv`: its cross-validated error (:class:`CVSummary`), the fold fits started from that fit;
+    * :meth:`refit`: its residuals after refitting to some components only;
+    * :meth:`noise_level`: the noise's share of its residuals;
+    * :meth:`ranked`: the score tests of candidate effects at its fit.
+
+    Selection fits stop at a relative improvement of :data:`SELECTION_TOL` per iteration.
+
+    Args:
+        ship, campaign: the ship and the campaign; sel: the samples used (one ukc).
+        layout: the plain model on the fit's knot layout (:func:`rudderjax.calibration.start_coefficients`, "null").
+        torque_model, smoothness, folds, seed, max_iter: as :func:`grow`.
+        thrust: where T_P is measured, the w_T knots the thrust identifies get its information as prior
+            rows ("prior") or are held at its values ("hold").
     """
 
     def __init__(self, ship, campaign, sel, layout, *, torque_model, smoothness, folds, seed, max_iter, thrust="prior"):
+        if thrust not in ("prior", "hold"):
+            raise ValueError(f"thrust must be 'prior' or 'hold', not {thrust!r}")
         self.ship, self.max_iter, self.torque_model = ship, max_iter, torque_model
         sub = campaign.select(sel)
         self.sub, self.folds = sub, folds
@@ -172,10 +265,12 @@ class _Grower:
         self.train = [_Data(sub, fold != k, train_len, scale) for k in range(folds)]
         self.test = [_Data(sub, fold == k, test_len, scale) for k in range(folds)]
         self.all = _Data(sub, np.ones(len(sub), bool), len(sub), scale)
-        self.problems = [Problem(ship, layout, torque_model=torque_model, smoothness=smoothness) for _ in range(folds + 1)]
-        self.index = self.problems[0].index
-        theta0 = np.array(parameters(layout)[0])
-        self.w_T_free = self._wake(theta0, layout, smoothness, thrust)
+        theta0, self.index, _ = parameters(layout)
+        theta0 = np.array(theta0)
+        self.w_T_free, prior = self._wake(theta0, layout, smoothness, thrust)
+        self.problems = [
+            Problem(ship, layout, torque_model=torque_model, smoothness=smoothness, prior=prior) for _ in range(folds + 1)
+        ]
         self.z0 = self.problems[0].inverse(theta0)
         for p, d in zip(self.problems, [*self.train, self.all]):
             p.set_pattern(d.pts, np.ones(self.index.n, bool))
@@ -184,25 +279,23 @@ class _Grower:
         self._cv: dict = {}
 
     def _wake(self, theta0, layout, smoothness, thrust):
-        """The w_T knots fitted with the forces. Where the campaign has T_P, ``theta0`` takes the thrust
-        fit's values at the knots it identifies (in place); with ``thrust="prior"`` every knot is fitted
-        and every problem gets the thrust's information on those as prior rows (:func:`thrust_prior`),
-        with ``"hold"`` they are held at the thrust's values and the others fitted."""
+        """(the w_T knots fitted with the forces, the problems' prior rows or None). Where the campaign
+        has T_P, ``theta0`` takes the thrust fit's values at the knots it identifies (in place); with
+        ``thrust="prior"`` every knot is fitted, with the thrust's information on those as prior rows
+        (:func:`thrust_prior`), with ``"hold"`` they are held at the thrust's values and the others fitted."""
         index, sub = self.index, self.sub
         every = np.arange(index("w_T").size)
         if sub.T_P is None or not np.isfinite(sub.T_P).any():
-            return every
+            return every, None
         table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
         wi, ok = index("w_T"), info["identified"]
         theta0[wi[ok]] = np.asarray(table.values)[ok]
         if thrust == "hold":
-            return np.flatnonzero(~ok)
-        prior = thrust_prior(table, info, wi)
-        for p in self.problems:
-            p.set_prior(*prior)
-        return every
+            return np.flatnonzero(~ok), None
+        return every, thrust_prior(table, info, wi)
 
     def directions(self, active) -> np.ndarray:
+        """The directions matrix (parameters x directions) of the model with the ``active`` effects."""
         separate = "separate_xy" in active
         pairs = base_directions(self.index, separate=separate, w_T_knots=self.w_T_free)
         for name in active:
@@ -213,6 +306,19 @@ class _Grower:
         """z moved onto the model's directions P through z0 (the least-squares projection)."""
         return self.z0 + P @ np.linalg.lstsq(P, np.asarray(z) - self.z0, rcond=None)[0]
 
+    def _fit_all(self, z, P, steps):
+        """A selection fit on all samples from z along P (:func:`graduated_fit` at the smoothness ``steps``)."""
+        return graduated_fit(
+            self.problems[-1],
+            z,
+            P,
+            self.all.args,
+            solve=levenberg_marquardt,
+            max_iter=self.max_iter,
+            steps=steps,
+            tol=SELECTION_TOL,
+        )
+
     def full(self, active, smooth=1.0):
         """(z, loss) of the model with the ``active`` effects on all samples (cached): from the plain
         model's null with graduated smoothing and from the nearest model fitted before, the lower kept
@@ -222,33 +328,10 @@ class _Grower:
         if key in self._fits:
             return self._fits[key]
         P = self.directions(active)
-        fits = [
-            graduated_fit(
-                self.problems[-1],
-                self.z0,
-                P,
-                self.all.args,
-                solve=levenberg_marquardt,
-                max_iter=self.max_iter,
-                steps=tuple(f * smooth for f in _STEPS),
-                tol=SELECTION_TOL,
-            )
-        ]
+        fits = [self._fit_all(self.z0, P, tuple(f * smooth for f in _STEPS))]
         if self._fits:  # the nearest: fewest effects apart, one inside this one first, then the smoothness
             parent = min(self._fits, key=lambda k: (len(k[0] ^ key[0]), not k[0] <= key[0], abs(np.log(k[1] / smooth))))
-            z = self._project(self._fits[parent][0], P)
-            fits.append(
-                graduated_fit(
-                    self.problems[-1],
-                    z,
-                    P,
-                    self.all.args,
-                    solve=levenberg_marquardt,
-                    max_iter=self.max_iter,
-                    steps=(smooth,),
-                    tol=SELECTION_TOL,
-                )
-            )
+            fits.append(self._fit_all(self._project(self._fits[parent][0], P), P, (smooth,)))
         self._fits[key] = min(fits, key=lambda f: f[1])
         return self._fits[key]
 
@@ -262,7 +345,10 @@ class _Grower:
         d, problem = self.all, self.problems[-1]
         w = np.array(d.w, copy=True)
         w[~np.isin(np.arange(w.shape[0]), components)] = 0.0
-        args = lambda f: tuple(jnp.asarray(a) for a in (d.pts, d.meas, w, d.scale, f))  # noqa: E731
+
+        def args(f):
+            return tuple(jnp.asarray(a) for a in (d.pts, d.meas, w, d.scale, f))
+
         z, _ = graduated_fit(
             problem, z_all, P, args, solve=levenberg_marquardt, max_iter=self.max_iter, steps=(1.0,), tol=SELECTION_TOL
         )
@@ -284,9 +370,8 @@ class _Grower:
         ok = np.asarray(d.w)[:, : d.n] > 0
         return np.array([median_over_tests(r2[i], ok[i], self.test_index) if ok[i].any() else np.nan for i in range(len(ok))])
 
-    def cv(self, active, smooth=1.0) -> dict:
-        """Cross-validated error of the model with the ``active`` effects: held-out SS / SS about the
-        mean per measured component, their mean, and 1 - that per component (cached)."""
+    def cv(self, active, smooth=1.0) -> CVSummary:
+        """Cross-validated error of the model with the ``active`` effects (:func:`cv_summary`, cached)."""
         key = (frozenset(active), smooth)
         if key in self._cv:
             return self._cv[key]
@@ -356,93 +441,53 @@ def grow(
     base=(),
     folds: int = 5,
     seed: int = 0,
-    min_gain: float = 0.05,
+    selection: Selection | None = None,
     confirm_top: int = 4,
     confirm_batch: int | None = CONFIRM_BATCH,
     max_steps: int | None = None,
     max_iter: int = 40,
-    min_z: float = MIN_Z,
-    min_excess_share: float | None = None,
     thrust: str = "prior",
     progress=None,
-) -> Growth:
+) -> GrownModel:
     """Grow the model at one ukc (module docstring) on the samples ``ukc_mask`` of the campaign.
 
     Args:
         layout: the plain model on the fit's knot layout (:func:`start_coefficients` with "null").
         candidates: the effects to try (default: the library); base: effects always in the model.
-        min_gain: the relative drop of the cross-validated error an effect must bring to be added (and
-            keep, to stay).
+        selection: the rule an addition must pass (:class:`Selection`; default ``Selection()``).
         confirm_top: per step, how many of the leading candidates (by the score test) may be cross-validated.
         confirm_batch: they are cross-validated in score order this many at a time, until the best so far
             passes (:data:`CONFIRM_BATCH`; None: all ``confirm_top`` at every step, as discovery does to
             see which candidates explain the same).
-        max_steps: the most forward steps (None: until no candidate earns ``min_gain``).
-        min_z: the signed-rank score an addition's gain must also reach (:data:`MIN_Z`; 0 or less: the gain alone).
-        min_excess_share: None, or the share of the current error above its noise floor an addition must
-            close (:func:`_passes`; the discovery's rule for naming an effect).
+        max_steps: the most forward steps (None: until no candidate earns ``selection.min_gain``).
         thrust: where T_P is measured, the w_T knots the thrust identifies get its information as prior
             rows ("prior", the calibration's) or are held at its values ("hold", the discovery's: a model
             that lacks an effect cannot then bend w_T away from the thrust to hide it).
     """
-    if thrust not in ("prior", "hold"):
-        raise ValueError(f"thrust must be 'prior' or 'hold', not {thrust!r}")
+    rule = Selection() if selection is None else selection
     say = progress or (lambda m: None)
-    g = _Grower(
-        ship,
-        campaign,
-        ukc_mask,
-        layout,
-        torque_model=torque_model,
-        smoothness=smoothness,
-        folds=folds,
-        seed=seed,
-        max_iter=max_iter,
-        thrust=thrust,
-    )
+    options = dict(torque_model=torque_model, smoothness=smoothness, folds=folds, seed=seed, max_iter=max_iter, thrust=thrust)
+    g = Grower(ship, campaign, ukc_mask, layout, **options)
     pool = [c for c in _candidates(g.sub, torque_model, candidates) if c not in base]
-    active, steps, rejected, history, last = list(base), [], [], [], ()
-    current = start = g.cv(active)
-    say(f"{'base ' + '+'.join(base) if base else 'plain model'}: cross-validated error {start['error']:.4g}")
-    for _ in range(len(pool) if max_steps is None else max_steps):
-        remaining = [c for c in pool if c not in active]
-        order, scores = g.ranked(active, remaining) if remaining else ([], {})
-        leading = order[:confirm_top]
-        tried, best, batch = {}, None, max(confirm_batch or len(leading), 1)
-        for k in range(0, len(leading), batch):  # in score order, a batch at a time
-            tried |= {(c,): g.cv([*active, c]) for c in leading[k : k + batch]}
-            best = _chosen(tried, current, min_gain, min_z, min_excess_share)
-            if best is not None:
-                break
-        if best is None:  # effects that act together: a pair of the leading candidates, neither enough alone
-            tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(leading) for b in leading[i + 1 :]}
-            best = _chosen(tried, current, min_gain, min_z, min_excess_share)
-        history.append({"active": list(active), "scores": scores, "current": current, "tried": tried, "added": best})
-        rejected = [
-            {"effect": "+".join(c), "cv_before": current["error"], "cv_after": r["error"]} for c, r in tried.items() if c != best
-        ]
-        if best is None:
-            break
-        steps.append({"action": "add", "effect": "+".join(best), "cv_before": current["error"], "cv_after": tried[best]["error"]})
-        say(f"  added {' and '.join(best)}: cross-validated error {current['error']:.4g} -> {tried[best]['error']:.4g}")
-        active += list(best)
-        current = tried[best]
-        last = best
+    start = g.cv(list(base))
+    say(f"{'base ' + '+'.join(base) if base else 'plain model'}: cross-validated error {start.error:.4g}")
+    rounds = len(pool) if max_steps is None else max_steps
+    active, current, steps, history = _forward(g, pool, list(base), start, rule, rounds, confirm_top, confirm_batch, say)
+    last = next((h.added for h in reversed(history) if h.added is not None), ())  # the last addition
     if len(active) > len(last) + len(base):
-        active, current = _backward(g, active, current, steps, min_gain, say, keep=(*last, *base))
+        active, current = _backward(g, active, current, steps, rule.min_gain, say, keep=(*last, *base))
     smooth, current = _smoothness(g, active, current)
     P = g.directions(active)
-    z, _ = g.full(active, smooth)
-    z, loss = graduated_fit(g.problems[-1], z, P, g.all.args, solve=levenberg_marquardt, max_iter=g.max_iter, steps=(smooth,))
-    JP = g.problems[-1].jacobian(jnp.asarray(z), *g.all.args(smooth))[: 3 * g.all.pts.shape[1]] @ P
-    rank = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
-    return Growth(
+    z, loss, rank = _final_fit(g, active, P, smooth)
+    final_round = history[-1] if history else None
+    rejected = () if final_round is None else _rejected(final_round)
+    return GrownModel(
         final=[a for a in active if a not in base],
-        steps=steps,
+        steps=tuple(steps),
         rejected=rejected,
-        cv_error=current["error"],
-        cv_r2=current["r2"],
-        cv_base={"error": start["error"], "r2": start["r2"]},
+        cv_error=current.error,
+        cv_r2=current.r2,
+        cv_base=start,
         smoothness=smoothness * smooth,
         folds=folds,
         z=z,
@@ -451,45 +496,60 @@ def grow(
         loss=loss,
         problem=g.problems[-1],
         w_T_free=g.w_T_free,
-        history=history,
+        history=tuple(history),
         cv_final=current,
         grower=g,
     )
 
 
-def _chosen(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None):
-    """The model of lowest cross-validated error among the ``tried`` ones that pass (:func:`_passes`), or None."""
-    passing = [key for key in tried if _passes(tried, current, min_gain, min_z, min_excess_share, key=key)]
-    return min(passing, key=lambda c: tried[c]["error"]) if passing else None
+def _final_fit(g, active, P, smooth):
+    """The final fit of the chosen model on all samples (to 1e-10): (z, loss, the rank of the data Jacobian
+    along its directions P)."""
+    z, _ = g.full(active, smooth)
+    z, loss = graduated_fit(g.problems[-1], z, P, g.all.args, solve=levenberg_marquardt, max_iter=g.max_iter, steps=(smooth,))
+    JP = g.problems[-1].jacobian(jnp.asarray(z), *g.all.args(smooth))[: 3 * g.all.pts.shape[1]] @ P
+    rank = int(np.linalg.matrix_rank(JP, tol=1e-9 * max(float(np.abs(JP).max()), 1e-300) * max(JP.shape))) if JP.size else 0
+    return z, loss, rank
 
 
-def _passes(tried, current, min_gain, min_z=MIN_Z, min_excess_share=None, *, key=None) -> bool:
-    """Whether the tried model ``key`` (default: the one of lowest error) lowers the cross-validated
-    error by at least ``min_gain`` (relative) with a test-by-test signed-rank score (:func:`paired_z`)
-    of at least ``min_z``; a pair must also lower it by ``min_gain`` below each of its effects alone,
-    where those were tried (both are needed). With ``min_excess_share`` (discovery) it must also close
-    that share of the current model's error above its noise floor (``current["floor"]``)."""
-    if not tried:
-        return False
-    key = min(tried, key=lambda c: tried[c]["error"]) if key is None else key
-    best = tried[key]
-    if best["error"] > (1 - min_gain) * current["error"]:
-        return False
-    if any(best["error"] > (1 - min_gain) * tried[(c,)]["error"] for c in key if len(key) > 1 and (c,) in tried):
-        return False
-    if min_excess_share is not None:
-        if current["error"] - best["error"] < min_excess_share * (current["error"] - current["floor"]):
-            return False
-    return min_z <= 0 or paired_z(current, best) >= min_z
+def _rejected(last: Round) -> tuple:
+    """The :class:`Trial` records of a forward round: the models it cross-validated and did not add."""
+    return tuple(Trial("+".join(c), last.current.error, r.error) for c, r in last.tried.items() if c != last.added)
+
+
+def _forward(g, pool, active, current, rule, rounds, confirm_top, confirm_batch, say):
+    """Forward selection (module docstring, step 3): (active, current, steps, history)."""
+    steps, history = [], []
+    for _ in range(rounds):
+        remaining = [c for c in pool if c not in active]
+        order, scores = g.ranked(active, remaining) if remaining else ([], {})
+        leading = order[:confirm_top]
+        tried, best, batch = {}, None, max(confirm_batch or len(leading), 1)
+        for k in range(0, len(leading), batch):  # in score order, a batch at a time
+            tried |= {(c,): g.cv([*active, c]) for c in leading[k : k + batch]}
+            best = rule.chosen(tried, current)
+            if best is not None:
+                break
+        if best is None:  # effects that act together: a pair of the leading candidates, neither enough alone
+            tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(leading) for b in leading[i + 1 :]}
+            best = rule.chosen(tried, current)
+        history.append(Round(active=tuple(active), scores=scores, current=current, tried=tried, added=best))
+        if best is None:
+            break
+        steps.append(Step("add", "+".join(best), current.error, tried[best].error))
+        say(f"  added {' and '.join(best)}: cross-validated error {current.error:.4g} -> {tried[best].error:.4g}")
+        active = active + list(best)
+        current = tried[best]
+    return active, current, steps, history
 
 
 def _backward(g, active, current, steps, min_gain, say, *, keep):
     """Remove every effect (but those just added, ``keep``) whose removal costs less than ``min_gain``."""
     for name in [a for a in active if a not in keep]:
         without = g.cv([a for a in active if a != name])
-        if without["error"] <= current["error"] / (1 - min_gain):
-            steps.append({"action": "remove", "effect": name, "cv_before": current["error"], "cv_after": without["error"]})
-            say(f"  removed {name}: cross-validated error {current['error']:.4g} -> {without['error']:.4g}")
+        if without.error <= current.error / (1 - min_gain):
+            steps.append(Step("remove", name, current.error, without.error))
+            say(f"  removed {name}: cross-validated error {current.error:.4g} -> {without.error:.4g}")
             active = [a for a in active if a != name]
             current = without
     return active, current
@@ -500,7 +560,7 @@ def _smoothness(g, active, current):
     if not any(g.index.is_table(g.index.parameters[int(i)].coefficient) for e in active for i, _ in _pairs(g, e)):
         return 1.0, current
     trials = {1.0: current} | {f: g.cv(active, f) for f in SMOOTHNESS_FACTORS if f != 1.0}
-    best = min(trials, key=lambda f: trials[f]["error"])
+    best = min(trials, key=lambda f: trials[f].error)
     return best, trials[best]
 
 

@@ -63,6 +63,8 @@ class Problem:
             the default start).
         torque_model: "2.9", "5.3", "5.12" or "combined".
         smoothness: weight of the second-difference penalty; huber: Huber threshold (None = least squares).
+        prior: None, or prior rows ``(idx, U, mu)``: ``U (theta[idx] - mu)`` after the smoothness rows (the
+            thrust's information on the w_T knots it identifies, :func:`rudderjax.calibration.wake.thrust_prior`).
 
     The residual arguments ``args`` are (pts, meas, w, scale, smooth_factor), see
     :func:`rudderjax.calibration.campaign_arrays`. The compiled functions take the ship and the
@@ -70,7 +72,7 @@ class Problem:
     the samples' count is part of the compiled shape (see ``pad_to`` of :func:`rudderjax.fit_ukc`).
     """
 
-    def __init__(self, ship: Ship, layout, *, torque_model: str = "5.3", smoothness: float = 0.01, huber=None):
+    def __init__(self, ship: Ship, layout, *, torque_model: str = "5.3", smoothness: float = 0.01, huber=None, prior=None):
         # the compiled functions get the ship without its own coefficient sets, which they never read:
         # fewer leaves to pass per call (96 -> 16 for the KCS), as a residual is called hundreds of times
         self.ship = eqx.tree_at(lambda s: s.coefficients, ship, replace=None)
@@ -81,15 +83,10 @@ class Problem:
         self.smoothness, self.torque_model, self.huber = float(smoothness), torque_model, huber
         self._static = dict(rebuild=Rebuild.of(layout), torque_model=torque_model, smoothness=self.smoothness, huber=huber)
         self._kind, self._smooth = jnp.asarray(self.kind), jnp.asarray(self.smooth)
-        self.set_prior(np.zeros(0, int), np.zeros((0, 0)), np.zeros(0))
-        self.pattern = None
-
-    def set_prior(self, idx, U, mu):
-        """Prior rows ``U (theta[idx] - mu)`` after the smoothness rows (the thrust's information on the
-        w_T knots it identifies, :func:`rudderjax.calibration.wake.thrust_prior`); none by default. Set
-        it before :meth:`set_pattern`."""
+        idx, U, mu = (np.zeros(0, int), np.zeros((0, 0)), np.zeros(0)) if prior is None else prior
         self.prior_idx, self.prior_U, self.prior_mu = np.asarray(idx, int), np.asarray(U, float), np.asarray(mu, float)
         self._prior = (jnp.asarray(self.prior_idx), jnp.asarray(self.prior_U), jnp.asarray(self.prior_mu))
+        self.pattern = None
 
     @property
     def n_prior(self) -> int:

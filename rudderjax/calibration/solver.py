@@ -82,9 +82,8 @@ def damped_step(H, g, lam, d):
 
 
 _DENSE_P = 0.15
-"""Directions per parameter above which the normal equations are P^T (J^T J) P instead of (J P)^T (J P):
-measured on the paper-size campaign (27k rows, 426 parameters), 147 directions: 10 ms against 77 ms per
-iteration; 16 directions: 10 ms against 3 ms."""
+"""Directions per parameter above which the normal equations are P^T (J^T J) P instead of (J P)^T (J P),
+the faster of the two there (docs/validation.md, "Constants")."""
 
 
 _RHO_MIN = 0.25

@@ -24,9 +24,8 @@ RESTARTS = 2
 perturbed along the model's directions by :data:`RESTART_SCALE` and fitted at the final smoothness only.
 One that comes back to the lowest loss shows it a reproducible minimum; one that goes below it is kept
 (basin hopping). The piecewise-linear tables make the loss piecewise smooth (c_P(alpha) is looked up at
-the fitted alpha), so independent starts end in minima a few tenths of a percent apart: on twelve small
-campaigns of the independent generators (benchmarks/generators.py) four had no two of five starts
-within 0.1 %, their stages converged well inside the iteration limit."""
+the fitted alpha), so independent starts can end in minima a few tenths of a percent apart
+(docs/validation.md, "Constants")."""
 RESTART_SCALE = 0.05
 _SAME = 1e-3  # relative loss difference within which two starts reached the same loss
 
@@ -40,7 +39,7 @@ def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_
     smoothing.
 
     Args:
-        problem, g, args: the grown model's problem, its :class:`rudderjax.calibration.growth.Growth` and
+        problem, g, args: the grown model's problem, its :class:`rudderjax.calibration.growth.GrownModel` and
             the residual arguments of all fitting samples.
         ship_set: the ship's coefficient set for this fit (None: perturbed starts only).
         solve: the optimiser, :func:`rudderjax.calibration.levenberg_marquardt`'s signature.

@@ -73,30 +73,9 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     """
     prop = ship.propeller
     D_P, rho = float(prop.D_P), float(ship.rho)
-    u, n, T = campaign.u, campaign.n, campaign.T_P
-    min_speed = 0.1 * float(ship.u_ref) if min_speed is None else min_speed
-    measured = np.isfinite(T)
-    excluded = {
-        "T_P not measured": int((~measured).sum()),
-        "n = 0 (no loading angle to solve for)": int((measured & (n == 0)).sum()),
-        f"|u| < {min_speed:.3g} m/s (w_T does not change the thrust near bollard pull)": int(
-            (measured & (n != 0) & (np.abs(u) < min_speed)).sum()
-        ),
-    }
-    ok = measured & (n != 0) & (np.abs(u) >= min_speed)
-    u, n, T = u[ok], n[ok], T[ok]
-    nD = 0.7 * np.pi * n * D_P
-    eps_star = np.arctan2(u, nD)
-    target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
-    # grid inside the quadrant of eps*: eps in (lo, lo + 90 deg)
-    lo = np.floor(eps_star / (np.pi / 2)) * (np.pi / 2)
-    # padded to a bucketed length (padding: a sample at eps* = 45 deg with target 1): one compilation
-    # for campaigns and ukc of nearby sizes
-    pad = bucket(u.size) - u.size
-    padded = [np.concatenate([a, np.full(pad, f)]) for a, f in ((lo, 0.0), (eps_star, np.pi / 4), (target, 1.0))]
-    eps, solved = (np.asarray(a)[: u.size] for a in _thrust_identity_roots(prop.C_T, *padded, _ROOT_GRID))
-    w_inv = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
-    inv = solved & (np.abs(w_inv) < 1)  # the samples whose inversion starts the fit
+    ok, excluded = _thrust_samples(campaign, 0.1 * float(ship.u_ref) if min_speed is None else min_speed)
+    u, n, T = campaign.u[ok], campaign.n[ok], campaign.T_P[ok]
+    eps_star, w_inv, inv = _inverted(prop.C_T, u, n, T, rho, D_P)
     knots = np.asarray(layout.knots)
     basis = np.asarray(jax.jacfwd(lambda v: Table(knots=knots, values=v)(jnp.asarray(eps_star)))(jnp.asarray(layout.values)))
     names = [Parameter("w_T", float(k)) for k in layout.knots]
@@ -106,54 +85,16 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
         row[[a, b, c]] += (1.0, -2.0, 1.0)
         D = np.vstack([D, row])
     # in the units of the force fit: thrust residuals over the spread of the measured thrust
-    scale = max(float(np.var(T)), 1e-300)
-    P = smoothness**2 * D.T @ D
+    fit = _ThrustFit(prop.C_T, basis, u, n, T, rho, D_P, scale=max(float(np.var(T)), 1e-300), P=smoothness**2 * D.T @ D)
     theta0 = np.asarray(layout.values, float)
-    theta = theta0
-    args = (jnp.asarray(u), jnp.asarray(n), rho, D_P)
-    B = basis[inv]
-    for _ in range(2):  # the inversion's least squares, weights at the start table, then at the fitted one
-        slope = np.asarray(_thrust_and_slope(prop.C_T, jnp.asarray(B @ theta), u[inv], n[inv], rho, D_P)[1])
-        wn = slope**2 / scale
-        G = B.T @ (wn[:, None] * B)
-        ridge = 1e-6 * max(float(np.max(np.diag(G))), 1e-300)
-        theta = np.linalg.solve(G + P + ridge * np.eye(len(names)), B.T @ (wn * w_inv[inv]) + ridge * theta0)
-
-    # Gauss-Newton on the thrust residuals of every sample (no inversion, nothing cut off)
-    def objective(th):
-        T_model, slope = (np.asarray(a) for a in _thrust_and_slope(prop.C_T, jnp.asarray(basis @ th), *args))
-        r = T_model - T
-        return float(r @ r) / scale + float(th @ P @ th) + ridge * float((th - theta0) @ (th - theta0)), r, slope
-
-    def normal_matrix(slope):
-        J = slope[:, None] * basis
-        return J, J.T @ J / scale + P + ridge * np.eye(len(names))
-
-    theta = np.minimum(theta, W_MAX)
-    f, r, slope = objective(theta)
-    for _ in range(GN_ITERATIONS):
-        J, A = normal_matrix(slope)
-        step = -np.linalg.solve(A, J.T @ r / scale + P @ theta + ridge * (theta - theta0))
-        for _halving in range(20):  # the step, halved until the objective falls
-            trial = np.minimum(theta + step, W_MAX)
-            f_new, r_new, slope_new = objective(trial)
-            if f_new <= f:
-                break
-            step = step / 2
-        else:
-            break
-        done = f - f_new <= 1e-10 * max(f, 1e-300)
-        theta, f, r, slope = trial, f_new, r_new, slope_new
-        if done:
-            break
-    J, A = normal_matrix(slope)
-    G = J.T @ J / scale
+    theta = fit.start(inv, w_inv, theta0)
+    theta, r, slope, A, G = fit.gauss_newton(np.minimum(theta, W_MAX), theta0)
     dof = max(T.size - len(names), 1)
-    s2 = float(r @ r) / scale / dof
+    s2 = float(r @ r) / fit.scale / dof
     A_inv = np.linalg.inv(A)
     stderr = np.sqrt(np.clip(np.diag(A_inv) * s2, 0, None))
     # the share of a knot's value that comes from the pull towards the start rather than from data
-    shrinkage = ridge * np.abs(A_inv).sum(axis=1)  # d(value)/d(start values), summed over the knots
+    shrinkage = fit.ridge * np.abs(A_inv).sum(axis=1)  # d(value)/d(start values), summed over the knots
     stderr = np.where((np.diag(G) > 0) & (shrinkage < 0.01), stderr, np.inf)
     info = {
         "eps_star": eps_star[inv],
@@ -170,8 +111,93 @@ def wake_from_thrust(ship: Ship, campaign: Campaign, layout: Table, *, smoothnes
     return Table(knots=knots, values=np.asarray(theta)), info
 
 
+def _thrust_samples(campaign: Campaign, min_speed: float):
+    """(the samples fitted, the counts left out by reason): T_P measured, n != 0 and |u| >= ``min_speed``."""
+    u, n, T = campaign.u, campaign.n, campaign.T_P
+    measured = np.isfinite(T)
+    excluded = {
+        "T_P not measured": int((~measured).sum()),
+        "n = 0 (no loading angle to solve for)": int((measured & (n == 0)).sum()),
+        f"|u| < {min_speed:.3g} m/s (w_T does not change the thrust near bollard pull)": int(
+            (measured & (n != 0) & (np.abs(u) < min_speed)).sum()
+        ),
+    }
+    return measured & (n != 0) & (np.abs(u) >= min_speed), excluded
+
+
+def _inverted(C_T, u, n, T, rho, D_P):
+    """(eps*, w_T solved per sample from (4.1), the samples solved with -1 < w_T < 1)."""
+    nD = 0.7 * np.pi * n * D_P
+    eps_star = np.arctan2(u, nD)
+    target = T / (np.pi / 8 * rho * D_P**2 * nD**2)
+    # grid inside the quadrant of eps*: eps in (lo, lo + 90 deg)
+    lo = np.floor(eps_star / (np.pi / 2)) * (np.pi / 2)
+    # padded to a bucketed length (padding: a sample at eps* = 45 deg with target 1): one compilation
+    # for campaigns and ukc of nearby sizes
+    pad = bucket(u.size) - u.size
+    padded = [np.concatenate([a, np.full(pad, f)]) for a, f in ((lo, 0.0), (eps_star, np.pi / 4), (target, 1.0))]
+    eps, solved = (np.asarray(a)[: u.size] for a in _thrust_identity_roots(C_T, *padded, _ROOT_GRID))
+    w_inv = np.where(solved, 1.0 - np.tan(eps) * nD / u, np.nan)
+    return eps_star, w_inv, solved & (np.abs(w_inv) < 1)
+
+
+class _ThrustFit:
+    """The fit of the w_T table's values (``basis``: d w_T(eps*) / d values per sample) to the thrust."""
+
+    def __init__(self, C_T, basis, u, n, T, rho, D_P, *, scale, P):
+        self.C_T, self.basis, self.u, self.n, self.T, self.rho, self.D_P = C_T, basis, u, n, T, rho, D_P
+        self.scale, self.P, self.ridge = scale, P, None
+        self.args = (jnp.asarray(u), jnp.asarray(n), rho, D_P)
+
+    def start(self, inv, w_inv, theta0):
+        """The inversion's weighted least squares (weights (dT/dw_T)^2 at the start table, then at the fitted
+        one); sets the ridge, 1e-6 of the best-informed knot's weight."""
+        B, theta = self.basis[inv], theta0
+        for _ in range(2):
+            slope = np.asarray(
+                _thrust_and_slope(self.C_T, jnp.asarray(B @ theta), self.u[inv], self.n[inv], self.rho, self.D_P)[1]
+            )
+            wn = slope**2 / self.scale
+            G = B.T @ (wn[:, None] * B)
+            self.ridge = 1e-6 * max(float(np.max(np.diag(G))), 1e-300)
+            theta = np.linalg.solve(G + self.P + self.ridge * np.eye(theta0.size), B.T @ (wn * w_inv[inv]) + self.ridge * theta0)
+        return theta
+
+    def objective(self, th, theta0):
+        T_model, slope = (np.asarray(a) for a in _thrust_and_slope(self.C_T, jnp.asarray(self.basis @ th), *self.args))
+        r = T_model - self.T
+        return float(r @ r) / self.scale + float(th @ self.P @ th) + self.ridge * float((th - theta0) @ (th - theta0)), r, slope
+
+    def normal_matrix(self, slope):
+        J = slope[:, None] * self.basis
+        return J, J.T @ J / self.scale + self.P + self.ridge * np.eye(self.basis.shape[1])
+
+    def gauss_newton(self, theta, theta0):
+        """Gauss-Newton on the thrust residuals of every sample (no inversion, nothing cut off), the step
+        halved until the objective falls, the knots below :data:`W_MAX`: (theta, residuals, dT/dw_T, the
+        normal matrix, the data's information)."""
+        f, r, slope = self.objective(theta, theta0)
+        for _ in range(GN_ITERATIONS):
+            J, A = self.normal_matrix(slope)
+            step = -np.linalg.solve(A, J.T @ r / self.scale + self.P @ theta + self.ridge * (theta - theta0))
+            for _halving in range(20):
+                trial = np.minimum(theta + step, W_MAX)
+                f_new, r_new, slope_new = self.objective(trial, theta0)
+                if f_new <= f:
+                    break
+                step = step / 2
+            else:
+                break
+            done = f - f_new <= 1e-10 * max(f, 1e-300)
+            theta, f, r, slope = trial, f_new, r_new, slope_new
+            if done:
+                break
+        J, A = self.normal_matrix(slope)
+        return theta, r, slope, A, J.T @ J / self.scale
+
+
 def thrust_prior(table: Table, info: dict, w_T_index) -> tuple:
-    """The prior rows of the force fit from the thrust (:meth:`rudderjax.calibration.Problem.set_prior`):
+    """The prior rows of the force fit from the thrust (``prior`` of :class:`rudderjax.calibration.Problem`):
     ``(idx, U, mu)`` with ``U^T U`` the thrust's information on the knots it identifies (``info["information"]``
     of :func:`wake_from_thrust`, in the force fit's units: thrust residuals over the spread of the measured
     thrust, as the force rows are over the spread of each force) and ``mu`` the thrust fit's values there.
@@ -179,7 +205,7 @@ def thrust_prior(table: Table, info: dict, w_T_index) -> tuple:
     The force fit then moves those knots as far as the forces and the thrust together support, instead of
     holding them at the thrust's values: a held knot is known only to its thrust standard error, and at low
     noise the forces resolve that error, which zeta(eps*), nearly confounded with w_T(eps*), then absorbed
-    (docs/guides/discovery.md, "False alarms")."""
+    (docs/validation.md, "False alarms on effect-free controls")."""
     ok = np.asarray(info["identified"], bool)
     idx = np.asarray(w_T_index)[ok]
     if not ok.any():

@@ -24,5 +24,8 @@ from .localise import localise as localise
 from .localise import noise_gap as noise_gap
 from .localise import regions as regions
 from .localise import unexplained as unexplained
+from .report import DiscoveryCV as DiscoveryCV
 from .report import DiscoveryReport as DiscoveryReport
+from .report import DiscoveryStep as DiscoveryStep
+from .report import DiscoveryTrial as DiscoveryTrial
 from .workflow import discover as discover

@@ -193,9 +193,8 @@ def regions(pred, sub: Campaign, ship: Ship, *, p_max: float = REGION_P, min_tes
 
 LARGE_BIN = (20, 3.0)
 """(samples, factor): a bin of at least this many samples is unexplained from this factor x the noise level
-on (:func:`unexplained`). Over 100 effect-free controls (seeds 100-199, the final model) the largest such bin
-reached 2.25 x (bins of 6-19 samples: 4.34 x, hence 5 x below this size); the F_Y asymmetry of the
-outside-effect study at 3 % noise on 30 tests sits at 3.2-4.9 x in bins of 24-51 samples."""
+on (:func:`unexplained`); smaller bins need 5 x. Both levels sit above what effect-free controls reach
+(docs/validation.md, "Constants")."""
 
 
 def unexplained(

@@ -1,17 +1,72 @@
-"""The result of the discrepancy workflow."""
+"""The result of the discrepancy workflow: typed records; dicts only where the report is written
+(:mod:`rudderjax.app.discovery_report`)."""
 
 from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from ..campaign import Campaign
 
-__all__ = ["DiscoveryReport"]
+__all__ = ["DiscoveryReport", "DiscoveryStep", "DiscoveryTrial", "DiscoveryCV"]
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
+class DiscoveryStep:
+    """One addition of the selection (an effect, or a pair joined by "+"), named or not.
+
+    Attributes:
+        effect, description, section, where: the effect, its description and section of the paper, where it
+            acts and where the residual lay before it (the largest shares, the largest systematic region).
+        statistic, df, z, p_value: its score test at the model before it (of the pair's first effect).
+        cv_before, cv_after: the cross-validated error before and with it.
+        gap_before, gap_after: the held-out gap (tests outside the whole selection) before and with it.
+        ambiguous_with: candidates the data do not tell from it (:data:`rudderjax.discovery.workflow.AMBIGUOUS_Z`).
+        candidates: every candidate's score test at that step.
+        not_named: None for a named step, else why not ("a partial explanation", "within the noise", "not
+            confirmed by the held-out tests", :data:`rudderjax.discovery.workflow.THRUST_PRIOR_REASON`).
+    """
+
+    effect: str
+    description: str
+    section: str
+    where: str
+    statistic: float
+    df: int
+    z: float
+    p_value: float
+    cv_before: float
+    cv_after: float
+    gap_before: float
+    gap_after: float
+    ambiguous_with: list
+    candidates: dict
+    not_named: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class DiscoveryTrial:
+    """A model cross-validated at the selection's last step: its effect (a pair joined by "+"), the
+    cross-validated error before and with it, and its score test's statistic."""
+
+    effect: str
+    cv_before: float
+    cv_after: float
+    statistic: float
+
+
+@dataclasses.dataclass(frozen=True)
+class DiscoveryCV:
+    """The cross-validated errors of the workflow: of the base model, of the grown one and of the named
+    one, the noise floor, and the share of the base model's excess over the floor the grown one closes."""
+
+    base: float
+    grown: float
+    final: float
+    floor: float
+    closed: float
+
+
+@dataclasses.dataclass(frozen=True)
 class DiscoveryReport:
     """What :func:`rudderjax.discover` found at one ukc.
 
@@ -23,12 +78,9 @@ class DiscoveryReport:
             share, mean_square, n), before and after.
         regions_base, regions_final: where the model lies systematically on one side of the measurements
             (:func:`rudderjax.discovery.localise.regions`), before and after.
-        steps: per effect named, in order: effect (a pair joined by "+"), description, section, where,
-            statistic, df, z, p_value (its score test), cv_before, cv_after (cross-validated error),
-            gap_before, gap_after (held-out gap), ambiguous_with (candidates the data do not tell from
-            it) and the score of every candidate at that step.
-        rejected: the models cross-validated at the last step, none of which earned its place (effect,
-            cv_before, cv_after, statistic).
+        steps: the named additions, in order (:class:`DiscoveryStep`).
+        rejected: the models cross-validated at the last step, none of which earned its place
+            (:class:`DiscoveryTrial`).
         final: the effects of the final model (base included); unexplained: bins whose residual stays
             well above the noise.
         attribution: where more than one component was unexplained: per component the share of its
@@ -36,15 +88,8 @@ class DiscoveryReport:
             the components whose misfit is another's and left the unexplained list ("collateral") and
             those whose misfit refitting alone does not halve ("own"; none: each fits alone, so one set
             of coefficients cannot fit them together, and all stay unexplained); empty otherwise.
-        cv: the cross-validated error of the base model ("base"), of the grown one ("grown") and of the
-            named one ("final"), the noise floor and the share of the base model's excess over the floor
-            the grown one closes ("closed").
-        partial: additions the selection made that are not named (records as in ``steps``, with
-            "not_named": "a partial explanation" when together they closed less than the required share,
-            "within the noise" when the base model was already within 25 % of the noise floor, "not
-            confirmed by the held-out tests", or :data:`rudderjax.discovery.workflow.THRUST_PRIOR_REASON`
-            when a growth with the thrust-identified w_T knots fitted within the thrust's information
-            does not select it).
+        cv: :class:`DiscoveryCV`.
+        partial: additions the selection made that are not named (:class:`DiscoveryStep` with ``not_named``).
         maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
         samples: the fitting samples.
     """
@@ -61,23 +106,8 @@ class DiscoveryReport:
     localisation_final: list
     maps: list = dataclasses.field(repr=False)
     samples: Campaign = dataclasses.field(repr=False)
-    cv: dict = dataclasses.field(default_factory=dict)
+    cv: DiscoveryCV | None = None
     partial: list = dataclasses.field(default_factory=list)
     regions_base: list = dataclasses.field(default_factory=list)
     regions_final: list = dataclasses.field(default_factory=list)
     attribution: dict = dataclasses.field(default_factory=dict)
-
-    def to_json(self) -> dict:
-        """The report as a JSON-ready dict (everything but the maps and the samples)."""
-        keys = [f.name for f in dataclasses.fields(self) if f.name not in ("maps", "samples")]
-        return {k: _plain(getattr(self, k)) for k in keys}
-
-
-def _plain(x):
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    return x

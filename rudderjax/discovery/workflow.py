@@ -44,16 +44,19 @@ type) then measures the gap each addition closes.
 
 from __future__ import annotations
 
+import dataclasses
+from typing import NamedTuple
+
 import numpy as np
 
 from ..calibration import campaign_arrays, heldout_mask, start_coefficients
 from ..calibration.crossval import paired_z
-from ..calibration.growth import MIN_Z, grow
+from ..calibration.growth import MIN_Z, Selection, grow
 from ..campaign import FORCES, Campaign
 from ..effects import EFFECTS
 from ..ship import Ship
 from .localise import gap, localise, regions, unexplained
-from .report import DiscoveryReport
+from .report import DiscoveryCV, DiscoveryReport, DiscoveryStep, DiscoveryTrial
 
 __all__ = ["discover"]
 
@@ -62,8 +65,8 @@ UNEXPLAINED_R2 = 0.5
 whole (with one sample per test the per-bin test against the noise cannot see a misfit every test shares)."""
 MIN_EXCESS = 0.25
 """How far above the noise floor the base model's cross-validated error must be for anything to be
-named (a fraction of the floor): on a paper-size effect-free control at 1 % noise the growth added
-zeta(eps*) for 7 % of an error 10.6 % above the floor (a systematic misfit far below the noise)."""
+named (a fraction of the floor): below it, a gain is a systematic misfit far below the noise
+(docs/validation.md, "Constants")."""
 AMBIGUOUS_Z = 2.0
 """Paired z (:func:`rudderjax.calibration.crossval.paired_z`) below which two candidates that both pass are
 not told apart by the data."""
@@ -72,31 +75,31 @@ OWN_SHARE = 0.5
 the final model to it alone must remove for its misfit to count as another component's (collateral)."""
 
 
-def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_before, cv_after) -> dict:
+def _step_record(name, scores, current, trial, sub, ship, *, ambiguous, cv_before, cv_after) -> DiscoveryStep:
     """One added effect (or pair, ``name`` joined by "+"): where, its score test, the gaps before and after."""
     parts = name.split("+")
-    before = localise(current["pred"], sub, ship, top=2)[:2]
-    systematic = regions(current["pred"], sub, ship)[:1]
+    before = localise(current.pred, sub, ship, top=2)[:2]
+    systematic = regions(current.pred, sub, ship)[:1]
     first = scores.get(parts[0], {"statistic": float("nan"), "df": 0, "z": float("nan"), "p_value": float("nan")})
-    return {
-        "effect": name,
-        "description": "; ".join(EFFECTS[p].description for p in parts),
-        "section": "; ".join(EFFECTS[p].section for p in parts),
-        "where": "; ".join(f"{EFFECTS[p].description} ({EFFECTS[p].where})" for p in parts)
+    return DiscoveryStep(
+        effect=name,
+        description="; ".join(EFFECTS[p].description for p in parts),
+        section="; ".join(EFFECTS[p].section for p in parts),
+        where="; ".join(f"{EFFECTS[p].description} ({EFFECTS[p].where})" for p in parts)
         + "; largest residual share before: "
         + ", ".join(f"{x['component']} {x['bin']} ({x['share']:.0%})" for x in before)
         + "".join(f"; the model {x['side']} the measured {x['component']} for {x['where']}" for x in systematic),
-        "statistic": first["statistic"],
-        "df": first["df"],
-        "z": first["z"],
-        "p_value": first["p_value"],
-        "cv_before": cv_before,
-        "cv_after": cv_after,
-        "gap_before": current["gap"],
-        "gap_after": trial["gap"],
-        "ambiguous_with": ambiguous,
-        "candidates": dict(scores),
-    }
+        statistic=first["statistic"],
+        df=first["df"],
+        z=first["z"],
+        p_value=first["p_value"],
+        cv_before=cv_before,
+        cv_after=cv_after,
+        gap_before=current.gap,
+        gap_after=trial.gap,
+        ambiguous_with=ambiguous,
+        candidates=dict(scores),
+    )
 
 
 def _component_misfits(cv, pred, sub, ship, found) -> list:
@@ -104,7 +107,7 @@ def _component_misfits(cv, pred, sub, ship, found) -> list:
     each at its largest systematic region (``found``, :func:`regions`) where it has one, else at the bin
     where its residual's mean square is largest (of the bins that are not every sample)."""
     rows = []
-    for k, r2 in cv["r2"].items():
+    for k, r2 in cv.r2.items():
         if r2 >= UNEXPLAINED_R2:
             continue
         region = next((x for x in found if x["component"] == k), None)
@@ -129,11 +132,11 @@ def _component_misfits(cv, pred, sub, ship, found) -> list:
 def _attribute(grower, active, rows) -> tuple[list, dict]:
     """(the unexplained rows kept, the attribution) where more than one component is unexplained.
 
-    Each is refitted alone (:meth:`rudderjax.calibration.growth._Grower.refit`); a component whose misfit
+    Each is refitted alone (:meth:`rudderjax.calibration.Grower.refit`); a component whose misfit
     that removes by at least :data:`OWN_SHARE` while another's stays is *collateral* (the joint fit traded it
     against the other's, through the coefficients they share) and leaves the unexplained list. Of those
     left ("own"), where more than one, each is also dropped from the fit (the others refitted without it):
-    a component whose mean squared residual above its noise level (:meth:`~rudderjax.calibration.growth._Grower.noise_level`)
+    a component whose mean squared residual above its noise level (:meth:`~rudderjax.calibration.Grower.noise_level`)
     dropping another removes by at least :data:`OWN_SHARE`, while dropping it does not remove the other's,
     is collateral to that one (a misfit in F_X that pulls the shared coefficients away from where F_Q at
     large drift needs them, and that F_Q alone cannot pull back). Where every
@@ -219,166 +222,166 @@ def discover(
             raise ValueError(f"unknown base effect {b!r}; the library has {list(EFFECTS)}")
     candidates = [c for c in (candidates or EFFECTS) if c not in base]
     fit_mask, held = _split(campaign, ukc, heldout_fraction, seed)
+    rule = Selection(min_gain=min_gain, min_z=min_z, min_excess_share=min_excess_share)
+    options = dict(smoothness=smoothness, folds=folds, seed=seed, max_steps=max_steps, max_iter=max_iter, thrust=thrust)
+    options |= dict(candidates=candidates, base=tuple(base), selection=rule, confirm_top=confirm_top, progress=say)
+    # every candidate's cross-validation at every step (confirm_batch None): to see which explain the same
     layout = start_coefficients(ship, "null", ukc=ukc)
-    g = grow(
-        ship,
-        campaign,
-        layout,
-        ukc_mask=fit_mask,
-        torque_model="combined",
-        smoothness=smoothness,
-        candidates=candidates,
-        base=tuple(base),
-        folds=folds,
-        seed=seed,
-        min_gain=min_gain,
-        confirm_top=confirm_top,
-        confirm_batch=None,
-        max_steps=max_steps,
-        max_iter=max_iter,
-        min_z=min_z,
-        min_excess_share=min_excess_share,
-        thrust=thrust,
-        progress=say,
-    )
-    pts, _, _, sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
-    hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
-    hmeas = np.stack([getattr(hsub, k) for k in FORCES])
-
-    def evaluate(z):
-        pred_held = np.asarray(g.problem.model(z, hpts))
-        return {"gap": gap(pred_held, hmeas), "pred": np.asarray(g.problem.model(z, pts))}
-
-    first = g.history[0]["current"] if g.history else g.cv_final
-    excess = first["error"] - g.cv_final["floor"]
-    closed = (first["error"] - g.cv_final["error"]) / excess if excess > 0 else 0.0
-    above_noise = excess > MIN_EXCESS * g.cv_final["floor"]
-    sufficient = bool(g.final) and closed >= min_excess_share and above_noise
-    current = evaluate(g.grower.full(base)[0])
-    gap_base, localisation_base = current["gap"], localise(current["pred"], sub, ship)
-    regions_base = regions(current["pred"], sub, ship)
-    say(f"base {list(base) or '(plain model)'}: held-out gap {gap_base:.4f}")
-    steps, maps, partial, named = [], [("base", current["pred"])], [], list(base)
-    for h in g.history:
-        if h["added"] is None:
-            continue
-        name = "+".join(h["added"])
-        trial = evaluate(g.grower.full([*h["active"], *h["added"]])[0])  # fitted during the growth: cached
-        best = h["tried"][h["added"]]
-        gain = h["current"]["error"] - best["error"]
-        ambiguous = [
-            c[0]
-            for c, r in h["tried"].items()
-            if len(c) == 1
-            and c != h["added"]
-            and h["current"]["error"] - r["error"] >= 0.5 * gain
-            and paired_z(r, best) < AMBIGUOUS_Z
-        ]
-        record = _step_record(
-            name,
-            h["scores"],
-            current,
-            trial,
-            sub,
-            ship,
-            ambiguous=ambiguous,
-            cv_before=h["current"]["error"],
-            cv_after=best["error"],
-        )
-        # the held-out tests, outside the whole selection, must confirm each named step
-        if not (sufficient and trial["gap"] < (1 - min_gain) * current["gap"]):
-            record["not_named"] = (
-                "not confirmed by the held-out tests"
-                if sufficient
-                else "a partial explanation"
-                if above_noise
-                else "within the noise"
-            )
-            partial.append(record)
-        else:
-            steps.append(record)
-            named += list(h["added"])
-            maps.append((name, trial["pred"]))
-        current = trial
-    removed = {s["effect"] for s in g.steps if s["action"] == "remove"}
+    g = grow(ship, campaign, layout, ukc_mask=fit_mask, torque_model="combined", confirm_batch=None, **options)
+    held_out = _HeldOut(g.problem, campaign, fit_mask, held)
+    cv = _sufficiency(g, min_excess_share)
+    steps, partial, named, maps, base_eval = _confirm(g, held_out, base, cv, min_gain, ship, say)
+    removed = {s.effect for s in g.steps if s.action == "remove"}
     named = [e for e in named if e not in removed]
-    steps = [s for s in steps if all(e not in removed for e in s["effect"].split("+"))]
-    unconfirmed = []
+    steps = [s for s in steps if all(e not in removed for e in s.effect.split("+"))]
     new = [e for e in named if e not in base]
+    unconfirmed = []
     if thrust == "hold" and new and campaign.T_P is not None and np.isfinite(campaign.T_P[fit_mask]).any():
-        # the held knots are known only to their thrust standard error: at low noise the forces resolve that
-        # error and zeta(eps*), nearly confounded with w_T(eps*), takes it up (docs/guides/discovery.md,
-        # "False alarms"); a named effect must also be named with the knots fitted within the thrust's
-        # information, from the effects the selection found (named or not: a named one may need another beside it)
-        selected = [e for e in dict.fromkeys([*g.final, *new]) if e not in base]
-        again = discover(
-            ship,
-            campaign,
-            base=base,
-            candidates=selected,
-            ukc=ukc,
-            heldout_fraction=heldout_fraction,
-            seed=seed,
-            min_z=min_z,
-            smoothness=smoothness,
-            max_iter=max_iter,
-            confirm_top=confirm_top,
-            min_gain=min_gain,
-            min_excess_share=min_excess_share,
-            folds=folds,
-            thrust="prior",
-        )
-        unconfirmed = [e for e in new if e not in again.final]
+        settings = dict(heldout_fraction=heldout_fraction, seed=seed, min_z=min_z, smoothness=smoothness, max_iter=max_iter)
+        settings |= dict(confirm_top=confirm_top, min_gain=min_gain, min_excess_share=min_excess_share, folds=folds)
+        unconfirmed = _thrust_check(ship, campaign, g, base, new, ukc, settings)
         if unconfirmed:
             say(f"not named with w_T fitted within the thrust's information: {unconfirmed}")
-    if unconfirmed:
-        named = [e for e in named if e not in unconfirmed]
-        for s in [s for s in steps if any(e in unconfirmed for e in s["effect"].split("+"))]:
-            steps.remove(s)
-            partial.append({**s, "not_named": THRUST_PRIOR_REASON})
+            named = [e for e in named if e not in unconfirmed]
+            for s in [s for s in steps if any(e in unconfirmed for e in s.effect.split("+"))]:
+                steps.remove(s)
+                partial.append(dataclasses.replace(s, not_named=THRUST_PRIOR_REASON))
     gone = removed | set(unconfirmed)
     maps = [m for m in maps if m[0] == "base" or all(e not in gone for e in m[0].split("+"))]
+    return _report(
+        g, held_out, ship, ukc=ukc, base=base, named=named, steps=steps, partial=partial, maps=maps, base_eval=base_eval, cv=cv
+    )
+
+
+def _thrust_check(ship, campaign, g, base, new, ukc, settings) -> list:
+    """The effects of ``new`` that the same workflow with the thrust-identified w_T knots fitted within the
+    thrust's information (``thrust="prior"``) does not name, given the effects the selection found as its
+    only candidates (step 5).
+
+    The held knots are known only to their thrust standard error: at low noise the forces resolve that
+    error and zeta(eps*), nearly confounded with w_T(eps*), takes it up (docs/validation.md, "False
+    alarms on effect-free controls"). The candidates are the selected effects, named or not: a named one
+    may need another beside it.
+    """
+    selected = [e for e in dict.fromkeys([*g.final, *new]) if e not in base]
+    again = discover(ship, campaign, base=base, candidates=selected, ukc=ukc, thrust="prior", **settings)
+    return [e for e in new if e not in again.final]
+
+
+class _Evaluation(NamedTuple):
+    """A fit's held-out gap and its prediction (3 x N) at the fitting samples."""
+
+    gap: float
+    pred: np.ndarray
+
+
+class _HeldOut:
+    """The held-out gap (tests outside the whole selection) and the fitting-sample prediction of a fit."""
+
+    def __init__(self, problem, campaign, fit_mask, held):
+        self.problem = problem
+        self.pts, _, _, self.sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
+        self.hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
+        self.hmeas = np.stack([getattr(hsub, k) for k in FORCES])
+
+    def __call__(self, z) -> _Evaluation:
+        pred_held = np.asarray(self.problem.model(z, self.hpts))
+        return _Evaluation(gap(pred_held, self.hmeas), np.asarray(self.problem.model(z, self.pts)))
+
+
+class _Sufficiency(NamedTuple):
+    """Whether the grown model may name anything (step 5): the base model's cross-validation, the share of
+    its excess over the noise floor the growth closed, whether that excess is above the noise, and both."""
+
+    first: object
+    closed: float
+    above_noise: bool
+    sufficient: bool
+
+
+def _sufficiency(g, min_excess_share) -> _Sufficiency:
+    first = g.history[0].current if g.history else g.cv_final
+    excess = first.error - g.cv_final.floor
+    closed = (first.error - g.cv_final.error) / excess if excess > 0 else 0.0
+    above_noise = excess > MIN_EXCESS * g.cv_final.floor
+    return _Sufficiency(first, closed, above_noise, bool(g.final) and closed >= min_excess_share and above_noise)
+
+
+def _confirm(g, held_out, base, cv: _Sufficiency, min_gain, ship, say):
+    """Each addition of the growth in order, named where the growth is sufficient and it shrinks the
+    held-out gap by ``min_gain`` (steps 5-6): (steps, partial, named, maps, the base model's evaluation)."""
+    sub = held_out.sub
+    current = base_eval = held_out(g.grower.full(base)[0])
+    say(f"base {list(base) or '(plain model)'}: held-out gap {current.gap:.4f}")
+    steps, maps, partial, named = [], [("base", current.pred)], [], list(base)
+    for h in g.history:
+        if h.added is None:
+            continue
+        name = "+".join(h.added)
+        trial = held_out(g.grower.full([*h.active, *h.added])[0])  # fitted during the growth: cached
+        best = h.tried[h.added]
+        gain = h.current.error - best.error
+        ambiguous = [
+            c[0]
+            for c, r in h.tried.items()
+            if len(c) == 1 and c != h.added and h.current.error - r.error >= 0.5 * gain and paired_z(r, best) < AMBIGUOUS_Z
+        ]
+        record = _step_record(
+            name, h.scores, current, trial, sub, ship, ambiguous=ambiguous, cv_before=h.current.error, cv_after=best.error
+        )
+        # the held-out tests, outside the whole selection, must confirm each named step
+        if not (cv.sufficient and trial.gap < (1 - min_gain) * current.gap):
+            why = (
+                "not confirmed by the held-out tests"
+                if cv.sufficient
+                else "a partial explanation"
+                if cv.above_noise
+                else "within the noise"
+            )
+            partial.append(dataclasses.replace(record, not_named=why))
+        else:
+            steps.append(record)
+            named += list(h.added)
+            maps.append((name, trial.pred))
+        current = trial
+    return steps, partial, named, maps, base_eval
+
+
+def _report(g, held_out, ship, *, ukc, base, named, steps, partial, maps, base_eval, cv: _Sufficiency) -> DiscoveryReport:
+    """The final model (the grown one, or the named subset refitted), what it leaves unexplained, the report."""
+    sub = held_out.sub
     if set(named) == set(base) | set(g.final):
-        final, cv_named = evaluate(g.z), g.cv_final
+        final, cv_named = held_out(g.z), g.cv_final
     else:  # a model the growth did not end with: fitted and cross-validated on the same samples
-        final, cv_named = evaluate(g.grower.full(named)[0]), g.grower.cv(named)
+        final, cv_named = held_out(g.grower.full(named)[0]), g.grower.cv(named)
     if len(maps) > 1:
-        maps[-1] = (maps[-1][0], final["pred"])
+        maps[-1] = (maps[-1][0], final.pred)
     rejected = [
-        {
-            "effect": "+".join(c),
-            "cv_before": h["current"]["error"],
-            "cv_after": r["error"],
-            "statistic": h["scores"].get(c[0], {}).get("statistic", float("nan")),
-        }
+        DiscoveryTrial("+".join(c), h.current.error, r.error, h.scores.get(c[0], {}).get("statistic", float("nan")))
         for h in g.history[-1:]
-        for c, r in h["tried"].items()
+        for c, r in h.tried.items()
     ]
-    regions_final = regions(final["pred"], sub, ship)
-    misfits = _component_misfits(cv_named, final["pred"], sub, ship, regions_final) + unexplained(final["pred"], sub, ship)
+    regions_final = regions(final.pred, sub, ship)
+    misfits = _component_misfits(cv_named, final.pred, sub, ship, regions_final) + unexplained(final.pred, sub, ship)
     misfits, attribution = _attribute(g.grower, named, misfits)
     return DiscoveryReport(
         ukc=ukc,
-        regions_base=regions_base,
+        regions_base=regions(base_eval.pred, sub, ship),
         regions_final=regions_final,
         base=list(base),
-        gap_base=gap_base,
-        localisation_base=localisation_base,
+        gap_base=base_eval.gap,
+        localisation_base=localise(base_eval.pred, sub, ship),
         steps=steps,
         rejected=rejected,
         final=named,
-        gap_final=final["gap"],
+        gap_final=final.gap,
         unexplained=misfits,
         attribution=attribution,
-        localisation_final=localise(final["pred"], sub, ship),
+        localisation_final=localise(final.pred, sub, ship),
         maps=maps,
         samples=sub,
-        cv={
-            "base": first["error"],
-            "grown": g.cv_final["error"],
-            "final": cv_named["error"],
-            "floor": g.cv_final["floor"],
-            "closed": closed,
-        },
+        cv=DiscoveryCV(
+            base=cv.first.error, grown=g.cv_final.error, final=cv_named.error, floor=g.cv_final.floor, closed=cv.closed
+        ),
         partial=partial,
     )

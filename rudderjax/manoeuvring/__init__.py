@@ -7,8 +7,11 @@ Physics only (no files, no plots); the command line and figures are
 :mod:`rudderjax.app.manoeuvre_cases`. Modules, one per concept:
 
 * :mod:`~rudderjax.manoeuvring.hull`: hull forces, MMG standard (v'-r') and drift-angle forms.
-* :mod:`~rudderjax.manoeuvring.propeller`: thrust (MMG polynomial or four-quadrant (4.1)), wake w_P(beta_P).
-* :mod:`~rudderjax.manoeuvring.rudder`: the four-quadrant and the MMG rudder as hull forces; the sign conversion.
+* :mod:`~rudderjax.manoeuvring.propeller`: the propeller-hull values and wake w_P(beta_P); the thrust model
+  as an object, :class:`FourQuadrantThrust` (4.1) or :class:`MMGThrust` (the MMG polynomial).
+* :mod:`~rudderjax.manoeuvring.rudder`: the rudder-hull interaction values both rudders use; the rudder as
+  an object, :class:`FourQuadrantRudder` (this package's) or :class:`MMGRudder` (the MMG standard rudder,
+  with its own values); the sign conversion.
 * :mod:`~rudderjax.manoeuvring.ships`: :class:`ManoeuvringShip`, the MMG data files, built-in ships.
 * :mod:`~rudderjax.manoeuvring.equations`: the equations of motion and the assembly of the forces.
 * :mod:`~rudderjax.manoeuvring.control`: orders, zigzag reversals, the servo and the steering gear coupling.
@@ -44,7 +47,11 @@ from .manoeuvres import turning_circle as turning_circle
 from .manoeuvres import turning_metrics as turning_metrics
 from .manoeuvres import zigzag as zigzag
 from .manoeuvres import zigzag_metrics as zigzag_metrics
-from .propeller import Propeller as Propeller
+from .propeller import FourQuadrantThrust as FourQuadrantThrust
+from .propeller import MMGThrust as MMGThrust
+from .propeller import PropellerInteraction as PropellerInteraction
+from .rudder import FourQuadrantRudder as FourQuadrantRudder
+from .rudder import MMGRudder as MMGRudder
 from .rudder import RudderInteraction as RudderInteraction
 from .rudder import mmg_angle as mmg_angle
 from .ships import ManoeuvringShip as ManoeuvringShip
@@ -58,8 +65,12 @@ __all__ = [
     "MassProperties",
     "Hull",
     "HullBetaR",
-    "Propeller",
+    "PropellerInteraction",
     "RudderInteraction",
+    "FourQuadrantRudder",
+    "MMGRudder",
+    "FourQuadrantThrust",
+    "MMGThrust",
     "load_manoeuvring_ship",
     "builtin_manoeuvring_ships",
     "mmg_open_water",

@@ -7,11 +7,12 @@
 
     dx_0/dt = u cos psi - v_m sin psi,   dy_0/dt = u sin psi + v_m cos psi,   dpsi/dt = r          (x_0 north, y_0 east)
 
-Components: :mod:`~rudderjax.manoeuvring.hull`, :mod:`~rudderjax.manoeuvring.propeller` (MMG or
-four-quadrant thrust), :mod:`~rudderjax.manoeuvring.rudder` (four-quadrant or MMG rudder). The
-wake fraction w_P(beta_P) of eq. (16) is computed once and shared: the MMG thrust and rudder use it
-directly; the four-quadrant thrust and rudder see it as the package's wake table scaled by w_P/w_P0
-(:func:`wake_coefficients`).
+Components: :mod:`~rudderjax.manoeuvring.hull`, :mod:`~rudderjax.manoeuvring.propeller` (the thrust
+model: :class:`~rudderjax.manoeuvring.FourQuadrantThrust` or :class:`~rudderjax.manoeuvring.MMGThrust`),
+:mod:`~rudderjax.manoeuvring.rudder` (the rudder: :class:`~rudderjax.manoeuvring.FourQuadrantRudder` or
+:class:`~rudderjax.manoeuvring.MMGRudder`). The wake fraction w_P(beta_P) of eq. (16) is computed once and
+shared: the MMG thrust and rudder use it directly; the four-quadrant thrust and rudder see it as the
+package's wake table scaled by w_P/w_P0 (:func:`wake_coefficients`).
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from typing import NamedTuple
 import equinox as eqx
 import jax.numpy as jnp
 
-from .propeller import THRUST_MODELS, jet_loading, thrust
-from .rudder import RUDDER_MODELS, four_quadrant_rudder_forces, mmg_rudder_forces
+from .propeller import FourQuadrantThrust, MMGThrust
+from .rudder import FourQuadrantRudder, MMGRudder
 from .ships import ManoeuvringShip
 
 __all__ = ["Forces", "ship_forces", "accelerations", "wake_coefficients", "drift_and_yaw"]
@@ -79,34 +80,34 @@ def ship_forces(
     n,
     delta,
     *,
-    rudder: str = "four-quadrant",
-    propeller: str = "four-quadrant",
-    x_form: str = "difference",
+    rudder: FourQuadrantRudder | MMGRudder | None = None,
+    propeller: FourQuadrantThrust | MMGThrust | None = None,
     torque_model: str = "5.3",
 ) -> Forces:
     """Hull, propeller and rudder forces at u, v_m [m/s], r [rad/s], n [1/s] and the rudder angle delta [rad]
-    (this package's sign: > 0 trailing edge to port). ``rudder``, ``propeller``, ``x_form`` and ``torque_model``
-    choose the components (static)."""
-    if rudder not in RUDDER_MODELS:
-        raise ValueError(f"rudder must be one of {RUDDER_MODELS}, got {rudder!r}")
-    if propeller not in THRUST_MODELS:
-        raise ValueError(f"propeller must be one of {THRUST_MODELS}, got {propeller!r}")
+    (this package's sign: > 0 trailing edge to port).
+
+    Args:
+        rudder: the rudder (default :class:`FourQuadrantRudder`; the ship's MMG rudder is ``mship.mmg_rudder``).
+        propeller: the thrust model (default :class:`FourQuadrantThrust`; the ship's MMG polynomial is
+            ``mship.mmg_thrust``).
+        torque_model: the four-quadrant stock torque's, "2.9", "5.3", "5.12" or "combined" (static).
+    """
+    rudder = FourQuadrantRudder() if rudder is None else rudder
+    propeller = FourQuadrantThrust() if propeller is None else propeller
+    if not isinstance(rudder, (FourQuadrantRudder, MMGRudder)):
+        raise TypeError(f"rudder must be FourQuadrantRudder() or an MMGRudder, got {rudder!r}")
+    if not isinstance(propeller, (FourQuadrantThrust, MMGThrust)):
+        raise TypeError(f"propeller must be FourQuadrantThrust() or an MMGThrust, got {propeller!r}")
     u, v, r, n, delta = (jnp.asarray(x, dtype=jnp.result_type(float)) for x in (u, v, r, n, delta))
     s, L, d = mship.ship, mship.ship.L_pp, mship.ship.T
     beta, r_prime = drift_and_yaw(u, v, r, L)
     w_P = mship.propeller.wake(beta, r_prime)
     c = wake_coefficients(mship, w_P)
     X_H, Y_H, N_H = mship.hull.forces(u, v, r, L_pp=L, d=d, rho=s.rho, m_x=mship.mass.m_x, m_y=mship.mass.m_y)
-    T = thrust(mship.propeller, s, c, u, n, w_P, model=propeller)
+    T = propeller.thrust(mship, c, u, n, w_P)
     X_P = mship.propeller.surge_force(T)
-    if rudder == "four-quadrant":
-        X_R, Y_R, N_R, F_Q, F_X, F_Y = four_quadrant_rudder_forces(
-            mship.rudder, s, c, u, v, r, n, delta, x_form=x_form, torque_model=torque_model
-        )
-    else:
-        jet = jet_loading(mship.propeller, s, c, u, n, w_P, model=propeller)
-        X_R, Y_R, N_R, F_N, _, _ = mmg_rudder_forces(mship.rudder, u, v, r, delta, w_P, jet, L_pp=L, rho=s.rho)
-        F_Q, F_X, F_Y = jnp.zeros_like(F_N), -F_N * jnp.sin(-delta), -F_N * jnp.cos(-delta)
+    X_R, Y_R, N_R, F_Q, F_X, F_Y = rudder.forces(mship, c, u, v, r, n, delta, w_P, thrust=propeller, torque_model=torque_model)
     X, Y, N = X_H + X_P + X_R, Y_H + Y_R, N_H + N_R
     return Forces(X_H, Y_H, N_H, X_P, X_R, Y_R, N_R, X, Y, N, T, w_P, F_Q, F_X, F_Y)
 

@@ -8,8 +8,10 @@ measurement so that the four weigh alike:
     L(theta) = sum_c w_c mean_t ((sim_c(t; theta) - meas_c(t)) / s_c)^2,   c in (psi, r, U, beta)
 
 The chosen coefficients are named by their path in the :class:`~rudderjax.manoeuvring.ManoeuvringShip`
-(``"hull.N_r"``, ``"rudder.a_H"``, ``"propeller.w_P0"``, ``"coefficients.lateral.K_m"`` for a whole
-table). The optimiser moves an unconstrained z; the model sees theta through the constraints of
+(``"hull.N_r"``, ``"interaction.a_H"``, ``"propeller.w_P0"``, ``"mmg_rudder.f_alpha"``,
+``"coefficients.lateral.K_m"`` for a whole table). The ship's MMG rudder and thrust polynomial take part
+when they are the ones simulated (``rudder=mship.mmg_rudder``, ``propeller=mship.mmg_thrust``). The
+optimiser moves an unconstrained z; the model sees theta through the constraints of
 :mod:`rudderjax.parameters` (:func:`~rudderjax.parameters.constrain`): fractions t_P, w_P0, t_R and the
 tables K_m, eta in (0, 1) by a sigmoid; the positive factors (a_H, f_alpha, epsilon, kappa, gamma_R,
 zeta, k_H) by a softplus; everything else (the hull derivatives, lever arms) free, as theta_0 + s z with
@@ -65,6 +67,53 @@ def _getter(name: str):
 def _kind(name: str) -> int:
     last = name.split(".")[-1]
     return UNIT_INTERVAL if last in _UNIT else POSITIVE if last in _POSITIVE else FREE
+
+
+def _optimise(loss, z_flat, gradient, adam_steps, learning_rate, lbfgs_steps):
+    """Adam, then L-BFGS with a backtracking line search, on ``loss`` from ``z_flat``, each step jitted;
+    ``gradient`` "forward" (one tangent per parameter) or "reverse": (z, the loss before each step, the
+    final loss)."""
+    if gradient == "forward":
+
+        def value_and_grad(zf):
+            values, tangents = jax.vmap(lambda v: jax.jvp(loss, (zf,), (v,)))(jnp.eye(zf.size, dtype=zf.dtype))
+            return values[0], tangents
+
+    else:
+        value_and_grad = jax.value_and_grad(loss)
+    value_and_grad = jax.jit(value_and_grad)
+    adam = optax.adam(learning_rate)
+    lbfgs = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=30))
+
+    @jax.jit
+    def adam_step(zf, state, grad):
+        updates, state = adam.update(grad, state, zf)
+        return optax.apply_updates(zf, updates), state
+
+    @jax.jit
+    def lbfgs_step(zf, state, value, grad):
+        updates, state = lbfgs.update(grad, state, zf, value=value, grad=grad, value_fn=loss)
+        return optax.apply_updates(zf, updates), state
+
+    history = []
+    state = adam.init(z_flat)
+    for _ in range(adam_steps):
+        value, grad = value_and_grad(z_flat)
+        z_flat, state = adam_step(z_flat, state, grad)
+        history.append(float(value))
+    state = lbfgs.init(z_flat)
+    for _ in range(lbfgs_steps):
+        value, grad = value_and_grad(z_flat)
+        z_flat, state = lbfgs_step(z_flat, state, value, grad)
+        history.append(float(value))
+    return z_flat, history, float(value_and_grad(z_flat)[0])
+
+
+def _own(options, start, ship):
+    """The simulation options with the start ship's own MMG rudder and thrust polynomial, where they are
+    the ones simulated, replaced by those of ``ship`` (the values being fitted)."""
+    own = {"rudder": (start.mmg_rudder, ship.mmg_rudder), "propeller": (start.mmg_thrust, ship.mmg_thrust)}
+    return {k: own[k][1] if k in own and v is own[k][0] else v for k, v in options.items()}
 
 
 def _channels(traj):
@@ -135,45 +184,12 @@ def identify(
 
     def loss(zf):
         ship, _ = build(zf)
-        sim = simulate(ship, manoeuvre, u0=u0, dt=dt, n_steps=n_steps, save_every=save_every, **options)
+        sim = simulate(ship, manoeuvre, u0=u0, dt=dt, n_steps=n_steps, save_every=save_every, **_own(options, mship, ship))
         return trajectory_loss(sim, measured, weights=weights)
 
-    if gradient == "forward":
-
-        def value_and_grad(zf):
-            values, tangents = jax.vmap(lambda v: jax.jvp(loss, (zf,), (v,)))(jnp.eye(zf.size, dtype=zf.dtype))
-            return values[0], tangents
-
-    elif gradient == "reverse":
-        value_and_grad = jax.value_and_grad(loss)
-    else:
+    if gradient not in ("forward", "reverse"):
         raise ValueError(f"gradient must be 'forward' or 'reverse', got {gradient!r}")
-    value_and_grad = jax.jit(value_and_grad)
-    adam = optax.adam(learning_rate)
-    lbfgs = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=30))
-
-    @jax.jit
-    def adam_step(zf, state, grad):
-        updates, state = adam.update(grad, state, zf)
-        return optax.apply_updates(zf, updates), state
-
-    @jax.jit
-    def lbfgs_step(zf, state, value, grad):
-        updates, state = lbfgs.update(grad, state, zf, value=value, grad=grad, value_fn=loss)
-        return optax.apply_updates(zf, updates), state
-
-    history = []
-    state = adam.init(z_flat)
-    for _ in range(adam_steps):
-        value, grad = value_and_grad(z_flat)
-        z_flat, state = adam_step(z_flat, state, grad)
-        history.append(float(value))
-    state = lbfgs.init(z_flat)
-    for _ in range(lbfgs_steps):
-        value, grad = value_and_grad(z_flat)
-        z_flat, state = lbfgs_step(z_flat, state, value, grad)
-        history.append(float(value))
-    final = float(value_and_grad(z_flat)[0])
+    z_flat, history, final = _optimise(loss, z_flat, gradient, adam_steps, learning_rate, lbfgs_steps)
     ship, values = build(z_flat)
 
     def host(x):

@@ -24,6 +24,8 @@ from .._numerics import as_real, rk4_step
 from ..steering import SteeringGear, no_failure, ship_gear
 from .control import STEERING_MODES, Manoeuvre, gear_rates, gear_stops, order_at, propeller_rate_at, servo_rate, zigzag_heading
 from .equations import accelerations, ship_forces, wake_coefficients
+from .propeller import FourQuadrantThrust, MMGThrust
+from .rudder import FourQuadrantRudder, MMGRudder
 from .ships import ManoeuvringShip
 
 __all__ = ["Trajectory", "simulate", "SERVO_BAND"]
@@ -69,12 +71,11 @@ def simulate(
     dt: float,
     n_steps: int,
     save_every: int = 1,
-    rudder: str = "four-quadrant",
-    propeller: str = "four-quadrant",
+    rudder: FourQuadrantRudder | MMGRudder | None = None,
+    propeller: FourQuadrantThrust | MMGThrust | None = None,
     steering: str = "servo",
     gear: SteeringGear | None = None,
     failure=None,
-    x_form: str = "difference",
     torque_model: str = "5.3",
 ) -> Trajectory:
     """Integrate the manoeuvring model from a straight run at ``u0`` (default the approach speed ``mship.U0``).
@@ -83,12 +84,14 @@ def simulate(
         mship: the ship; manoeuvre: its rudder order and propeller rate (:class:`Manoeuvre`).
         u0: start speed [m/s] (the start is straight: v = r = 0, rudder at the order of t = 0).
         dt: time step [s]; n_steps: number of steps (static); save_every: keep every k-th step (static).
-        rudder: "four-quadrant" (this package's rudder) or "mmg" (the MMG standard rudder).
-        propeller: "four-quadrant" (thrust (4.1)) or "mmg" (K_T polynomial).
+        rudder: the rudder, :class:`~rudderjax.manoeuvring.FourQuadrantRudder` (default; its ``x_form``) or
+            an :class:`~rudderjax.manoeuvring.MMGRudder` (the ship's: ``mship.mmg_rudder``).
+        propeller: the thrust model, :class:`~rudderjax.manoeuvring.FourQuadrantThrust` (default) or an
+            :class:`~rudderjax.manoeuvring.MMGThrust` (the ship's: ``mship.mmg_thrust``).
         steering: "servo", "gear" or "prescribed" (:mod:`~rudderjax.manoeuvring.control`).
         gear: the :class:`rudderjax.steering.SteeringGear` of ``steering="gear"`` (default: the KCS gear
             of :func:`rudderjax.steering.ship_gear`, at ``mship.max_rate``); failure: a steering failure.
-        x_form: "difference" or "direct" (:mod:`~rudderjax.manoeuvring.rudder`); torque_model: of F_Q.
+        torque_model: of the stock torque F_Q (the four-quadrant rudder's, and the gear's load).
 
     Returns:
         :class:`Trajectory` with ``n_steps // save_every + 1`` entries.
@@ -98,6 +101,8 @@ def simulate(
     if gear is None:  # the ship's own gear, at the manoeuvre's rudder rate (needs a concrete ship: pass gear= under vmap)
         gear = ship_gear(mship.ship, max_rate=mship.max_rate) if steering == "gear" else SteeringGear()
     u0 = mship.U0 if u0 is None else u0
+    rudder = FourQuadrantRudder() if rudder is None else rudder
+    propeller = FourQuadrantThrust() if propeller is None else propeller
     return _simulate(
         mship,
         manoeuvre,
@@ -105,24 +110,22 @@ def simulate(
         as_real(dt),
         gear,
         no_failure() if failure is None else failure,
+        (rudder, propeller),
         n_steps=int(n_steps),
         save_every=int(save_every),
-        rudder=rudder,
-        propeller=propeller,
         steering=steering,
-        x_form=x_form,
         torque_model=torque_model,
     )
 
 
 def _rhs_and_outputs(mship, man, gear, fail, options, t, y, reversals):
     """dy/dt at time t and the quantities saved with the trajectory."""
-    rudder, propeller, steering, x_form, torque_model = options
+    (rudder, propeller), steering, torque_model = options
     _, _, psi, u, v, r, delta, rate = (y[i] for i in range(8))
     n = propeller_rate_at(man, t)
     delta_order = order_at(man, t, reversals)
     delta_used = delta_order if steering == "prescribed" else delta
-    f = ship_forces(mship, u, v, r, n, delta_used, rudder=rudder, propeller=propeller, x_form=x_form, torque_model=torque_model)
+    f = ship_forces(mship, u, v, r, n, delta_used, rudder=rudder, propeller=propeller, torque_model=torque_model)
     du, dv, dr = accelerations(mship, f.X, f.Y, f.N, u, v, r)
     F_Q = f.F_Q
     if steering == "servo":
@@ -141,11 +144,9 @@ def _rhs_and_outputs(mship, man, gear, fail, options, t, y, reversals):
     return dy, out
 
 
-@functools.partial(
-    jax.jit, static_argnames=("n_steps", "save_every", "rudder", "propeller", "steering", "x_form", "torque_model")
-)
-def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, propeller, steering, x_form, torque_model):
-    options = (rudder, propeller, steering, x_form, torque_model)
+@functools.partial(jax.jit, static_argnames=("n_steps", "save_every", "steering", "torque_model"))
+def _simulate(mship, man, u0, dt, gear, fail, components, *, n_steps, save_every, steering, torque_model):
+    options = (components, steering, torque_model)
 
     def active(n_active):
         """Reversal times as the order of a step sees them: the first ``n_active`` long past (so the order
@@ -176,10 +177,7 @@ def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, pr
         on_grid = (~pending).astype(k.dtype)
         if not man.n_reversals:
             return (y1, t_end, k + on_grid, reversals, n_done, pending), None
-        h0, h1 = zigzag_heading(man, y[2], n_done), zigzag_heading(man, y1[2], n_done)
-        crossed = (h0 < man.check) & (h1 >= man.check) & (n_done < man.n_reversals) & (man.zigzag > 0.5) & ~pending
-        frac = jnp.clip((man.check - h0) / jnp.where(crossed, h1 - h0, 1.0), 0.0, 1.0)
-        reversals = jnp.where(crossed & (jnp.arange(man.n_reversals) == n_done), t + frac * h, reversals)
+        crossed, reversals = _reversal(man, y, y1, t, h, n_done, pending, reversals)
         keep = crossed.astype(k.dtype)
         carry = (
             jnp.where(crossed, y, y1),
@@ -211,24 +209,15 @@ def _simulate(mship, man, u0, dt, gear, fail, *, n_steps, save_every, rudder, pr
     def outputs(t_i, y_i, n_i):
         return _rhs_and_outputs(mship, man, gear, fail, options, t_i, y_i, active(n_i))[1]
 
-    out = jax.vmap(outputs)(t, ys, n_active)
-    delta_used, rate, delta_order, n, X_R, Y_R, N_R, T, F_Q = out
-    return Trajectory(
-        t=t,
-        x=ys[:, 0],
-        y=ys[:, 1],
-        psi=ys[:, 2],
-        u=ys[:, 3],
-        v=ys[:, 4],
-        r=ys[:, 5],
-        delta=delta_used,
-        rate=rate,
-        delta_order=delta_order,
-        n=n,
-        X_R=X_R,
-        Y_R=Y_R,
-        N_R=N_R,
-        T=T,
-        F_Q=F_Q,
-        reversals=reversals,
-    )
+    delta_used, rate, delta_order, n, X_R, Y_R, N_R, T, F_Q = jax.vmap(outputs)(t, ys, n_active)
+    x, y, psi, u, v, r = (ys[:, i] for i in range(6))
+    return Trajectory(t, x, y, psi, u, v, r, delta_used, rate, delta_order, n, X_R, Y_R, N_R, T, F_Q, reversals)
+
+
+def _reversal(man, y, y1, t, h, n_done, pending, reversals):
+    """(whether the heading crossed the check angle in the step from ``y`` to ``y1``, the reversal times
+    with the crossing's, linearly interpolated in the step, added)."""
+    h0, h1 = zigzag_heading(man, y[2], n_done), zigzag_heading(man, y1[2], n_done)
+    crossed = (h0 < man.check) & (h1 >= man.check) & (n_done < man.n_reversals) & (man.zigzag > 0.5) & ~pending
+    frac = jnp.clip((man.check - h0) / jnp.where(crossed, h1 - h0, 1.0), 0.0, 1.0)
+    return crossed, jnp.where(crossed & (jnp.arange(man.n_reversals) == n_done), t + frac * h, reversals)

@@ -22,6 +22,8 @@ from ..steering import ship_gear
 from .control import Manoeuvre, side_sign
 from .equations import drift_and_yaw, ship_forces
 from .integrate import Trajectory, simulate
+from .propeller import FourQuadrantThrust
+from .rudder import FourQuadrantRudder
 from .ships import ManoeuvringShip
 
 __all__ = [
@@ -59,9 +61,8 @@ def approach_rate(
     mship: ManoeuvringShip,
     speed=None,
     *,
-    rudder="four-quadrant",
-    propeller="four-quadrant",
-    x_form="difference",
+    rudder=None,
+    propeller=None,
     torque_model="5.3",
     iterations: int = 40,
 ):
@@ -76,9 +77,7 @@ def approach_rate(
     def newton(_, n):
         # X at n and at n (1 + h) in one broadcast call (one copy of the model in the compiled loop)
         pair = n * jnp.stack([1.0, 1.0 + h])
-        X = ship_forces(
-            mship, U, 0.0, 0.0, pair, 0.0, rudder=rudder, propeller=propeller, x_form=x_form, torque_model=torque_model
-        ).X
+        X = ship_forces(mship, U, 0.0, 0.0, pair, 0.0, rudder=rudder, propeller=propeller, torque_model=torque_model).X
         slope = (X[1] - X[0]) / (h * n)
         return jnp.maximum(n - X[0] / slope, 0.05 * n0)
 
@@ -92,12 +91,12 @@ def default_dt(mship: ManoeuvringShip) -> float:
     return mship.time_scale / 100.0
 
 
-def _options(rudder, propeller, steering, x_form, torque_model, gear, failure):
+def _options(rudder, propeller, steering, torque_model, gear, failure):
+    """The components and steering of a run (the rudder and the thrust model as objects, defaults filled in)."""
     return dict(
-        rudder=rudder,
-        propeller=propeller,
+        rudder=FourQuadrantRudder() if rudder is None else rudder,
+        propeller=FourQuadrantThrust() if propeller is None else propeller,
         steering=steering,
-        x_form=x_form,
         torque_model=torque_model,
         gear=gear,
         failure=failure,
@@ -131,13 +130,22 @@ def _run(mship, man, *, u0, duration, dt, options):
 def _speed_and_rate(mship, speed, n, options):
     speed = float(mship.U0) if speed is None else float(speed)
     if n is None:
-        keys = ("rudder", "propeller", "x_form", "torque_model")
+        keys = ("rudder", "propeller", "torque_model")
         n = float(approach_rate(mship, speed, **{k: options[k] for k in keys}))
     return speed, float(n)
 
 
 def _public(options):
-    return {k: v for k, v in options.items() if k in ("rudder", "propeller", "steering", "x_form", "torque_model")}
+    """What a run records of its components (``result.json``): the rudder's and the thrust model's names,
+    the four-quadrant rudder's ``x_form``, the steering and the torque model."""
+    rudder = options["rudder"]
+    return {
+        "rudder": rudder.name,
+        "propeller": options["propeller"].name,
+        "steering": options["steering"],
+        **({"x_form": rudder.x_form} if isinstance(rudder, FourQuadrantRudder) else {}),
+        "torque_model": options["torque_model"],
+    }
 
 
 def zigzag(
@@ -150,10 +158,9 @@ def zigzag(
     speed=None,
     duration=None,
     dt=None,
-    rudder="four-quadrant",
-    propeller="four-quadrant",
+    rudder=None,
+    propeller=None,
     steering="servo",
-    x_form="difference",
     torque_model="5.3",
     gear=None,
     failure=None,
@@ -167,7 +174,7 @@ def zigzag(
     0) is added to every order: a test about a measured neutral rudder angle delta_0 is the zigzag with
     ``offset_deg = -delta_0`` in this port-starboard symmetric model (:meth:`Manoeuvre.make_zigzag`).
     """
-    options = _options(rudder, propeller, steering, x_form, torque_model, gear, failure)
+    options = _options(rudder, propeller, steering, torque_model, gear, failure)
     speed, n = _speed_and_rate(mship, speed, n, options)
     check_deg = angle_deg if check_deg is None else check_deg
     man = Manoeuvre.make_zigzag(np.deg2rad(angle_deg), np.deg2rad(check_deg), side_sign(first), n, offset=np.deg2rad(offset_deg))
@@ -189,10 +196,9 @@ def turning_circle(
     speed=None,
     duration=None,
     dt=None,
-    rudder="four-quadrant",
-    propeller="four-quadrant",
+    rudder=None,
+    propeller=None,
     steering="servo",
-    x_form="difference",
     torque_model="5.3",
     gear=None,
     failure=None,
@@ -203,7 +209,7 @@ def turning_circle(
     ``steady_drift_deg``, ``time_to_90_s``, ``time_to_180_s`` (see :func:`turning_metrics`). Duration
     default: 25 L_pp / U0.
     """
-    options = _options(rudder, propeller, steering, x_form, torque_model, gear, failure)
+    options = _options(rudder, propeller, steering, torque_model, gear, failure)
     speed, n = _speed_and_rate(mship, speed, n, options)
     delta = side_sign(first) * np.deg2rad(angle_deg)
     man = Manoeuvre.table([0.0, 1.0], [delta, delta], [0.0, 1.0], [n, n])
@@ -223,10 +229,9 @@ def crash_stop(
     reversal_time=None,
     duration=None,
     dt=None,
-    rudder="four-quadrant",
-    propeller="four-quadrant",
+    rudder=None,
+    propeller=None,
     steering="servo",
-    x_form="difference",
     torque_model="5.3",
     gear=None,
     failure=None,
@@ -238,9 +243,9 @@ def crash_stop(
     four-quadrant propeller and rudder (the MMG polynomials are first-quadrant fits).
     Metrics: ``track_reach_m``, ``lateral_deviation_m``, ``time_to_stop_s`` (:func:`stopping_metrics`).
     """
-    if rudder != "four-quadrant" or propeller != "four-quadrant":
-        raise ValueError("a crash stop needs rudder='four-quadrant' and propeller='four-quadrant' (quadrant 2)")
-    options = _options(rudder, propeller, steering, x_form, torque_model, gear, failure)
+    options = _options(rudder, propeller, steering, torque_model, gear, failure)
+    if not isinstance(options["rudder"], FourQuadrantRudder) or not isinstance(options["propeller"], FourQuadrantThrust):
+        raise ValueError("a crash stop needs the four-quadrant rudder and thrust (quadrant 2), not the MMG ones")
     speed, n = _speed_and_rate(mship, speed, n, options)
     t_rev = 0.5 * mship.time_scale if reversal_time is None else float(reversal_time)
     man = Manoeuvre.table([0.0, 1.0], [0.0, 0.0], [0.0, t_rev], [n, -astern_ratio * n])
@@ -260,9 +265,8 @@ def replay(
     speed=None,
     dt=None,
     steering="prescribed",
-    rudder="four-quadrant",
-    propeller="four-quadrant",
-    x_form="difference",
+    rudder=None,
+    propeller=None,
     torque_model="5.3",
     gear=None,
     failure=None,
@@ -271,7 +275,7 @@ def replay(
     n(t) [1/s] from a straight start at ``speed`` (default U0). ``steering="prescribed"`` uses the measured
     angle as it is; ``"servo"`` or ``"gear"`` treat it as the order."""
     t = np.asarray(t, float)
-    options = _options(rudder, propeller, steering, x_form, torque_model, gear, failure)
+    options = _options(rudder, propeller, steering, torque_model, gear, failure)
     speed = float(mship.U0) if speed is None else float(speed)
     man = Manoeuvre.table(t - t[0], np.deg2rad(np.asarray(delta_deg, float)), t - t[0], np.asarray(n, float))
     traj = _run(mship, man, u0=speed, duration=float(t[-1] - t[0]), dt=dt, options=options)

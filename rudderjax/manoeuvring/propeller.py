@@ -1,5 +1,8 @@
-"""The propeller component of the MMG standard method (Yasukawa & Yoshimura 2015, eq. (10)-(16)), with
-a choice of thrust model: the MMG open-water polynomial or this package's four-quadrant thrust (4.1).
+"""The propeller component of the MMG standard method (Yasukawa & Yoshimura 2015, eq. (10)-(16)): its
+interaction with the hull (:class:`PropellerInteraction`: t_P, the wake w_P(beta_P)) and a choice of thrust
+model, :class:`FourQuadrantThrust` (this package's (4.1), the default) or :class:`MMGThrust` (the MMG
+open-water polynomial, with its own k_0, k_1, k_2). The ship's propeller itself (D_P, C_T(eps)) is
+:class:`rudderjax.ship.Propeller`.
 
     X_P   = T - t_P max(T, 0)                                                  (10), t_P on ahead thrust only
     beta_P = beta - x'_P r'                                                    (15)
@@ -18,6 +21,8 @@ docs/guides/manoeuvring.md.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -25,19 +30,16 @@ import jax.numpy as jnp
 from ..kinematics import apparent_loading_angle, loading_angle
 from ..propeller import thrust as four_quadrant_thrust
 
-__all__ = ["Propeller", "THRUST_MODELS"]
-
-THRUST_MODELS = ("four-quadrant", "mmg")
+__all__ = ["PropellerInteraction", "FourQuadrantThrust", "MMGThrust"]
 
 
-class Propeller(eqx.Module):
-    """MMG propeller values (dimensionless).
+class PropellerInteraction(eqx.Module):
+    """The MMG propeller-hull values (dimensionless).
 
     Attributes:
         t_P: thrust deduction factor; w_P0: wake fraction at the propeller in straight running.
         x_P: longitudinal position of the propeller x'_P = x_P / L_pp (negative aft).
         C_1, C_2_pos, C_2_neg: wake change with the inflow angle beta_P, eq. (16) (C_2 = 1: no change).
-        k_0, k_1, k_2: open-water K_T(J) = k_0 + k_1 J + k_2 J^2, eq. (13).
     """
 
     t_P: jax.Array
@@ -46,9 +48,6 @@ class Propeller(eqx.Module):
     C_1: jax.Array
     C_2_pos: jax.Array
     C_2_neg: jax.Array
-    k_0: jax.Array
-    k_1: jax.Array
-    k_2: jax.Array
 
     def wake(self, beta, r_prime):
         """w_P [-] at the drift angle beta [rad] and r' [-]: eq. (15)-(16)."""
@@ -61,45 +60,61 @@ class Propeller(eqx.Module):
         """w_P / w_P0: the factor on the package's wake table w_T(eps*) (1 when w_P0 = 0)."""
         return jnp.where(self.w_P0 > 0, w_P / jnp.where(self.w_P0 > 0, self.w_P0, 1.0), 1.0)
 
-    def thrust_mmg(self, u, n, w_P, *, rho, D_P):
-        """T [N] from the MMG polynomial, eq. (11)-(13), at u [m/s], n [1/s]."""
-        u_P = (1.0 - w_P) * u
-        return rho * (self.k_0 * n * n * D_P**4 + self.k_1 * n * u_P * D_P**3 + self.k_2 * u_P * u_P * D_P**2)
-
-    def jet_loading_mmg(self, u, n, w_P, *, D_P):
-        """u_P^2 8 K_T / (pi J^2) = 8 K_T n^2 D_P^2 / pi [m^2/s^2]: the term under the MMG u_R root."""
-        u_P = (1.0 - w_P) * u
-        K_T_n2 = self.k_0 * n * n + self.k_1 * n * u_P / D_P + self.k_2 * (u_P / D_P) ** 2
-        return 8.0 * K_T_n2 * D_P * D_P / jnp.pi
-
     def surge_force(self, T):
         """X_P = T - t_P max(T, 0) [N], eq. (10) with the deduction on ahead thrust only."""
         return T - self.t_P * jnp.maximum(T, 0.0)
 
 
-def four_quadrant_wake(ship, coefficients, u, n, ratio):
+def _four_quadrant_wake(mship, coefficients, u, n, ratio):
     """w_T(eps*) w_P/w_P0 [-]: the package's wake table at the operating point, scaled by the MMG wake change."""
-    eps_star = apparent_loading_angle(u, n, D_P=ship.propeller.D_P)
+    eps_star = apparent_loading_angle(u, n, D_P=mship.ship.propeller.D_P)
     return coefficients.w_T(eps_star, principal=True) * ratio
 
 
-def thrust(prop: Propeller, ship, coefficients, u, n, w_P, *, model: str):
-    """Propeller thrust T [N] with ``model`` "mmg" (eq. (11)-(13)) or "four-quadrant" ((4.1))."""
-    if model == "mmg":
-        return prop.thrust_mmg(u, n, w_P, rho=ship.rho, D_P=ship.propeller.D_P)
-    if model == "four-quadrant":
-        w_T = four_quadrant_wake(ship, coefficients, u, n, prop.wake_ratio(w_P))
+class FourQuadrantThrust(eqx.Module):
+    """This package's thrust (4.1) with the ship's C_T(eps) curve and w_T = w_T(eps*) w_P(beta_P) / w_P0."""
+
+    name: ClassVar[str] = "four-quadrant"
+
+    def thrust(self, mship, coefficients, u, n, w_P):
+        """T [N] at u [m/s], n [1/s] and the wake fraction w_P [-] (``coefficients``: the four-quadrant set)."""
+        ship = mship.ship
+        w_T = _four_quadrant_wake(mship, coefficients, u, n, mship.propeller.wake_ratio(w_P))
         return four_quadrant_thrust(ship.propeller.C_T, u, n, rho=ship.rho, D_P=ship.propeller.D_P, w_T=w_T)
-    raise ValueError(f"propeller must be one of {THRUST_MODELS}, got {model!r}")
+
+    def jet_loading(self, mship, coefficients, u, n, w_P):
+        """u_P^2 8 K_T/(pi J^2) [m^2/s^2] for the MMG rudder's u_R, from the four-quadrant curve as
+        C_T(eps) V_P^2 (8 K_T/(pi J^2) = C_T / sin^2 eps, (9.3))."""
+        D_P = mship.ship.propeller.D_P
+        w_T = _four_quadrant_wake(mship, coefficients, u, n, mship.propeller.wake_ratio(w_P))
+        u_P = (1.0 - w_T) * u
+        n_D = 0.7 * jnp.pi * n * D_P
+        eps = loading_angle(u, n, D_P=D_P, w_T=w_T)
+        return mship.ship.propeller.C_T(eps) * (u_P * u_P + n_D * n_D)
 
 
-def jet_loading(prop: Propeller, ship, coefficients, u, n, w_P, *, model: str):
-    """u_P^2 8 K_T/(pi J^2) [m^2/s^2] for the MMG rudder's u_R: from the MMG polynomial, or from the
-    four-quadrant curve as C_T(eps) V_P^2 (8 K_T/(pi J^2) = C_T / sin^2 eps, (9.3))."""
-    if model == "mmg":
-        return prop.jet_loading_mmg(u, n, w_P, D_P=ship.propeller.D_P)
-    w_T = four_quadrant_wake(ship, coefficients, u, n, prop.wake_ratio(w_P))
-    u_P = (1.0 - w_T) * u
-    n_D = 0.7 * jnp.pi * n * ship.propeller.D_P
-    eps = loading_angle(u, n, D_P=ship.propeller.D_P, w_T=w_T)
-    return ship.propeller.C_T(eps) * (u_P * u_P + n_D * n_D)
+class MMGThrust(eqx.Module):
+    """The MMG thrust, eq. (11)-(13): T = rho n^2 D_P^4 K_T(J_P), K_T = k_0 + k_1 J + k_2 J^2,
+    J_P = u (1 - w_P) / (n D_P), written finite at n = 0 (module docstring); a first-quadrant fit.
+
+    Attributes:
+        k_0, k_1, k_2: the open-water polynomial's coefficients [-].
+    """
+
+    k_0: jax.Array
+    k_1: jax.Array
+    k_2: jax.Array
+    name: ClassVar[str] = "mmg"
+
+    def thrust(self, mship, coefficients, u, n, w_P):
+        """T [N] from the polynomial at u [m/s], n [1/s] and the wake fraction w_P [-]."""
+        rho, D_P = mship.ship.rho, mship.ship.propeller.D_P
+        u_P = (1.0 - w_P) * u
+        return rho * (self.k_0 * n * n * D_P**4 + self.k_1 * n * u_P * D_P**3 + self.k_2 * u_P * u_P * D_P**2)
+
+    def jet_loading(self, mship, coefficients, u, n, w_P):
+        """u_P^2 8 K_T / (pi J^2) = 8 K_T n^2 D_P^2 / pi [m^2/s^2]: the term under the MMG u_R root."""
+        D_P = mship.ship.propeller.D_P
+        u_P = (1.0 - w_P) * u
+        K_T_n2 = self.k_0 * n * n + self.k_1 * n * u_P / D_P + self.k_2 * (u_P / D_P) ** 2
+        return 8.0 * K_T_n2 * D_P * D_P / jnp.pi

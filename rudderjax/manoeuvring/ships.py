@@ -1,6 +1,12 @@
 """Manoeuvring ships: a :class:`rudderjax.Ship` (propeller, rudder, four-quadrant coefficients) with the
-MMG data that :class:`rudderjax.Ship` does not hold: masses, added masses, hull derivatives, propeller
-and rudder interaction values, the approach speed and the rudder rate.
+MMG data that :class:`rudderjax.Ship` does not hold: masses, added masses, hull derivatives, the propeller's
+and the rudder's interaction values, the MMG reference rudder and thrust polynomial, the approach speed
+and the rudder rate.
+
+The ship loader story: :func:`rudderjax.load_ship` (``NAME`` or a ship TOML) gives the :class:`~rudderjax.Ship`
+of the rudder model; :func:`load_manoeuvring_ship` (``NAME``, or ``PATH[#NAME]`` of an MMG data file) gives
+a :class:`ManoeuvringShip` that holds that same :class:`~rudderjax.Ship` (``mship.ship``, loaded by the
+data file's ``ship`` key) with the MMG data around it. A built-in name means the same ship to both.
 
 Built-in: ``kvlcc2`` (full scale, L_pp 320 m), ``kvlcc2-model`` (1/45.7, L_pp 7 m), ``kcs-full`` and
 ``kcs`` (the package's KCS ships with the KCS MMG values of the package data). The MMG data files are
@@ -25,8 +31,8 @@ from ..io import InputError, read_mmg_csv, read_numeric_csv, resolve_path
 from ..model import select_coefficients
 from ..ship import Ship, builtin_ships, load_ship
 from .hull import Hull, HullBetaR, make_hull
-from .propeller import Propeller
-from .rudder import RudderInteraction
+from .propeller import MMGThrust, PropellerInteraction
+from .rudder import MMGRudder, RudderInteraction
 
 __all__ = ["MassProperties", "ManoeuvringShip", "load_manoeuvring_ship", "builtin_manoeuvring_ships", "mmg_open_water"]
 
@@ -58,9 +64,12 @@ class ManoeuvringShip(eqx.Module):
         ship: the :class:`rudderjax.Ship` (particulars rho, L_pp, B, T = d; propeller; rudder).
         coefficients: the four-quadrant coefficient set (ukc 1.0 of the ship's).
         mass: :class:`MassProperties`; hull: :class:`~rudderjax.manoeuvring.hull.Hull` or
-            :class:`~rudderjax.manoeuvring.hull.HullBetaR`; propeller:
-            :class:`~rudderjax.manoeuvring.propeller.Propeller`; rudder:
-            :class:`~rudderjax.manoeuvring.rudder.RudderInteraction`.
+            :class:`~rudderjax.manoeuvring.hull.HullBetaR`.
+        propeller: the propeller-hull values (:class:`~rudderjax.manoeuvring.PropellerInteraction`).
+        interaction: the rudder-hull values both rudders use (:class:`~rudderjax.manoeuvring.RudderInteraction`).
+        mmg_rudder: the MMG standard rudder of the data file (:class:`~rudderjax.manoeuvring.MMGRudder`),
+            the reference rudder (``rudder=mship.mmg_rudder``).
+        mmg_thrust: the MMG open-water polynomial of the data file (:class:`~rudderjax.manoeuvring.MMGThrust`).
         U0: approach speed [m/s]; max_rate: rudder rate of the steering [rad/s].
         source: the MMG data file (static).
     """
@@ -70,8 +79,10 @@ class ManoeuvringShip(eqx.Module):
     coefficients: object
     mass: MassProperties
     hull: object
-    propeller: Propeller
-    rudder: RudderInteraction
+    propeller: PropellerInteraction
+    interaction: RudderInteraction
+    mmg_rudder: MMGRudder
+    mmg_thrust: MMGThrust
     U0: jax.Array
     max_rate: jax.Array
     source: str = eqx.field(static=True, default="")
@@ -95,8 +106,13 @@ def _ships_dir() -> Path:
 
 
 _HULL_KEYS = {"v-r": [f.name for f in dataclasses.fields(Hull)], "beta-r": [f.name for f in dataclasses.fields(HullBetaR)]}
-_PROPELLER_KEYS = ["t_P", "w_P0", "x_P", "C_1", "C_2_pos", "C_2_neg", "k_0", "k_1", "k_2"]
-_RUDDER_KEYS = ["t_R", "a_H", "x_H", "x_R", "f_alpha", "epsilon", "kappa", "gamma_R_pos", "gamma_R_neg", "l_R"]
+# the data file's [propeller] and [rudder] keys, by the component that holds them
+_PROPELLER_INTERACTION = [f.name for f in dataclasses.fields(PropellerInteraction)]
+_MMG_THRUST = [f.name for f in dataclasses.fields(MMGThrust)]
+_RUDDER_INTERACTION = [f.name for f in dataclasses.fields(RudderInteraction)]
+_MMG_RUDDER = [f.name for f in dataclasses.fields(MMGRudder) if f.name != "A_R"]  # A_R: A_R_over_Ld, or the ship's
+_PROPELLER_KEYS = _PROPELLER_INTERACTION + _MMG_THRUST
+_RUDDER_KEYS = _RUDDER_INTERACTION + _MMG_RUDDER
 _SHIP_KEYS = {"ship": str, "volume": float, "x_G": float, "approach_speed": float, "rudder_rate_deg_s": float}
 _MASS_KEYS = ["k_zz", "m_x", "m_y", "J_z"]
 
@@ -218,19 +234,17 @@ def _assemble(ship: Ship, entry, hull, prop, rud, mass, *, name, source) -> Mano
     )
     A_R = rud.pop("A_R_over_Ld", None)
     A_R = float(ship.rudder.A_R) if A_R is None else A_R * L * d
-    rudder = RudderInteraction(
-        **{k: as_real(v) for k, v in rud.items()},
-        A_R=as_real(A_R),
-        eta=as_real(float(ship.propeller.D_P) / float(ship.rudder.height)),
-    )
+    real = {k: as_real(v) for k, v in {**prop, **rud}.items()}
     return ManoeuvringShip(
         name=name,
         ship=ship,
         coefficients=select_coefficients(ship.coefficients),
         mass=masses,
         hull=hull,
-        propeller=Propeller(**{k: as_real(v) for k, v in prop.items()}),
-        rudder=rudder,
+        propeller=PropellerInteraction(**{k: real[k] for k in _PROPELLER_INTERACTION}),
+        interaction=RudderInteraction(**{k: real[k] for k in _RUDDER_INTERACTION}),
+        mmg_rudder=MMGRudder(A_R=as_real(A_R), **{k: real[k] for k in _MMG_RUDDER}),
+        mmg_thrust=MMGThrust(**{k: real[k] for k in _MMG_THRUST}),
         U0=as_real(entry["approach_speed"]),
         max_rate=as_real(np.deg2rad(entry["rudder_rate_deg_s"])),
         source=source,

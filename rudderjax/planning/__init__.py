@@ -4,15 +4,22 @@ The modules, in the order the data flow through them:
 
 - :mod:`rudderjax.programme`: the candidate tests (the paper's test families, parameterised);
 - :mod:`.information`: each test's information block from the calibration's Jacobian at a prior set;
-- :mod:`.design`: criteria (relative A, D, D_s), greedy selection with block updates, exchange passes,
+- :mod:`.criteria`: the design criteria as strategy objects (:class:`V`, :class:`ARel`, :class:`D`, :class:`Ds`);
+- :mod:`.design`: greedy selection with block updates, exchange passes,
   repeats, test costs, the robust criterion, and the relaxed design that certifies how near the optimum
   a plan is;
 - :mod:`.plan`: :func:`plan_tests` (a plan and its report) and the plan file.
 """
 
-from .design import CRITERIA as CRITERIA
+from .criteria import CRITERIA as CRITERIA
+from .criteria import ARel as ARel
+from .criteria import Criterion as Criterion
+from .criteria import D as D
+from .criteria import Ds as Ds
+from .criteria import V as V
+from .criteria import criterion_named as criterion_named
+from .criteria import reference_identifiable as reference_identifiable
 from .design import evaluate_design as evaluate_design
-from .design import reference_identifiable as reference_identifiable
 from .design import relaxed as relaxed
 from .design import select_tests as select_tests
 from .information import Information as Information

@@ -1,18 +1,7 @@
-"""Optimal captive-test designs from the tests' information blocks (:mod:`.information`).
+"""Optimal captive-test designs from the tests' information blocks (:mod:`.information`), by a design
+criterion (:mod:`.criteria`: :class:`~rudderjax.planning.criteria.V` by default, ``ARel``, ``D``, ``Ds``).
 
-Criteria (all minimised; C = F^-1 the predicted covariance of a design with information F):
-
-* ``"A-rel"``: the mean over the *target* values of (SE_i / max(|theta_i|, 0.05))^2, the
-  relative variance in the calibration's own identifiability measure (a value is identifiable when that
-  ratio is below 5 %), the targets the values identifiable with the reference programme (the paper's);
-* ``"V"`` (default): the mean predicted variance of the forces over every candidate's samples, in units of the
-  noise (V- or I-optimality: tr(M C) with M the information of the whole pool per sample): the
-  criterion for a plan that must *predict* the tests it leaves out;
-* ``"D"``: -log det F (every parameter; a change of units does not change the choice);
-* ``"Ds"``: log det C[T, T] for chosen coefficients T (glob patterns, e.g. ``"lateral.K_m"``): the
-  other values are nuisance parameters.
-
-Selection (:func:`design`): greedy, adding at each step the affordable test with the largest gain per
+Selection (:func:`select_tests`): greedy, adding at each step the affordable test with the largest gain per
 unit cost, the gain exact by a block (Woodbury) update of C on the test's support (its factor R_t:
 K = I + R_t C_SS R_t^T, C <- C - C_:S R_t^T K^-1 R_t C_S:); then exchange passes (each test of the plan
 taken out in turn and the best affordable test put in its place, Fedorov's exchange one test at a time)
@@ -30,18 +19,14 @@ number of values the criterion counts): 1 would be optimal, 0.95 is within 5 % o
 from __future__ import annotations
 
 import dataclasses
-import fnmatch
 import math
 
 import numpy as np
 
-from ..parameters import IDENTIFIABLE_FLOOR, identifiable
+from .criteria import BoundCriterion, Criterion, V, identifiable_values
 from .information import Information
 
 __all__ = [
-    "CRITERIA",
-    "Criterion",
-    "criterion",
     "Design",
     "select_tests",
     "evaluate_design",
@@ -49,83 +34,6 @@ __all__ = [
     "random_design",
     "stratified_design",
 ]
-
-CRITERIA = ("A-rel", "V", "D", "Ds")
-
-
-@dataclasses.dataclass(frozen=True)
-class Criterion:
-    """A criterion on one :class:`Information`: its kind, the weights of A-rel (per parameter, 0 off
-    the targets) and the targets of Ds (indices)."""
-
-    kind: str
-    weights: np.ndarray
-    targets: np.ndarray
-    matrix: np.ndarray | None = None
-
-    @property
-    def q(self) -> int:
-        """The number of values the criterion counts."""
-        if self.kind in ("A-rel", "V"):
-            return int(np.count_nonzero(self.weights))
-        return int(self.targets.size)
-
-    def value(self, C: np.ndarray, F: np.ndarray | None = None) -> float:
-        if self.kind == "A-rel":
-            return float(np.sum(self.weights * np.diag(C)))
-        if self.kind == "V":
-            return float(np.sum(self.matrix * C))
-        if self.kind == "D":
-            sign, logdet = np.linalg.slogdet(np.linalg.inv(C) if F is None else F)
-            return -float(logdet)
-        return float(np.linalg.slogdet(C[np.ix_(self.targets, self.targets)])[1])
-
-
-def reference_identifiable(info: Information, reference: Information | None = None) -> np.ndarray:
-    """The values identifiable with the reference programme (default: every candidate of ``info`` once)."""
-    ref = info if reference is None else reference
-    C = np.linalg.inv(ref.total(np.ones(len(ref.tests))))
-    return identifiable_values(ref, C)
-
-
-def identifiable_values(info: Information, C: np.ndarray, counts=None) -> np.ndarray:
-    """Per value: reached by the design's data (``counts`` of each candidate; default every one) and
-    identifiable with the covariance ``C`` (:func:`rudderjax.parameters.identifiable`)."""
-    se = np.sqrt(np.clip(np.diag(C), 0, None))
-    reached = info.data_diagonal > 0 if counts is None else _reached(info, counts)
-    return identifiable(se, info.theta) & reached
-
-
-def _reached(info: Information, counts) -> np.ndarray:
-    out = np.zeros(info.p, bool)
-    for t in np.flatnonzero(np.asarray(counts)):
-        out[info.support[t][np.any(info.factor[t] != 0, axis=0)]] = True
-    return out
-
-
-def criterion(info: Information, kind: str = "V", *, targets=None, reference: Information | None = None) -> Criterion:
-    """The criterion ``kind`` on ``info`` (module docstring); ``targets``: glob patterns of the Ds coefficients."""
-    if kind not in CRITERIA:
-        raise ValueError(f"criterion must be one of {list(CRITERIA)}, got {kind!r}")
-    ident = reference_identifiable(info, reference)
-    if kind == "A-rel":
-        w = np.where(ident, 1.0 / np.maximum(np.abs(info.theta), IDENTIFIABLE_FLOOR) ** 2, 0.0)
-        return Criterion(kind, w / max(int(ident.sum()), 1), np.flatnonzero(ident))
-    if kind == "V":
-        M = info.total(np.ones(len(info.tests))) - info.prior
-        return Criterion(kind, np.diag(M) > 0, np.arange(info.p), matrix=M / max(int(np.sum(info.samples)), 1))
-    if kind == "D":
-        return Criterion(kind, np.zeros(info.p), np.arange(info.p))
-    if not targets:
-        raise ValueError("criterion Ds needs the coefficients of interest (targets, e.g. ['lateral.K_m'])")
-    coefficient = [n.split("@")[0] for n in info.names]
-    pick = np.asarray([any(fnmatch.fnmatchcase(c, pat) for pat in targets) for c in coefficient])
-    if not pick.any():
-        raise ValueError(f"no designed coefficient matches {list(targets)}; they are e.g. {sorted(set(coefficient))[:6]}")
-    pick &= ident
-    if not pick.any():
-        raise ValueError(f"no value of {list(targets)} is identifiable even with every candidate test")
-    return Criterion(kind, np.zeros(info.p), np.flatnonzero(pick))
 
 
 class _Groups:
@@ -153,52 +61,27 @@ def _extended(C):
     return out
 
 
-def _gains(groups: _Groups, C: np.ndarray, crit: Criterion, n: int) -> np.ndarray:
-    """Per candidate, the criterion's decrease if it were added to the design of covariance C (exact).
-
-    With K = I + R C_SS R^T (R the test's factor, S its support): D gains log det K; A-rel gains
-    tr(K^-1 R G_SS R^T), G = C W C (V: G = C M C); Ds gains log det K - log det(K - R H_SS R^T), H = C_:T C_TT^-1 C_T:
-    (the matrix determinant lemma), so every gain needs only the b x b blocks of the support."""
+def _gains(groups: _Groups, C: np.ndarray, crit: BoundCriterion, n: int) -> np.ndarray:
+    """Per candidate, the criterion's decrease if it were added to the design of covariance C (exact,
+    :mod:`.criteria`): every gain needs only the b x b blocks of the test's support."""
     out = np.empty(n)
     Ce = _extended(C)
-    if crit.kind != "D":
-        Ge = _extended(_second(C, crit))
+    G = crit.second(C)
+    Ge = None if G is None else _extended(G)
     for members, S, R in groups.groups:
         Rt = np.swapaxes(R, 1, 2)
         K = np.eye(S.shape[1]) + R @ Ce[S[:, :, None], S[:, None, :]] @ Rt
-        if crit.kind == "D":
-            out[members] = np.linalg.slogdet(K)[1]
-            continue
-        Z = R @ Ge[S[:, :, None], S[:, None, :]] @ Rt
-        if crit.kind in ("A-rel", "V"):
-            out[members] = np.trace(np.linalg.solve(K, Z), axis1=1, axis2=2)
-        else:
-            out[members] = np.linalg.slogdet(K)[1] - np.linalg.slogdet(K - Z)[1]
+        Z = None if Ge is None else R @ Ge[S[:, :, None], S[:, None, :]] @ Rt
+        out[members] = crit.gain(K, Z)
     return out
 
 
-def _second(C, crit: Criterion):
-    """G = C W C (A-rel) or H = C_:T C_TT^-1 C_T: (Ds) of :func:`_gains`; None for D."""
-    if crit.kind == "A-rel":
-        return (C * crit.weights[None, :]) @ C
-    if crit.kind == "V":
-        return C @ crit.matrix @ C
-    if crit.kind == "Ds":
-        T = crit.targets
-        return C[:, T] @ np.linalg.solve(C[np.ix_(T, T)], C[T, :])
-    return None
-
-
-def _gain_one(info: Information, C, G, crit: Criterion, t: int) -> float:
-    """The gain of :func:`_gains` for candidate t alone (G from :func:`_second`)."""
+def _gain_one(info: Information, C, G, crit: BoundCriterion, t: int) -> float:
+    """The gain of :func:`_gains` for candidate t alone (G: ``crit.second(C)``)."""
     s, R = info.support[t], info.factor[t]
     K = np.eye(R.shape[0]) + R @ C[np.ix_(s, s)] @ R.T
-    if crit.kind == "D":
-        return float(np.linalg.slogdet(K)[1])
-    Z = R @ G[np.ix_(s, s)] @ R.T
-    if crit.kind in ("A-rel", "V"):
-        return float(np.trace(np.linalg.solve(K, Z)))
-    return float(np.linalg.slogdet(K)[1] - np.linalg.slogdet(K - Z)[1])
+    Z = None if G is None else R @ G[np.ix_(s, s)] @ R.T
+    return float(crit.gain(K, Z))
 
 
 def _update(C, info: Information, t: int, sign: float = 1.0):
@@ -249,8 +132,7 @@ def select_tests(
     infos,
     budget: float,
     *,
-    kind: str = "V",
-    targets=None,
+    criterion: Criterion | None = None,
     repeats: bool = False,
     max_runs: int | None = None,
     costs=None,
@@ -265,8 +147,9 @@ def select_tests(
         infos: one :class:`Information`, or several (the robust criterion: the same candidates at
             several prior sets; the criterion averaged over them).
         budget: the total cost allowed (with unit costs, the number of tests).
-        kind, targets: the criterion (:func:`criterion`); repeats: allow a test more than once;
-        max_runs: with repeats, the most runs of any one test (default: no limit).
+        criterion: the design criterion (:mod:`.criteria`; default :class:`~rudderjax.planning.criteria.V`);
+        repeats: allow a test more than once; max_runs: with repeats, the most runs of any one test
+            (default: no limit).
         costs: per candidate, its cost (default 1 each); exchange: run the exchange passes.
         reference: the programme whose identifiable values A-rel targets (default: every candidate).
         progress: a callable given a line now and then.
@@ -281,95 +164,107 @@ def select_tests(
     cap = run_cap(repeats, max_runs)
     if budget > cap * costs.sum():
         raise ValueError(budget_error(budget, costs.sum(), cap, repeats, "candidate"))
-    crits = [criterion(i, kind, targets=targets, reference=reference) for i in infos]
-    groups = [_Groups(i) for i in infos]
-    Cs = [np.linalg.inv(i.prior) for i in infos]
-    counts = np.zeros(n, int)
-    order, path_var = [], []
-    spent = 0.0
-
-    def all_gains():
-        return np.mean([_gains(g, C, c, n) for g, C, c in zip(groups, Cs, crits)], axis=0)
-
-    def add(t):
-        nonlocal spent
-        for j, i in enumerate(infos):
-            Cs[j] = _update(Cs[j], i, t, +1.0)
-        counts[t] += 1
-        spent += costs[t]
-
-    def remove(t):
-        nonlocal spent
-        for j, i in enumerate(infos):
-            Cs[j] = _update(Cs[j], i, t, -1.0)
-        counts[t] -= 1
-        spent -= costs[t]
-
-    def fill():
-        """Greedy to the budget, lazily (Minoux): a test's gain only shrinks as the plan grows (exactly
-        so for D), so the stale gains bound the fresh ones; a test is taken when its fresh gain per cost
-        is still the largest bound."""
-        bound = all_gains() / costs
-        while True:
-            ok = (costs <= budget - spent + 1e-9) & (counts < cap)
-            if not ok.any():
-                return
-            b = np.where(ok, bound, -np.inf)
-            seconds = [_second(C, c) for C, c in zip(Cs, crits)]
-            while True:
-                t = int(np.argmax(b))
-                fresh = float(np.mean([_gain_one(i, C, G, c, t) for i, C, G, c in zip(infos, Cs, seconds, crits)])) / costs[t]
-                b[t] = bound[t] = fresh
-                if fresh >= np.max(np.delete(b, t), initial=-np.inf) * (1 - 1e-12):
-                    break
-            add(t)
-            order.append(t)
-            path_var.append(np.diag(Cs[0]).copy())
-            if len(order) % 25 == 0:
-                _refresh()
-                if progress:
-                    progress(f"greedy: {len(order)} tests, cost {spent:g} of {budget:g}")
-
-    def _refresh():  # the rank updates drift; recompute C from the counts now and then
-        for j, i in enumerate(infos):
-            Cs[j] = np.linalg.inv(i.total(counts))
-
-    fill()
-    path_tests = list(order)
-    exchanges, passes = 0, 0
-    if exchange:
-        for passes in range(1, max_passes + 1):
-            changed = 0
-            for pos in range(len(order)):
-                t_out = order[pos]
-                remove(t_out)
-                ok = (costs <= budget - spent + 1e-9) & (counts < cap)
-                g = np.where(ok, all_gains(), -np.inf)
-                t_in = int(np.argmax(g))
-                if t_in != t_out and g[t_in] > g[t_out] * (1 + 1e-9) + 1e-15:
-                    add(t_in)
-                    order[pos] = t_in
-                    changed += 1
-                else:
-                    add(t_out)
-            _refresh()
-            fill()  # with costs, an exchange can leave room for one more test
-            exchanges += changed
-            if progress:
-                progress(f"exchange pass {passes}: {changed} tests replaced")
-            if not changed:
-                break
-    _refresh()
-    value = float(np.mean([c.value(C) for c, C in zip(crits, Cs)]))
+    crit = V() if criterion is None else criterion
+    g = _Greedy(infos, [crit.bind(i, reference) for i in infos], budget, costs, cap, progress)
+    g.fill()
+    path_tests = list(g.order)
+    exchanges, passes = g.exchange(max_passes) if exchange else (0, 0)
+    g.refresh()
     return Design(
-        counts=counts,
-        order=order,
-        value=value,
+        counts=g.counts,
+        order=g.order,
+        value=float(np.mean([c.value(C) for c, C in zip(g.crits, g.Cs)])),
         path_tests=path_tests,
-        path_variance=np.asarray(path_var),
+        path_variance=np.asarray(g.path_var),
         exchanges=exchanges,
         passes=passes,
     )
+
+
+class _Greedy:
+    """The design being built: per information its covariance C, the counts, the order, the cost spent."""
+
+    def __init__(self, infos, crits, budget, costs, cap, progress):
+        self.infos, self.crits, self.budget, self.costs, self.cap, self.progress = infos, crits, budget, costs, cap, progress
+        self.n = len(infos[0].tests)
+        self.groups = [_Groups(i) for i in infos]
+        self.Cs = [np.linalg.inv(i.prior) for i in infos]
+        self.counts = np.zeros(self.n, int)
+        self.order, self.path_var, self.spent = [], [], 0.0
+
+    def all_gains(self):
+        return np.mean([_gains(g, C, c, self.n) for g, C, c in zip(self.groups, self.Cs, self.crits)], axis=0)
+
+    def add(self, t):
+        for j, i in enumerate(self.infos):
+            self.Cs[j] = _update(self.Cs[j], i, t, +1.0)
+        self.counts[t] += 1
+        self.spent += self.costs[t]
+
+    def remove(self, t):
+        for j, i in enumerate(self.infos):
+            self.Cs[j] = _update(self.Cs[j], i, t, -1.0)
+        self.counts[t] -= 1
+        self.spent -= self.costs[t]
+
+    def affordable(self):
+        return (self.costs <= self.budget - self.spent + 1e-9) & (self.counts < self.cap)
+
+    def refresh(self):
+        """C recomputed from the counts (the rank updates drift)."""
+        for j, i in enumerate(self.infos):
+            self.Cs[j] = np.linalg.inv(i.total(self.counts))
+
+    def fill(self):
+        """Greedy to the budget, lazily (Minoux): a test's gain only shrinks as the plan grows (exactly
+        so for D), so the stale gains bound the fresh ones; a test is taken when its fresh gain per cost
+        is still the largest bound."""
+        costs = self.costs
+        bound = self.all_gains() / costs
+        while True:
+            ok = self.affordable()
+            if not ok.any():
+                return
+            b = np.where(ok, bound, -np.inf)
+            seconds = [c.second(C) for C, c in zip(self.Cs, self.crits)]
+            while True:
+                t = int(np.argmax(b))
+                fresh = np.mean([_gain_one(i, C, G, c, t) for i, C, G, c in zip(self.infos, self.Cs, seconds, self.crits)])
+                b[t] = bound[t] = float(fresh) / costs[t]
+                if b[t] >= np.max(np.delete(b, t), initial=-np.inf) * (1 - 1e-12):
+                    break
+            self.add(t)
+            self.order.append(t)
+            self.path_var.append(np.diag(self.Cs[0]).copy())
+            if len(self.order) % 25 == 0:
+                self.refresh()
+                if self.progress:
+                    self.progress(f"greedy: {len(self.order)} tests, cost {self.spent:g} of {self.budget:g}")
+
+    def exchange(self, max_passes):
+        """Exchange passes (Fedorov, one test at a time) until one changes nothing: (exchanges, passes)."""
+        exchanges, passes = 0, 0
+        for passes in range(1, max_passes + 1):
+            changed = 0
+            for pos in range(len(self.order)):
+                t_out = self.order[pos]
+                self.remove(t_out)
+                g = np.where(self.affordable(), self.all_gains(), -np.inf)
+                t_in = int(np.argmax(g))
+                if t_in != t_out and g[t_in] > g[t_out] * (1 + 1e-9) + 1e-15:
+                    self.add(t_in)
+                    self.order[pos] = t_in
+                    changed += 1
+                else:
+                    self.add(t_out)
+            self.refresh()
+            self.fill()  # with costs, an exchange can leave room for one more test
+            exchanges += changed
+            if self.progress:
+                self.progress(f"exchange pass {passes}: {changed} tests replaced")
+            if not changed:
+                break
+        return exchanges, passes
 
 
 def relaxed(
@@ -377,8 +272,7 @@ def relaxed(
     budget: float,
     counts,
     *,
-    kind: str = "V",
-    targets=None,
+    criterion: Criterion | None = None,
     repeats: bool = False,
     max_runs: int | None = None,
     costs=None,
@@ -387,7 +281,7 @@ def relaxed(
 ) -> dict:
     """The continuous relaxation by Frank-Wolfe from the design ``counts``: its lower bound on every
     design of ``budget``, and the efficiency of ``counts`` against it (module docstring)."""
-    crit = criterion(info, kind, targets=targets, reference=reference)
+    crit = (V() if criterion is None else criterion).bind(info, reference)
     n = len(info.tests)
     costs = np.ones(n) if costs is None else np.asarray(costs, float)
     cap = run_cap(repeats, max_runs)
@@ -399,15 +293,7 @@ def relaxed(
         return crit.value(np.linalg.inv(F), F)
 
     def grad(w):
-        C = np.linalg.inv(info.total(w))
-        if crit.kind in ("A-rel", "V"):
-            B = _second(C, crit)
-        elif crit.kind == "D":
-            B = C
-        else:
-            T = crit.targets
-            B = C[:, T] @ np.linalg.solve(C[np.ix_(T, T)], C[T, :])
-        Be = _extended(B)
+        Be = _extended(crit.gradient_matrix(np.linalg.inv(info.total(w))))
         g = np.empty(n)
         for members, S, R in groups.groups:
             g[members] = -np.einsum("gkb,gbc,gkc->g", R, Be[S[:, :, None], S[:, None, :]], R)
@@ -450,14 +336,13 @@ def relaxed(
         new = phi(w + gamma * (s - w))
         if new < value:
             w, value = w + gamma * (s - w), new
-    q = max(crit.q, 1)
-    efficiency = bound / value0 if crit.kind in ("A-rel", "V") else float(np.exp(-(value0 - bound) / q))
+    efficiency = crit.efficiency(value0, bound)
     return {
         "plan": value0,
         "relaxed": value,
         "bound": float(bound),
         "efficiency": float(min(efficiency, 1.0)),
-        "criterion": crit.kind,
+        "criterion": crit.name,
         "counted_values": crit.q,
     }
 

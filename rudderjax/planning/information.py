@@ -201,20 +201,8 @@ def candidate_information(
     """
     from ..calibration.problem import Problem
     from ..calibration.schedule import torque_tables_used
-    from ..campaign import Campaign
 
-    campaign = None
-    if isinstance(tests, Campaign):  # a measured campaign: its tests at ukc are the candidates
-        campaign = tests.select(np.isclose(tests.ukc, ukc))
-        if not len(campaign):
-            raise ValueError(f"the campaign has no samples at ukc = {ukc}")
-        tests = campaign_runs(campaign)
-    else:
-        tests = programme("paper" if tests is None else tests) if tests is None or isinstance(tests, str) else list(tests)
-        if not all(isinstance(t, CaptiveTest) for t in tests):
-            raise TypeError("tests must be rudderjax.programme.CaptiveTest instances, a programme name or a Campaign")
-    if not tests:
-        raise ValueError("no candidate tests")
+    tests, campaign = _candidates(tests, ukc)
     if noise is not None:
         noise = np.asarray(noise, float)
         if noise.shape != (3,) or not np.all(np.isfinite(noise) & (noise > 0)):
@@ -244,32 +232,14 @@ def candidate_information(
     J_data = (J[: 3 * N][:, cols] @ _diag(to_theta)).tocsr()
     J_smooth = (J[3 * N :][:, cols] @ _diag(to_theta)).toarray()
 
-    order = np.argsort(np.tile(owner, 3), kind="stable")
-    rows_of = np.split(order, np.cumsum(np.bincount(np.tile(owner, 3), minlength=len(tests)))[:-1])
-    support, factor = [], []
-    for rows in rows_of:
-        block = J_data[rows].tocsc()
-        s = np.flatnonzero(np.diff(block.indptr) > 0)
-        M = block[:, s].toarray()
-        if M.shape[0] > M.shape[1]:
-            M = np.linalg.qr(M, mode="r")
-        support.append(s)
-        factor.append(M)
+    support, factor = _blocks(J_data, owner, len(tests))
     prior_info = J_smooth.T @ J_smooth / s_n**2
     data_diag = np.asarray(J_data.multiply(J_data).sum(axis=0)).ravel()
     if tests == programme("paper"):
         ref_diag = data_diag
     else:  # the ridge is set by the paper programme's information, whatever the candidates
-        ref_diag = candidate_information(
-            ship,
-            "paper",
-            prior=prior,
-            ukc=ukc,
-            noise=noise,
-            torque_model=torque_model,
-            knot_step_deg=knot_step_deg,
-            smoothness=smoothness,
-        ).data_diagonal
+        options = dict(torque_model=torque_model, knot_step_deg=knot_step_deg, smoothness=smoothness)
+        ref_diag = candidate_information(ship, "paper", prior=prior, ukc=ukc, noise=noise, **options).data_diagonal
     return Information(
         tests=tests,
         samples=samples,
@@ -285,6 +255,42 @@ def candidate_information(
         free=free,
         data_diagonal=data_diag,
     )
+
+
+def _candidates(tests, ukc):
+    """(the candidate tests, the campaign at ``ukc`` where ``tests`` is a measured campaign, else None)."""
+    from ..campaign import Campaign
+
+    campaign = None
+    if isinstance(tests, Campaign):  # a measured campaign: its tests at ukc are the candidates
+        campaign = tests.select(np.isclose(tests.ukc, ukc))
+        if not len(campaign):
+            raise ValueError(f"the campaign has no samples at ukc = {ukc}")
+        tests = campaign_runs(campaign)
+    else:
+        tests = programme("paper" if tests is None else tests) if tests is None or isinstance(tests, str) else list(tests)
+        if not all(isinstance(t, CaptiveTest) for t in tests):
+            raise TypeError("tests must be rudderjax.programme.CaptiveTest instances, a programme name or a Campaign")
+    if not tests:
+        raise ValueError("no candidate tests")
+    return tests, campaign
+
+
+def _blocks(J_data, owner, n_tests):
+    """Per test, the parameters its rows reach (support) and the R factor of its rows there (its
+    information is R^T R)."""
+    order = np.argsort(np.tile(owner, 3), kind="stable")
+    rows_of = np.split(order, np.cumsum(np.bincount(np.tile(owner, 3), minlength=n_tests))[:-1])
+    support, factor = [], []
+    for rows in rows_of:
+        block = J_data[rows].tocsc()
+        s = np.flatnonzero(np.diff(block.indptr) > 0)
+        M = block[:, s].toarray()
+        if M.shape[0] > M.shape[1]:
+            M = np.linalg.qr(M, mode="r")
+        support.append(s)
+        factor.append(M)
+    return support, factor
 
 
 def _diag(x):

@@ -23,10 +23,10 @@ import numpy as np
 
 from ..io import InputError, finite_cell, read_csv_rows
 from ..programme import PARAMETERS, TEST_TYPES, CaptiveTest, programme
+from .criteria import Criterion, Ds, V, identifiable_values
 from .design import (
     budget_error,
     evaluate_design,
-    identifiable_values,
     random_design,
     relaxed,
     run_cap,
@@ -56,8 +56,7 @@ def plan_tests(
     *,
     prior=None,
     ukc=(1.0,),
-    criterion: str = "V",
-    targets=None,
+    criterion: Criterion | None = None,
     pool: str = "paper",
     reference: str = "paper",
     repeats: bool = False,
@@ -78,8 +77,8 @@ def plan_tests(
     Args:
         ship: the ship; prior: a coefficient set or per-ukc collection (default: the ship's set).
         budget: the cost allowed per ukc (the number of tests with unit costs).
-        criterion, targets: "V" (default), "A-rel", "D" or "Ds" (with the coefficients of interest as glob
-            patterns); :mod:`rudderjax.planning.design`.
+        criterion: the design criterion (:mod:`rudderjax.planning.criteria`): ``V()`` (default), ``ARel()``,
+            ``D()`` or ``Ds(targets)`` (the coefficients of interest as glob patterns).
         pool: the candidates, a programme of :func:`rudderjax.programme.programme`: "paper" (418 tests),
             "dense" (about 2,000) or "small" (30).
         reference: the full programme the plan is compared with and whose identifiable values A-rel
@@ -94,21 +93,8 @@ def plan_tests(
         progress: a callable given a line now and then.
     """
     say = progress or (lambda _m: None)
-    if pool not in ("paper", "dense", "small"):
-        raise ValueError(f"pool must be 'paper', 'dense' or 'small', got {pool!r}")
-    if reference not in ("paper", "pool"):
-        raise ValueError(f"reference must be 'paper' or 'pool', got {reference!r}")
-    costs = dict(costs or {})
-    unknown = [k for k in costs if k not in TEST_TYPES]
-    if unknown:
-        raise ValueError(f"costs: unknown test type(s) {unknown}; choose from {list(TEST_TYPES)}")
-    if any(not (math.isfinite(v) and v > 0) for v in costs.values()):
-        raise ValueError(f"costs must be finite numbers > 0, got {costs}")
-    cap = run_cap(repeats, max_runs)
-    candidates = programme(pool)
-    total = sum(costs.get(t.test_type, 1.0) for t in candidates)
-    if budget > cap * total:
-        raise ValueError(budget_error(budget, total, cap, repeats, f"test of the {pool} pool"))
+    criterion = V() if criterion is None else criterion
+    costs = _checked(budget, pool, reference, costs, repeats, max_runs)
     options = dict(torque_model=torque_model, knot_step_deg=knot_step_deg, smoothness=smoothness)
     out_tests, out_report, infos = {}, {}, {}
     for u in ukc:
@@ -122,20 +108,15 @@ def plan_tests(
             for k, c in enumerate(prior_draws(info.coefficients, robust, seed=seed)):
                 say(f"ukc {u:g}: prior draw {k + 1} of {robust}")
                 members.append(candidate_information(ship, info.tests, prior=c, ukc=u, noise=info.noise, **options))
-        kw = dict(kind=criterion, targets=targets, repeats=repeats, max_runs=max_runs, costs=cost, reference=ref)
+        kw = dict(criterion=criterion, repeats=repeats, max_runs=max_runs, costs=cost, reference=ref)
         d = select_tests(members, budget, exchange=exchange_passes > 0, max_passes=max(exchange_passes, 1), progress=say, **kw)
         say(f"ukc {u:g}: {int(d.counts.sum())} tests chosen; certificate (relaxed design)")
         cert = relaxed(info, budget, d.counts, **kw)
         report = _compare(info, ref, d, budget, cost, random_programmes, seed)
+        targets = list(criterion.targets) if isinstance(criterion, Ds) else []
+        report.update(ukc=float(u), budget=float(budget), criterion=criterion.name, targets=targets, pool=pool)
+        report.update(repeats=bool(repeats), max_runs=None if max_runs is None else int(max_runs), robust=int(robust))
         report.update(
-            ukc=float(u),
-            budget=float(budget),
-            criterion=criterion,
-            targets=list(targets or []),
-            pool=pool,
-            repeats=bool(repeats),
-            max_runs=None if max_runs is None else int(max_runs),
-            robust=int(robust),
             costs={t: costs.get(t, 1.0) for t in TEST_TYPES},
             noise_newtons={"F_X": float(info.noise[0]), "F_Y": float(info.noise[1]), "F_Q": float(info.noise[2])},
             certificate=cert,
@@ -146,6 +127,26 @@ def plan_tests(
         out_report[float(u)] = report
         infos[float(u)] = info
     return PlanResult(tests=out_tests, report=out_report, information=infos)
+
+
+def _checked(budget, pool, reference, costs, repeats, max_runs) -> dict:
+    """The cost per test type (the others 1), after checking the pool, the reference, the costs and that the
+    budget does not exceed every test of the pool (``max_runs`` runs each with repeats)."""
+    if pool not in ("paper", "dense", "small"):
+        raise ValueError(f"pool must be 'paper', 'dense' or 'small', got {pool!r}")
+    if reference not in ("paper", "pool"):
+        raise ValueError(f"reference must be 'paper' or 'pool', got {reference!r}")
+    costs = dict(costs or {})
+    unknown = [k for k in costs if k not in TEST_TYPES]
+    if unknown:
+        raise ValueError(f"costs: unknown test type(s) {unknown}; choose from {list(TEST_TYPES)}")
+    if any(not (math.isfinite(v) and v > 0) for v in costs.values()):
+        raise ValueError(f"costs must be finite numbers > 0, got {costs}")
+    cap = run_cap(repeats, max_runs)
+    total = sum(costs.get(t.test_type, 1.0) for t in programme(pool))
+    if budget > cap * total:
+        raise ValueError(budget_error(budget, total, cap, repeats, f"test of the {pool} pool"))
+    return costs
 
 
 def _summary(ev: dict) -> dict:
