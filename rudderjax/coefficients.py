@@ -205,7 +205,8 @@ KCS_MMG_FILE = "builtin:kcs-kp505-mmg/kcs_mmg_parameters_as_transcribed.csv"
 @functools.cache
 def kcs_mmg() -> MMGParameters:
     """The KCS values of :class:`MMGParameters`, read from :data:`KCS_MMG_FILE` (the one copy of them)."""
-    table = read_mmg_csv(resolve_path(KCS_MMG_FILE, None))
+    rudder_symbols = ("epsilon", "kappa", "gamma_R_pos", "gamma_R_neg", "lR_prime")
+    table = read_mmg_csv(resolve_path(KCS_MMG_FILE, None), {"rudder": rudder_symbols, "propeller": ("one_minus_wP",)})
     rudder = table["rudder"]
     return MMGParameters(
         epsilon=rudder["epsilon"],

@@ -207,11 +207,12 @@ def read_numeric_csv(path, *, required=None) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
 
 
-def read_mmg_csv(path) -> dict[str, dict[str, float]]:
+def read_mmg_csv(path, wanted: dict | None = None) -> dict[str, dict[str, float]]:
     """A transcribed MMG parameter table (columns ``group, symbol, value, ...``) as ``{group: {symbol: value}}``.
 
-    The format of ``rudderjax/data/kcs-kp505-mmg/kcs_mmg_parameters_as_transcribed.csv``; a value that is
-    not a finite number is an error naming the file, the line and the column.
+    The format of ``rudderjax/data/kcs-kp505-mmg/kcs_mmg_parameters_as_transcribed.csv``. Only the rows of
+    ``wanted`` (``{group: symbols}``; None: every row) are read; a value of those that is not a finite
+    number is an error naming the file, the line and the column.
     """
     path = Path(path)
     if not path.is_file():
@@ -223,5 +224,6 @@ def read_mmg_csv(path) -> dict[str, dict[str, float]]:
     g, k, v = (header.index(c) for c in ("group", "symbol", "value"))
     out: dict[str, dict[str, float]] = {}
     for line_no, row in rows:
-        out.setdefault(row[g], {})[row[k]] = finite_cell(path, line_no, "value", row[v])
+        if wanted is None or row[k] in wanted.get(row[g], ()):
+            out.setdefault(row[g], {})[row[k]] = finite_cell(path, line_no, "value", row[v])
     return out

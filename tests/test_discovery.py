@@ -139,7 +139,7 @@ def test_a_large_bin_is_unexplained_from_3_times_the_noise_level(kcs):
         assert (where in [x["where"] for x in rows]) == found, (ratio, large, rows)
 
 
-class _Grower:
+class _StandInGrower:
     """A stand-in for the growth's refits (mean squared residuals of F_X, F_Y, F_Q): the joint fit's, the
     noise level, and per set of components fitted the refit's."""
 
@@ -161,12 +161,12 @@ def test_a_misfit_that_dropping_another_component_clears_is_collateral():
     rows = [{"where": "F_X, beta in [0, 30) deg"}, {"where": "F_Q, beta in [90, 120) deg"}]
     joint, noise = [4.0, 1.0, 2.0], [1.0, 1.0, 1.0]
     alone = {(0,): [3.5, 1.0, 2.0], (2,): [4.0, 1.0, 1.4]}  # 12.5 % of F_X's, 30 % of F_Q's
-    one_way = _Grower(joint, noise, {**alone, (1, 2): [4.0, 1.0, 1.0], (0, 1): [3.8, 1.0, 2.0]})
+    one_way = _StandInGrower(joint, noise, {**alone, (1, 2): [4.0, 1.0, 1.0], (0, 1): [3.8, 1.0, 2.0]})
     kept, att = workflow._attribute(one_way, [], rows)
     assert att["collateral"] == ["F_Q"] and att["own"] == ["F_X"], att
     assert att["removed_without"] == {"F_X": {"F_Q": pytest.approx(1.0)}, "F_Q": {"F_X": pytest.approx(0.2 / 3)}}
     assert [r["where"] for r in kept] == ["F_X, beta in [0, 30) deg"]
-    both_ways = _Grower(joint, noise, {**alone, (1, 2): [4.0, 1.0, 1.0], (0, 1): [1.0, 1.0, 2.0]})
+    both_ways = _StandInGrower(joint, noise, {**alone, (1, 2): [4.0, 1.0, 1.0], (0, 1): [1.0, 1.0, 2.0]})
     kept, att = workflow._attribute(both_ways, [], rows)
     assert att["collateral"] == [] and att["own"] == ["F_X", "F_Q"] and kept == rows, att
 

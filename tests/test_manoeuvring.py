@@ -441,3 +441,7 @@ def test_the_rudder_and_the_thrust_are_objects(model):
     with pytest.raises(ValueError, match="x_form must be one of"):
         mv.FourQuadrantRudder(x_form="net")
     assert mv.FourQuadrantRudder().name == "four-quadrant" and model.mmg_rudder.name == "mmg"
+    # an MMG rudder value is fitted only where that rudder is simulated (else its gradient would be 0)
+    man = mv.Manoeuvre.make_zigzag(0.1, 0.1, -1.0, 5.0)
+    with pytest.raises(ValueError, match="mmg_rudder values are fitted only where they are simulated"):
+        mv.identify(model, None, man, ["mmg_rudder.f_alpha"], dt=0.1, n_steps=4)

@@ -17,7 +17,7 @@ two seeds scatters by a factor of three at its 90th percentile (an F(2, 2) varia
 even where the programmes are equally good.
 
 Scored over the values the full programme identifies by its information at the prior
-(:func:`rudderjax.planning.design.reference_identifiable`), at the fit's knots
+(:func:`rudderjax.planning.criteria.reference_identifiable`), at the fit's knots
 (``relayout(fit, truth)``):
 
 * per value, the rms over seeds of (fitted - truth) for each programme; the plan's against the full

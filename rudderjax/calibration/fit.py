@@ -190,7 +190,7 @@ class FitResult:
     heldout: np.ndarray
     seconds: float
     traces: list = dataclasses.field(default_factory=list, repr=False)
-    model: dict | None = None
+    model: GrowthSummary | None = None
 
 
 def start_coefficients(ship: Ship, start=None, *, ukc: float = 1.0, knot_step_deg: float = 15.0) -> Coefficients:

@@ -69,7 +69,7 @@ class Problem:
     The residual arguments ``args`` are (pts, meas, w, scale, smooth_factor), see
     :func:`rudderjax.calibration.campaign_arrays`. The compiled functions take the ship and the
     parameters as arguments, so a problem with other ship values or another start compiles nothing new;
-    the samples' count is part of the compiled shape (see ``pad_to`` of :func:`rudderjax.fit_ukc`).
+    the samples' count is part of the compiled shape (see ``pad_to`` of :class:`rudderjax.calibration.Staged`).
     """
 
     def __init__(self, ship: Ship, layout, *, torque_model: str = "5.3", smoothness: float = 0.01, huber=None, prior=None):

@@ -10,7 +10,8 @@ measurement so that the four weigh alike:
 The chosen coefficients are named by their path in the :class:`~rudderjax.manoeuvring.ManoeuvringShip`
 (``"hull.N_r"``, ``"interaction.a_H"``, ``"propeller.w_P0"``, ``"mmg_rudder.f_alpha"``,
 ``"coefficients.lateral.K_m"`` for a whole table). The ship's MMG rudder and thrust polynomial take part
-when they are the ones simulated (``rudder=mship.mmg_rudder``, ``propeller=mship.mmg_thrust``). The
+when they are the ones simulated (``rudder=mship.mmg_rudder``, ``propeller=mship.mmg_thrust``; naming
+their values otherwise is an error). The
 optimiser moves an unconstrained z; the model sees theta through the constraints of
 :mod:`rudderjax.parameters` (:func:`~rudderjax.parameters.constrain`): fractions t_P, w_P0, t_R and the
 tables K_m, eta in (0, 1) by a sigmoid; the positive factors (a_H, f_alpha, epsilon, kappa, gamma_R,
@@ -31,6 +32,8 @@ from jax.flatten_util import ravel_pytree
 
 from ..parameters import FREE, POSITIVE, UNIT_INTERVAL, constrain, unconstrain
 from .integrate import Trajectory, simulate
+from .propeller import MMGThrust
+from .rudder import MMGRudder
 from .ships import ManoeuvringShip
 
 __all__ = ["IdentificationResult", "identify", "trajectory_loss"]
@@ -109,11 +112,25 @@ def _optimise(loss, z_flat, gradient, adam_steps, learning_rate, lbfgs_steps):
     return z_flat, history, float(value_and_grad(z_flat)[0])
 
 
-def _own(options, start, ship):
-    """The simulation options with the start ship's own MMG rudder and thrust polynomial, where they are
-    the ones simulated, replaced by those of ``ship`` (the values being fitted)."""
-    own = {"rudder": (start.mmg_rudder, ship.mmg_rudder), "propeller": (start.mmg_thrust, ship.mmg_thrust)}
-    return {k: own[k][1] if k in own and v is own[k][0] else v for k, v in options.items()}
+_FITTED_COMPONENTS = (("mmg_rudder", "rudder", MMGRudder), ("mmg_thrust", "propeller", MMGThrust))
+
+
+def _simulated_components(names, options) -> list:
+    """The ship's MMG components whose values ``names`` fit: (field, option) pairs. Naming one of their
+    values needs that kind of component in the simulation (``rudder=mship.mmg_rudder``): otherwise its
+    values would not enter the loss, and their gradient would be 0 without a word."""
+    out = []
+    for field, option, kind in _FITTED_COMPONENTS:
+        if any(n.startswith(field + ".") for n in names):
+            if not isinstance(options.get(option), kind):
+                raise ValueError(f"{field} values are fitted only where they are simulated: pass {option}=mship.{field}")
+            out.append((field, option))
+    return out
+
+
+def _own(options, ship, fitted):
+    """The simulation options with the fitted components replaced by those of ``ship`` (the values being fitted)."""
+    return {**options, **{option: getattr(ship, field) for field, option in fitted}}
 
 
 def _channels(traj):
@@ -170,6 +187,7 @@ def identify(
         :class:`IdentificationResult`.
     """
     names = list(names)
+    fitted = _simulated_components(names, options)
     getters = [_getter(n) for n in names]
     theta0 = [jnp.asarray(g(mship)) for g in getters]
     kinds = [_kind(n) for n in names]
@@ -184,7 +202,7 @@ def identify(
 
     def loss(zf):
         ship, _ = build(zf)
-        sim = simulate(ship, manoeuvre, u0=u0, dt=dt, n_steps=n_steps, save_every=save_every, **_own(options, mship, ship))
+        sim = simulate(ship, manoeuvre, u0=u0, dt=dt, n_steps=n_steps, save_every=save_every, **_own(options, ship, fitted))
         return trajectory_loss(sim, measured, weights=weights)
 
     if gradient not in ("forward", "reverse"):

@@ -136,7 +136,7 @@ _ONE_MINUS = {"t_P", "w_P0", "t_R"}
 def _read_transcribed_csv(path: Path, group: str) -> dict:
     """The values of one group of a transcribed MMG CSV (:func:`rudderjax.io.read_mmg_csv`), by this module's names."""
     names = _CSV_SYMBOLS[group]
-    values = read_mmg_csv(path).get(group, {})
+    values = read_mmg_csv(path, {group: names}).get(group, {})
     out = {names[symbol]: value for symbol, value in values.items() if symbol in names}
     return {k: 1.0 - v if k in _ONE_MINUS else v for k, v in out.items()}
 
