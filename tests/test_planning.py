@@ -11,10 +11,18 @@ import numpy as np
 import pytest
 
 from rudderjax.io import InputError
-from rudderjax.planning import Information, candidate_information, relaxed, select_tests
-from rudderjax.planning.criteria import Ds, criterion_named
-from rudderjax.planning.design import _gain_one, _gains, _Groups, evaluate_design, stratified_design
-from rudderjax.planning.plan import read_plan, write_plan
+from rudderjax.planning import (
+    Ds,
+    Information,
+    candidate_information,
+    criterion_named,
+    evaluate_design,
+    read_plan,
+    relaxed,
+    select_tests,
+    write_plan,
+)
+from rudderjax.planning.design import _gain_one, _gains, _Groups, stratified_design
 from rudderjax.programme import CaptiveTest, programme, run_samples
 from rudderjax.synthetic import generate_campaign
 
