@@ -23,7 +23,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
     import rudderjax as rj
-    from rudderjax.calibration import growth, solver
+    from rudderjax.calibration import grower, growth, solver
 
     ship = rj.load_ship("kcs")
     camp = rj.generate_campaign(ship, size=args.size, noise=0.02, seed=1, ukc=tuple(args.ukc))
@@ -41,7 +41,7 @@ def main(argv=None):
 
     times = {}
     for label, schedule in (("graduated (first call)", "graduated"), ("graduated (again)", "graduated"), ("growth", "growth")):
-        growth.levenberg_marquardt = counted if schedule == "growth" else plain
+        growth.levenberg_marquardt = grower.levenberg_marquardt = counted if schedule == "growth" else plain
         t0 = time.perf_counter()
         res = rj.fit_campaign(
             ship, camp, schedule=rj.calibration.Growth() if schedule == "growth" else rj.calibration.Staged(schedule)
@@ -52,7 +52,7 @@ def main(argv=None):
             models = {u: r.model.effects for u, r in res.per_ukc.items()}
             extra = f"; {len(calls)} LM calls of the selection, {sum(calls)} iterations; models {models}"
         print(f"{label:24s} {times[label]:8.1f} s   held-out R2 F_X / F_Y / F_Q {r2(res)}{extra}", flush=True)
-    growth.levenberg_marquardt = plain
+    growth.levenberg_marquardt = grower.levenberg_marquardt = plain
     ratio = times["growth"] / times["graduated (first call)"]
     print(
         f"growth / graduated (first call): {ratio:.1f}x; growth / graduated (again): "

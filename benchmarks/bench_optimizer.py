@@ -136,6 +136,8 @@ def main(argv=None):
     import numpy as np
 
     from rudderjax.calibration import fit as fit_module
+    from rudderjax.calibration import schedule as schedules
+    from rudderjax.calibration import grower as grower_module
     from rudderjax.calibration import growth as growth_module
     from rudderjax.calibration import solver
 
@@ -147,15 +149,17 @@ def main(argv=None):
         for schedule in args.schedules:
             log = []
             stand_in = _paired(solver.levenberg_marquardt, log)
-            fit_module.levenberg_marquardt = growth_module.levenberg_marquardt = stand_in
+            fit_module.levenberg_marquardt = growth_module.levenberg_marquardt = grower_module.levenberg_marquardt = stand_in
             try:
                 t = time.perf_counter()
                 fit_module.fit_ukc(
-                    ship, camp, ukc=ukc, schedule=fit_module.Growth() if schedule == "growth" else fit_module.Staged(schedule)
+                    ship, camp, ukc=ukc, schedule=schedules.Growth() if schedule == "growth" else schedules.Staged(schedule)
                 )
                 wall = time.perf_counter() - t
             finally:
-                fit_module.levenberg_marquardt = growth_module.levenberg_marquardt = solver.levenberg_marquardt
+                fit_module.levenberg_marquardt = growth_module.levenberg_marquardt = grower_module.levenberg_marquardt = (
+                    solver.levenberg_marquardt
+                )
             log = log[2:]  # the first two calls compile (residuals and probes): left out of the figures
             lm = np.array([r["loss_lm"] for r in log])
             tr = np.array([r["loss_trf"] for r in log])

@@ -86,7 +86,7 @@ def marked(stats: dict) -> dict:
 
 
 def model_dict(m) -> dict:
-    """A :class:`rudderjax.calibration.fit.GrowthSummary` as ``report.json`` holds it (docs/files.md)."""
+    """A :class:`rudderjax.calibration.GrowthSummary` as ``report.json`` holds it (docs/files.md)."""
     return {
         "schedule": "growth",
         "effects": list(m.effects),

@@ -41,7 +41,8 @@ from ..ship import Ship
 from .arrays import campaign_arrays, component_scales
 from .growth import grow
 from .problem import Problem
-from .schedule import SCHEDULES, stage_mask, torque_tables_used
+from .results import CampaignFit, FitResult, GrowthSummary
+from .schedule import SCHEDULES, Growth, Staged, stage_mask, torque_tables_used
 from .solver import levenberg_marquardt, stage_directions
 from .starts import MAX_STARTS as MAX_STARTS  # the most starts of the default fit, named here too
 from .starts import grown_starts
@@ -49,148 +50,12 @@ from .statistics import heldout_mask, regression_stats
 from .uncertainty import DEFAULT_ESTIMATOR, direction_errors, identifiability, omitted_directions, standard_errors
 from .wake import thrust_prior, wake_from_thrust
 
-__all__ = [
-    "FitResult",
-    "CampaignFit",
-    "GrowthSummary",
-    "Growth",
-    "Staged",
-    "start_coefficients",
-    "fit_ukc",
-    "fit_campaign",
-    "GROWTH",
-    "NULL_START",
-]
+__all__ = ["start_coefficients", "fit_ukc", "fit_campaign", "growth_summary", "NULL_START"]
 
-GROWTH = "growth"
 NULL_START = {"K_m": 0.6, "zeta": 1.0, "w_T": 0.0}
 """The null start (``start="null"``): :func:`rudderjax.plain_coefficients` with these constants, a
 deliberately poor start (K_m = 0.6, zeta = 1, w_T = 0, one k_H = 0.5, eta = D_P/b)."""
 _TORQUE = ("torque.c_P_eps", "torque.c_P_alpha", "torque.F_Q_beta", "torque.F_Q_gamma", "torque.F_Q_eps")
-WAKE_SOURCES = ("auto", "thrust", "fit")
-
-
-@dataclasses.dataclass(frozen=True)
-class Growth:
-    """The default schedule: the plain model grown by cross-validated effects
-    (:mod:`rudderjax.calibration.growth`), then refitted from further starts until two agree
-    (:func:`rudderjax.calibration.starts.grown_starts`). Its starts and its w_T (the thrust's information
-    where T_P is measured) are its own: it takes no ``start``, ``huber`` or ``wake``."""
-
-    @property
-    def name(self) -> str:
-        return GROWTH
-
-
-@dataclasses.dataclass(frozen=True)
-class Staged:
-    """A full-table schedule: every table value fitted by staged Levenberg-Marquardt (module docstring).
-
-    Attributes:
-        name: the stages, a key of :data:`SCHEDULES` ("graduated", "paper", "joint").
-        start: None (the ship's set), "null" (:data:`NULL_START` on the ship's knots) or a coefficient set.
-        second_start: repeat the fit from a second start and compare the losses: True (null if the first
-            start is not "null", else the ship's set), False, or a start as for ``start``.
-        huber: Huber threshold on the normalised residuals (None: least squares).
-        wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
-        tol: per Levenberg-Marquardt run, the relative loss improvement that stops it.
-        pad_to: pad the fitting samples to this length with zero weight (at least their count), so that
-            fits of several ukc or held-out splits share one compilation (:func:`fit_campaign` pads every
-            ukc to the largest); None: no padding (padding costs time in every residual).
-    """
-
-    name: str = "graduated"
-    start: object = None
-    second_start: object = True
-    huber: float | None = None
-    wake: str = "auto"
-    tol: float = 1e-10
-    pad_to: int | None = None
-
-    def __post_init__(self):
-        if self.name not in SCHEDULES:
-            raise ValueError(f"Staged schedule must be one of {list(SCHEDULES)}, got {self.name!r}")
-        if self.wake not in WAKE_SOURCES:
-            raise ValueError(f"wake must be one of {WAKE_SOURCES}, got {self.wake!r}")
-        if isinstance(self.start, str) and self.start != "null":
-            raise ValueError(f"start must be None, 'null' or a coefficient set, got {self.start!r}")
-
-
-@dataclasses.dataclass(frozen=True)
-class GrowthSummary:
-    """The model a :class:`Growth` fit chose (:attr:`FitResult.model`).
-
-    Attributes:
-        effects: the effects added to the plain model, in order.
-        steps: the growth's :class:`rudderjax.calibration.growth.Step` records; rejected_last_step: the
-            :class:`rudderjax.calibration.growth.Trial` records of its last round.
-        cv_error: the final model's cross-validated error; cv_r2: its cross-validated R^2 per component.
-        cv_base: the plain model's :class:`rudderjax.calibration.crossval.CVSummary`.
-        folds: the cross-validation's folds; smoothness: the smoothness weight chosen.
-        fitted_values: the rank of the data Jacobian along the model's directions (the values the data fix).
-        left_at_null: the coefficients the model does not move (no evidence for them).
-    """
-
-    effects: list
-    steps: tuple
-    rejected_last_step: tuple
-    cv_error: float
-    cv_r2: dict
-    cv_base: object
-    folds: int
-    smoothness: float
-    fitted_values: int
-    left_at_null: list
-
-
-@dataclasses.dataclass(frozen=True)
-class FitResult:
-    """A fitted coefficient set with its uncertainty and statistics (one ukc).
-
-    Attributes:
-        coefficients: the fitted set (on the fit's knot layout).
-        index: the parameters (:class:`rudderjax.parameters.ParameterIndex`); names: their display names.
-        theta, stderr: fitted values and Gauss-Newton standard errors, per parameter.
-        identifiable: per parameter, stderr < 5 % of max(|value|, 0.05).
-        reasons: per parameter not identifiable (by display name), why.
-        loss: final loss (sum of squared normalised residuals plus the smoothness penalty).
-        stages: per start, per stage: name, loss after it, iterations.
-        starts: per start: its name and final loss (for "growth" also "agrees": it reached the loss of an
-            earlier start); same_loss: whether two starts agree (relative 1e-3).
-        stats_fit, stats_heldout: :func:`regression_stats` per component, fitting and held-out samples.
-        counts: samples used per component and those not measured; excluded: other exclusions by reason.
-        wake: how w_T was obtained ("thrust identity" or "fitted") and the thrust-identity details.
-        predicted: (F_X, F_Y, F_Q) modelled at every sample of this ukc (NaN-free), for plots.
-        mask: the samples of this ukc in the campaign; heldout: which of those are held out.
-        seconds: wall time of the fit.
-        traces: per start, per stage: (seconds since the stage's first residual, loss) per accepted step.
-        model: for the :class:`Growth` schedule, the chosen model (:class:`GrowthSummary`); None otherwise.
-    """
-
-    coefficients: Coefficients
-    index: object
-    names: list
-    theta: np.ndarray
-    stderr: np.ndarray
-    identifiable: np.ndarray
-    reasons: dict
-    loss: float
-    iterations: int
-    converged: bool
-    stages: list
-    starts: list
-    same_loss: bool
-    stats_fit: dict
-    stats_heldout: dict
-    counts: dict
-    excluded: dict
-    wake: dict
-    predicted: np.ndarray
-    mask: np.ndarray
-    heldout: np.ndarray
-    seconds: float
-    traces: list = dataclasses.field(default_factory=list, repr=False)
-    model: GrowthSummary | None = None
 
 
 def start_coefficients(ship: Ship, start=None, *, ukc: float = 1.0, knot_step_deg: float = 15.0) -> Coefficients:
@@ -404,20 +269,6 @@ def _statistics(problem, z, campaign, sel, held):
 
 def _with_w_T(c: Coefficients, table) -> Coefficients:
     return eqx.tree_at(lambda x: x.w_T, c, table)
-
-
-@dataclasses.dataclass(frozen=True)
-class CampaignFit:
-    """Per-ukc fits of a campaign, with pooled statistics (the paper's Tables 2 and 3)."""
-
-    coefficients: CoefficientsByUKC
-    per_ukc: dict
-    stats_fit: dict
-    stats_heldout: dict
-    n_samples: int
-    torque_model: str
-    seconds: float
-    schedule: str = GROWTH
 
 
 def fit_campaign(

@@ -38,7 +38,7 @@ Every fit is Levenberg-Marquardt along the model's directions, the samples padde
 every fold shares one compilation. A model's fit on all samples is the better of a graduated fit
 (smoothness x100, x10, x1) from the plain model's null and a fit from the nearest model fitted before;
 its fold fits start from it (warm starts), and the fits of selection stop at a relative improvement
-of :data:`SELECTION_TOL` per iteration (docs/performance.md, "Model growth": the measured saving).
+of :data:`rudderjax.calibration.grower.SELECTION_TOL` per iteration (docs/performance.md, "Model growth": the measured saving).
 """
 
 from __future__ import annotations
@@ -49,34 +49,25 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..campaign import Campaign
-from ..effects import EFFECTS, base_directions, effect_directions
-from ..parameters import parameters
-from .arrays import campaign_arrays, component_scales
-from .crossval import CVSummary, cv_summary, fold_ids, median_over_tests, paired_z
+from ..effects import EFFECTS, effect_directions
+from .crossval import CVSummary, paired_z
+from .grower import Grower, graduated_fit
 from .problem import Problem
 from .schedule import torque_tables_used
-from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
-from .wake import thrust_prior, wake_from_thrust
 
 __all__ = [
     "CONFIRM_BATCH",
     "MIN_Z",
     "GrownModel",
-    "Grower",
     "Round",
     "Selection",
     "Step",
     "Trial",
     "grow",
-    "graduated_fit",
     "SMOOTHNESS_FACTORS",
-    "SELECTION_TOL",
 ]
 
-_STEPS = (100.0, 10.0, 1.0)  # graduated smoothing of every fit
-SELECTION_TOL = 1e-7
-"""Relative loss improvement per iteration that stops the fits of model selection (the final fit: 1e-10)."""
 MIN_Z = 1.0
 """The signed-rank score (:func:`paired_z`) an addition's gain must reach besides ``min_gain``: the
 one-standard-error rule of cross-validation (Hastie, Tibshirani & Friedman, *The Elements of
@@ -213,207 +204,6 @@ class GrownModel:
     history: tuple = dataclasses.field(default=(), repr=False)
     cv_final: CVSummary | None = dataclasses.field(default=None, repr=False)
     grower: Grower | None = dataclasses.field(default=None, repr=False)
-
-
-class _Data:
-    """Padded arrays of a subset of the samples (one length for every fold)."""
-
-    def __init__(self, campaign, mask, length, scale):
-        self.pts, self.meas, self.w, self.sub = campaign_arrays(campaign, mask, length)
-        self.scale = scale
-        self.n = int(mask.sum())
-
-    def args(self, factor):
-        return tuple(jnp.asarray(a) for a in (self.pts, self.meas, self.w, self.scale, factor))
-
-
-class Grower:
-    """Fits and cross-validation of any model (a list of effects added to the plain model) at one ukc.
-
-    The problem on the plain model's layout, the folds (:func:`fold_ids`), and per model (the set of
-    effects and a smoothness multiplier), cached:
-
-    * :meth:`full`: its fit on all samples, the better of two: from the plain model's null with graduated
-      smoothing, and from the nearest model already fitted (fewest effects apart; one it contains first:
-      the added effects at their null make it that model exactly), projected onto its directions;
-    * :meth:`cv`: its cross-validated error (:class:`CVSummary`), the fold fits started from that fit;
-    * :meth:`refit`: its residuals after refitting to some components only;
-    * :meth:`noise_level`: the noise's share of its residuals;
-    * :meth:`ranked`: the score tests of candidate effects at its fit.
-
-    Selection fits stop at a relative improvement of :data:`SELECTION_TOL` per iteration.
-
-    Args:
-        ship, campaign: the ship and the campaign; sel: the samples used (one ukc).
-        layout: the plain model on the fit's knot layout (:func:`rudderjax.calibration.start_coefficients`, "null").
-        torque_model, smoothness, folds, seed, max_iter: as :func:`grow`.
-        thrust: where T_P is measured, the w_T knots the thrust identifies get its information as prior
-            rows ("prior") or are held at its values ("hold").
-    """
-
-    def __init__(self, ship, campaign, sel, layout, *, torque_model, smoothness, folds, seed, max_iter, thrust="prior"):
-        if thrust not in ("prior", "hold"):
-            raise ValueError(f"thrust must be 'prior' or 'hold', not {thrust!r}")
-        self.ship, self.max_iter, self.torque_model = ship, max_iter, torque_model
-        sub = campaign.select(sel)
-        self.sub, self.folds = sub, folds
-        fold = fold_ids(sub, folds, seed)
-        self.fold = fold
-        scale = component_scales(sub)
-        train_len = max(int((fold != k).sum()) for k in range(folds))
-        test_len = max(int((fold == k).sum()) for k in range(folds))
-        self.train = [_Data(sub, fold != k, train_len, scale) for k in range(folds)]
-        self.test = [_Data(sub, fold == k, test_len, scale) for k in range(folds)]
-        self.all = _Data(sub, np.ones(len(sub), bool), len(sub), scale)
-        theta0, self.index, _ = parameters(layout)
-        theta0 = np.array(theta0)
-        self.w_T_free, prior = self._wake(theta0, layout, smoothness, thrust)
-        self.problems = [
-            Problem(ship, layout, torque_model=torque_model, smoothness=smoothness, prior=prior) for _ in range(folds + 1)
-        ]
-        self.z0 = self.problems[0].inverse(theta0)
-        for p, d in zip(self.problems, [*self.train, self.all]):
-            p.set_pattern(d.pts, np.ones(self.index.n, bool))
-        self.test_index = np.unique(sub.test_id, return_inverse=True)[1]  # per sample, its test's index
-        self._fits: dict = {}  # (frozenset of effects, smoothness multiplier) -> (z, loss) on all samples
-        self._cv: dict = {}
-
-    def _wake(self, theta0, layout, smoothness, thrust):
-        """(the w_T knots fitted with the forces, the problems' prior rows or None). Where the campaign
-        has T_P, ``theta0`` takes the thrust fit's values at the knots it identifies (in place); with
-        ``thrust="prior"`` every knot is fitted, with the thrust's information on those as prior rows
-        (:func:`thrust_prior`), with ``"hold"`` they are held at the thrust's values and the others fitted."""
-        index, sub = self.index, self.sub
-        every = np.arange(index("w_T").size)
-        if sub.T_P is None or not np.isfinite(sub.T_P).any():
-            return every, None
-        table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
-        wi, ok = index("w_T"), info["identified"]
-        theta0[wi[ok]] = np.asarray(table.values)[ok]
-        if thrust == "hold":
-            return np.flatnonzero(~ok), None
-        return every, thrust_prior(table, info, wi)
-
-    def directions(self, active) -> np.ndarray:
-        """The directions matrix (parameters x directions) of the model with the ``active`` effects."""
-        separate = "separate_xy" in active
-        pairs = base_directions(self.index, separate=separate, w_T_knots=self.w_T_free)
-        for name in active:
-            pairs += effect_directions(name, self.index, separate=separate)
-        return directions_matrix(pairs, self.index.n)
-
-    def _project(self, z, P):
-        """z moved onto the model's directions P through z0 (the least-squares projection)."""
-        return self.z0 + P @ np.linalg.lstsq(P, np.asarray(z) - self.z0, rcond=None)[0]
-
-    def _fit_all(self, z, P, steps):
-        """A selection fit on all samples from z along P (:func:`graduated_fit` at the smoothness ``steps``)."""
-        return graduated_fit(
-            self.problems[-1],
-            z,
-            P,
-            self.all.args,
-            solve=levenberg_marquardt,
-            max_iter=self.max_iter,
-            steps=steps,
-            tol=SELECTION_TOL,
-        )
-
-    def full(self, active, smooth=1.0):
-        """(z, loss) of the model with the ``active`` effects on all samples (cached): from the plain
-        model's null with graduated smoothing and from the nearest model fitted before, the lower kept
-        (a warm start alone can stay at a kink of the model it came from: on the HMRI KVLCC2 runs the
-        jet swirl does not move from the plain model's fit)."""
-        key = (frozenset(active), smooth)
-        if key in self._fits:
-            return self._fits[key]
-        P = self.directions(active)
-        fits = [self._fit_all(self.z0, P, tuple(f * smooth for f in _STEPS))]
-        if self._fits:  # the nearest: fewest effects apart, one inside this one first, then the smoothness
-            parent = min(self._fits, key=lambda k: (len(k[0] ^ key[0]), not k[0] <= key[0], abs(np.log(k[1] / smooth))))
-            fits.append(self._fit_all(self._project(self._fits[parent][0], P), P, (smooth,)))
-        self._fits[key] = min(fits, key=lambda f: f[1])
-        return self._fits[key]
-
-    def refit(self, active, components):
-        """The mean squared (normalised) residual of every component at the model's fit on all samples,
-        and after refitting that model to ``components`` only (indices into F_X, F_Y, F_Q; the others'
-        weights 0), warm-started from the fit: two arrays of 3 (NaN where a component is not measured).
-        :meth:`noise_level` gives the noise's share of the first."""
-        P = self.directions(active)
-        z_all, _ = self.full(active)
-        d, problem = self.all, self.problems[-1]
-        w = np.array(d.w, copy=True)
-        w[~np.isin(np.arange(w.shape[0]), components)] = 0.0
-
-        def args(f):
-            return tuple(jnp.asarray(a) for a in (d.pts, d.meas, w, d.scale, f))
-
-        z, _ = graduated_fit(
-            problem, z_all, P, args, solve=levenberg_marquardt, max_iter=self.max_iter, steps=(1.0,), tol=SELECTION_TOL
-        )
-        n = d.w.sum(axis=1)
-
-        def ms(x):
-            ss = np.sum(d.w * (np.asarray(problem.model(x, d.pts)) - d.meas) ** 2, axis=1)
-            return np.where(n > 0, ss / np.maximum(n, 1e-300), np.nan)
-
-        return ms(z_all), ms(z)
-
-    def noise_level(self, active):
-        """Per component the median over tests of each test's mean squared (normalised) residual at the
-        model's fit on all samples (:func:`rudderjax.discovery.unexplained`'s noise level; NaN where not
-        measured): a misfit confined to some tests leaves it near the noise's."""
-        z_all, _ = self.full(active)
-        d, problem = self.all, self.problems[-1]
-        r2 = np.asarray(d.w * (np.asarray(problem.model(z_all, d.pts)) - d.meas) ** 2)[:, : d.n]
-        ok = np.asarray(d.w)[:, : d.n] > 0
-        return np.array([median_over_tests(r2[i], ok[i], self.test_index) if ok[i].any() else np.nan for i in range(len(ok))])
-
-    def cv(self, active, smooth=1.0) -> CVSummary:
-        """Cross-validated error of the model with the ``active`` effects (:func:`cv_summary`, cached)."""
-        key = (frozenset(active), smooth)
-        if key in self._cv:
-            return self._cv[key]
-        P = self.directions(active)
-        z_all, _ = self.full(active, smooth)
-        sq = np.zeros((3, len(self.sub)))  # held-out squared residual of every sample, per component
-        for k in range(self.folds):
-            z, _ = graduated_fit(
-                self.problems[k],
-                z_all,
-                P,
-                self.train[k].args,
-                solve=levenberg_marquardt,
-                max_iter=self.max_iter,
-                steps=(smooth,),
-                tol=SELECTION_TOL,
-            )
-            te = self.test[k]
-            pred = np.asarray(self.problems[k].model(z, te.pts))
-            sq[:, self.fold == k] = (te.w * (pred - te.meas) ** 2)[:, : te.n]
-        self._cv[key] = cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index)
-        return self._cv[key]
-
-    def ranked(self, active, candidates):
-        """(candidates by their score test at the fit of ``active`` on all samples, best first, df > 0
-        only; every candidate's score test)."""
-        P = self.directions(active)
-        problem = self.problems[-1]
-        z, _ = self.full(active)
-        scores = score_tests(problem, z, P, candidates, self.index, self.all.args(1.0), separate="separate_xy" in active)
-        return sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"]), scores
-
-
-def graduated_fit(problem, z, P, args_at, *, solve, max_iter, steps=_STEPS, tol=1e-10):
-    """Levenberg-Marquardt (``solve``) along P from z with graduated smoothing: the smoothness weight at
-    each factor of ``steps`` in turn (default x100, x10, then x1; ``args_at(factor)``: the residual
-    arguments at that factor), each run stopped at a relative improvement ``tol``. Returns (z, loss)."""
-    loss = float("nan")
-    for f in steps:  # every stage to ``tol``: warm-up stages stopped at 1e-3 cost the hidden wake_loading of
-        # tests/test_discovery.py a fifth of its held-out gain (gap 0.0171 -> 0.0210, a worse minimum)
-        z, loss, _, _ = solve(problem, z, P, args_at(f), max_iter=max_iter, tol=tol)
-    return z, loss
 
 
 def _candidates(campaign, torque_model, candidates):

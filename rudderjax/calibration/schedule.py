@@ -1,4 +1,5 @@
-"""Fit schedules: the stages of a calibration, what each frees and on which samples it fits them."""
+"""Fit schedules: :class:`Growth` (the default) or :class:`Staged` (every table value), the stages of a
+staged calibration, what each frees and on which samples it fits them."""
 
 from __future__ import annotations
 
@@ -11,7 +12,18 @@ from ..campaign import FORCES
 from ..kinematics import apparent_loading_angle, quadrant
 from ..torque import TORQUE_TABLES
 
-__all__ = ["Stage", "SCHEDULES", "BOLLARD_DEG", "TORQUE_TABLES", "torque_tables_used", "stage_mask"]
+__all__ = [
+    "Stage",
+    "SCHEDULES",
+    "BOLLARD_DEG",
+    "TORQUE_TABLES",
+    "torque_tables_used",
+    "stage_mask",
+    "Growth",
+    "Staged",
+    "GROWTH",
+    "WAKE_SOURCES",
+]
 
 BOLLARD_DEG = 5.0
 """|eps*| (or |180 deg - |eps*||) below which a sample counts as bollard pull [deg]."""
@@ -93,3 +105,53 @@ def stage_mask(groups, u, n, D_P) -> np.ndarray:
     for g in groups:
         out |= masks[g]
     return out
+
+
+GROWTH = "growth"
+WAKE_SOURCES = ("auto", "thrust", "fit")
+
+
+@dataclasses.dataclass(frozen=True)
+class Growth:
+    """The default schedule: the plain model grown by cross-validated effects
+    (:mod:`rudderjax.calibration.growth`), then refitted from further starts until two agree
+    (:func:`rudderjax.calibration.starts.grown_starts`). Its starts and its w_T (the thrust's information
+    where T_P is measured) are its own: it takes no ``start``, ``huber`` or ``wake``."""
+
+    @property
+    def name(self) -> str:
+        return GROWTH
+
+
+@dataclasses.dataclass(frozen=True)
+class Staged:
+    """A full-table schedule: every table value fitted by staged Levenberg-Marquardt (module docstring).
+
+    Attributes:
+        name: the stages, a key of :data:`SCHEDULES` ("graduated", "paper", "joint").
+        start: None (the ship's set), "null" (:data:`NULL_START` on the ship's knots) or a coefficient set.
+        second_start: repeat the fit from a second start and compare the losses: True (null if the first
+            start is not "null", else the ship's set), False, or a start as for ``start``.
+        huber: Huber threshold on the normalised residuals (None: least squares).
+        wake: "auto" (thrust identity when T_P is present), "thrust" (require T_P) or "fit".
+        tol: per Levenberg-Marquardt run, the relative loss improvement that stops it.
+        pad_to: pad the fitting samples to this length with zero weight (at least their count), so that
+            fits of several ukc or held-out splits share one compilation (:func:`fit_campaign` pads every
+            ukc to the largest); None: no padding (padding costs time in every residual).
+    """
+
+    name: str = "graduated"
+    start: object = None
+    second_start: object = True
+    huber: float | None = None
+    wake: str = "auto"
+    tol: float = 1e-10
+    pad_to: int | None = None
+
+    def __post_init__(self):
+        if self.name not in SCHEDULES:
+            raise ValueError(f"Staged schedule must be one of {list(SCHEDULES)}, got {self.name!r}")
+        if self.wake not in WAKE_SOURCES:
+            raise ValueError(f"wake must be one of {WAKE_SOURCES}, got {self.wake!r}")
+        if isinstance(self.start, str) and self.start != "null":
+            raise ValueError(f"start must be None, 'null' or a coefficient set, got {self.start!r}")

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..parameters import parameters, relayout
-from .growth import graduated_fit
+from .grower import graduated_fit
 
 __all__ = ["MAX_STARTS", "RESTARTS", "grown_starts"]
 

@@ -1,0 +1,105 @@
+"""The results of a calibration: one ukc's fit (:class:`FitResult`), the grown model's summary
+(:class:`GrowthSummary`) and a campaign's fits (:class:`CampaignFit`), as frozen records."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..coefficients import Coefficients, CoefficientsByUKC
+from .schedule import GROWTH
+
+__all__ = ["FitResult", "GrowthSummary", "CampaignFit"]
+
+
+@dataclasses.dataclass(frozen=True)
+class GrowthSummary:
+    """The model a :class:`~rudderjax.calibration.schedule.Growth` fit chose (:attr:`FitResult.model`).
+
+    Attributes:
+        effects: the effects added to the plain model, in order.
+        steps: the growth's :class:`rudderjax.calibration.growth.Step` records; rejected_last_step: the
+            :class:`rudderjax.calibration.growth.Trial` records of its last round.
+        cv_error: the final model's cross-validated error; cv_r2: its cross-validated R^2 per component.
+        cv_base: the plain model's :class:`rudderjax.calibration.crossval.CVSummary`.
+        folds: the cross-validation's folds; smoothness: the smoothness weight chosen.
+        fitted_values: the rank of the data Jacobian along the model's directions (the values the data fix).
+        left_at_null: the coefficients the model does not move (no evidence for them).
+    """
+
+    effects: list
+    steps: tuple
+    rejected_last_step: tuple
+    cv_error: float
+    cv_r2: dict
+    cv_base: object
+    folds: int
+    smoothness: float
+    fitted_values: int
+    left_at_null: list
+
+
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    """A fitted coefficient set with its uncertainty and statistics (one ukc).
+
+    Attributes:
+        coefficients: the fitted set (on the fit's knot layout).
+        index: the parameters (:class:`rudderjax.parameters.ParameterIndex`); names: their display names.
+        theta, stderr: fitted values and Gauss-Newton standard errors, per parameter.
+        identifiable: per parameter, stderr < 5 % of max(|value|, 0.05).
+        reasons: per parameter not identifiable (by display name), why.
+        loss: final loss (sum of squared normalised residuals plus the smoothness penalty).
+        stages: per start, per stage: name, loss after it, iterations.
+        starts: per start: its name and final loss (for "growth" also "agrees": it reached the loss of an
+            earlier start); same_loss: whether two starts agree (relative 1e-3).
+        stats_fit, stats_heldout: :func:`regression_stats` per component, fitting and held-out samples.
+        counts: samples used per component and those not measured; excluded: other exclusions by reason.
+        wake: how w_T was obtained ("thrust identity" or "fitted") and the thrust-identity details.
+        predicted: (F_X, F_Y, F_Q) modelled at every sample of this ukc (NaN-free), for plots.
+        mask: the samples of this ukc in the campaign; heldout: which of those are held out.
+        seconds: wall time of the fit.
+        traces: per start, per stage: (seconds since the stage's first residual, loss) per accepted step.
+        model: for the :class:`~rudderjax.calibration.schedule.Growth` schedule, the chosen model
+            (:class:`GrowthSummary`); None otherwise.
+    """
+
+    coefficients: Coefficients
+    index: object
+    names: list
+    theta: np.ndarray
+    stderr: np.ndarray
+    identifiable: np.ndarray
+    reasons: dict
+    loss: float
+    iterations: int
+    converged: bool
+    stages: list
+    starts: list
+    same_loss: bool
+    stats_fit: dict
+    stats_heldout: dict
+    counts: dict
+    excluded: dict
+    wake: dict
+    predicted: np.ndarray
+    mask: np.ndarray
+    heldout: np.ndarray
+    seconds: float
+    traces: list = dataclasses.field(default_factory=list, repr=False)
+    model: GrowthSummary | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignFit:
+    """Per-ukc fits of a campaign, with pooled statistics (the paper's Tables 2 and 3)."""
+
+    coefficients: CoefficientsByUKC
+    per_ukc: dict
+    stats_fit: dict
+    stats_heldout: dict
+    n_samples: int
+    torque_model: str
+    seconds: float
+    schedule: str = GROWTH
