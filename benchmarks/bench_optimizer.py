@@ -136,9 +136,9 @@ def main(argv=None):
     import numpy as np
 
     from rudderjax.calibration import fit as fit_module
-    from rudderjax.calibration import schedule as schedules
     from rudderjax.calibration import grower as grower_module
     from rudderjax.calibration import growth as growth_module
+    from rudderjax.calibration import schedule as schedules
     from rudderjax.calibration import solver
 
     rows = []
