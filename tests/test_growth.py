@@ -176,6 +176,7 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
 
     from rudderjax.app.fit_report import write_fit_report
     from rudderjax.calibration import fit as fit_module
+    from rudderjax.calibration import grower as grower_module
     from rudderjax.calibration import growth as growth_module
 
     losses = itertools.count(2.0)  # every fit, the growth's too (it then adds nothing), ends higher than the last
@@ -185,6 +186,7 @@ def test_when_no_two_starts_agree_the_fit_says_so(kvlcc2, hmri, monkeypatch, tmp
 
     monkeypatch.setattr(fit_module, "levenberg_marquardt", stops_short)
     monkeypatch.setattr(growth_module, "levenberg_marquardt", stops_short)
+    monkeypatch.setattr(grower_module, "levenberg_marquardt", stops_short)  # the selection's fits
     res = rj.fit_ukc(kvlcc2, hmri, ukc=10.0)
     from rudderjax.calibration.starts import RESTARTS
 
