@@ -132,7 +132,7 @@ def _row(gname, seed, schedule, u, res, errors, truth, seconds):
         "seed": seed,
         "schedule": schedule,
         "ukc": u,
-        "r2": {k: s["r2"] for k, s in res.stats_heldout.items()},
+        "r2": {k: s["cod"] for k, s in res.stats_heldout.items()},  # 1 - SSE/SST of the prediction
         "coverage": cov,
         "same_loss": bool(res.same_loss),
         "same_independent": bool(res.same_loss) and not res.starts[-1]["start"].startswith("restart"),

@@ -37,7 +37,7 @@ def main(argv=None):
         return out
 
     def r2(res):
-        return " / ".join(f"{res.stats_heldout[k]['r2']:.4f}" for k in ("F_X", "F_Y", "F_Q"))
+        return " / ".join(f"{res.stats_heldout[k]['cod']:.4f}" for k in ("F_X", "F_Y", "F_Q"))
 
     times = {}
     for label, schedule in (("graduated (first call)", "graduated"), ("graduated (again)", "graduated"), ("growth", "growth")):

@@ -1,12 +1,12 @@
 """The planner on real data: a third of the KVLCC2 rudder-angle runs chosen by the model, against random thirds.
 
-The 29 HMRI rudder-angle runs (package example data; one sample each, F_X and F_Y measured, ukc 10)
-are the candidates (:func:`rudderjax.planning.candidate_information` of the campaign, the
+The 29 HMRI rudder-angle runs (package example data; one sample each, F_T and F_N measured in the
+gauge's rudder-fixed axes, ukc 10) are the candidates (:func:`rudderjax.planning.candidate_information` of the campaign, the
 ``kvlcc2-hmri`` ship's coefficients as the prior). The planner chooses ``--budget`` runs (default 10,
 a third) by the V criterion (the mean predicted force variance over every run: a plan that must
 predict the runs it leaves out) and by A-rel; ``--randoms`` random subsets of the same size are drawn.
 Each subset is fitted with the calibration's default (growth) on its runs only, and predicts the
-other runs: the rms of (predicted - measured) of F_X and F_Y over them, in newtons, and the pooled
+other runs: the rms of (predicted - measured) of F_T and F_N over them, in newtons, and the pooled
 rms of the two normalised by each component's measured standard deviation over all runs. The
 planner's choice is better when its pooled error is below the random subsets' median.
 
@@ -28,11 +28,12 @@ def _score(ship, campaign, chosen_ids):
     res = fit_ukc(ship, campaign, ukc=10.0, heldout=held)
     pred = res.predicted[:, held[res.mask]]
     out, pooled = {}, []
-    for j, k in enumerate(("F_X", "F_Y")):
-        meas = getattr(campaign, k)[held]
+    rows = campaign.rows()  # the measured frame's rows (F_T, F_N: the gauge's axes)
+    for j, k in enumerate(campaign.row_names[:2]):
+        meas = rows[j][held]
         err = pred[j] - meas
         out[k] = float(np.sqrt(np.mean(err**2)))
-        pooled.append(err / np.std(getattr(campaign, k)))
+        pooled.append(err / np.std(rows[j]))
     out["pooled"] = float(np.sqrt(np.mean(np.concatenate(pooled) ** 2)))
     out["effects"] = res.model.effects if res.model else None
     out["seconds"] = float(res.seconds)
@@ -62,7 +63,7 @@ def main(argv=None):
         s = _score(ship, campaign, ids)
         rows.append({"subset": f"plan ({kind})", "runs": sorted(ids), **s})
         print(
-            f"plan ({kind}): {sorted(ids)}\n  held-out F_X {s['F_X']:.4f} N, F_Y {s['F_Y']:.4f} N, pooled {s['pooled']:.4f}; "
+            f"plan ({kind}): {sorted(ids)}\n  held-out F_T {s['F_T']:.4f} N, F_N {s['F_N']:.4f} N, pooled {s['pooled']:.4f}; "
             f"model plain + {s['effects']}; {s['seconds']:.0f} s",
             flush=True,
         )
@@ -72,7 +73,7 @@ def main(argv=None):
         ids = list(rng.choice(ids_all, args.budget, replace=False))
         s = _score(ship, campaign, ids)
         rows.append({"subset": f"random {k}", "runs": sorted(map(str, ids)), **s})
-        print(f"random {k}: pooled {s['pooled']:.4f} (F_X {s['F_X']:.4f}, F_Y {s['F_Y']:.4f}); {s['seconds']:.0f} s", flush=True)
+        print(f"random {k}: pooled {s['pooled']:.4f} (F_T {s['F_T']:.4f}, F_N {s['F_N']:.4f}); {s['seconds']:.0f} s", flush=True)
     rand = [r["pooled"] for r in rows if r["subset"].startswith("random")]
     print(f"\nrandom subsets: pooled held-out rms median {np.median(rand):.4f} (min {np.min(rand):.4f}, max {np.max(rand):.4f})")
     for r in rows:

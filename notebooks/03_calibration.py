@@ -57,9 +57,12 @@ print(len(campaign), "samples in", len(set(campaign.test_id.tolist())), "tests;"
 # %%
 fit = rj.fit_campaign(ship, campaign, schedule=rj.calibration.Staged("graduated", start="null"), progress=print)
 for split, stats in (("fitting samples", fit.stats_fit), ("held-out tests", fit.stats_heldout)):
-    print(f"\n{split}:  component  slope   intercept    R^2      rmse")
+    print(f"\n{split}:  component  1-SSE/SST  nrms    rmse    (trend line: slope  intercept  R^2)")
     for k, s in stats.items():
-        print(f"{'':16s} {k}    {s['slope']:.4f}  {s['intercept']:+.2e}  {s['r2']:.5f}  {s['rmse']:.3g}")
+        print(
+            f"{'':16s} {k}    {s['cod']:.5f}  {s['nrmse']:.4f}  {s['rmse']:.3g}"
+            f"    ({s['slope']:.4f}  {s['intercept']:+.2e}  {s['trend_r2']:.5f})"
+        )
 for u, r in fit.per_ukc.items():
     print(
         f"ukc {u}: starts {[(s['start'], round(s['loss'], 5)) for s in r.starts]}, same loss: {r.same_loss}; "

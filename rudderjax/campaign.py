@@ -13,12 +13,23 @@ u, v           m/s     surge and sway velocity (required)
 r              rad/s   yaw rate (required)
 n              1/s     propeller rate (required)
 delta          deg     rudder angle (required)
-F_X, F_Y       N       longitudinal and lateral rudder force (required columns; a cell may be empty)
+F_X, F_Y       N       longitudinal and lateral rudder force in ship axes (a cell may be empty)
+F_T, F_N       N       tangential and normal rudder force in rudder-fixed axes, as a stock gauge measures
+                       them (a cell may be empty); a file has F_X, F_Y or F_T, F_N or all four
 F_Q            N m     torque about the rudder stock (required column; a cell may be empty)
 T_P            N       measured propeller thrust (optional)
 test_type      text    e.g. "bollard", "straight", "drift", "yaw", "drift_yaw", "rudder_sweep" (optional)
 sample         1       sample index within the test (optional; with it, (test_id, sample) must be unique)
 =============  ======  ===========================================================================
+
+The two frames (docs/files.md, with a figure): F_T along the chord, positive towards the leading edge,
+F_N normal to it, positive to starboard at delta = 0; with delta > 0 trailing edge to port,
+
+    F_X = F_T cos(delta) - F_N sin(delta),    F_Y = F_T sin(delta) + F_N cos(delta).
+
+A test is measured in one frame: with all four columns each test fills one pair (its ``frame``,
+"ship" or "rudder"), and the fit compares the model with each sample in the frame it was measured in
+(so that its residuals carry the gauge's noise).
 
 An empty force cell means "not measured" (real campaigns often lack the torque): the sample is left
 out of that component's fit and the counts are reported. A literal ``nan`` or text in a numeric cell
@@ -39,10 +50,25 @@ import numpy as np
 
 from .io import InputError, finite_cell, read_csv_rows, resolve_path
 
-__all__ = ["Campaign", "CampaignWarning", "load_campaign", "write_campaign", "concatenate", "REQUIRED", "FORCES"]
+__all__ = [
+    "Campaign",
+    "CampaignWarning",
+    "load_campaign",
+    "write_campaign",
+    "concatenate",
+    "reframed",
+    "to_rudder_frame",
+    "to_ship_frame",
+    "REQUIRED",
+    "FORCES",
+    "FRAMES",
+    "COMPONENTS",
+]
 
-REQUIRED = ("test_id", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q")
-FORCES = ("F_X", "F_Y", "F_Q")
+REQUIRED = ("test_id", "ukc", "u", "v", "r", "n", "delta", "F_Q")  # and one frame's pair, FRAMES
+FORCES = ("F_X", "F_Y", "F_Q")  # the model's components, ship axes: the rows of a fit in ship axes
+FRAMES = {"ship": ("F_X", "F_Y"), "rudder": ("F_T", "F_N")}
+COMPONENTS = ("F_X", "F_Y", "F_T", "F_N", "F_Q")  # every measured component a campaign can hold
 _NUMERIC = ("ukc", "u", "v", "r", "n", "delta")
 _OPTIONAL_NUMERIC = ("T_P", "sample")
 _UNITS = {
@@ -54,6 +80,8 @@ _UNITS = {
     "delta": "deg",
     "F_X": "N",
     "F_Y": "N",
+    "F_T": "N",
+    "F_N": "N",
     "F_Q": "N m",
     "T_P": "N",
 }
@@ -70,10 +98,15 @@ class Campaign:
     Attributes:
         test_id: test identifiers (str array); test_type: test types (str array, "" where not given).
         ukc, u, v, r, n, delta: the operating points (delta in degrees, as in the file).
-        F_X, F_Y, F_Q: measured forces [N, N, N m], NaN where not measured (an empty cell).
+        F_X, F_Y: measured forces in ship axes [N], NaN where not measured in them (an empty cell).
+        F_Q: measured stock torque [N m], NaN where not measured.
         T_P: measured thrust [N] or None; sample: sample index or None.
         extra: other columns, as text, kept and ignored.
         source: the file it came from; lines: the file line of every sample (for messages).
+        F_T, F_N: measured forces in rudder-fixed axes [N] (tangential, normal), NaN where not measured
+            in them (None: all NaN).
+        frame: per sample, the frame its forces were measured in, "ship" or "rudder" (None: "rudder"
+            where F_T or F_N is measured, "ship" elsewhere).
     """
 
     test_id: np.ndarray
@@ -92,17 +125,69 @@ class Campaign:
     extra: dict = dataclasses.field(default_factory=dict)
     source: str = ""
     lines: np.ndarray | None = None
+    F_T: np.ndarray | None = None
+    F_N: np.ndarray | None = None
+    frame: np.ndarray | None = None
+
+    def __post_init__(self):
+        nan = np.full(np.shape(self.u), np.nan)
+        for k in ("F_T", "F_N"):
+            if getattr(self, k) is None:
+                object.__setattr__(self, k, nan.copy())
+        if self.frame is None:
+            rudder = np.isfinite(self.F_T) | np.isfinite(self.F_N)
+            object.__setattr__(self, "frame", np.where(rudder, "rudder", "ship").astype("<U6"))
+        bad = ~np.isin(self.frame, list(FRAMES))
+        if bad.any():
+            raise ValueError(f"frame must be 'ship' or 'rudder', got {self.frame[bad][0]!r}")
+        for frame, pair in FRAMES.items():
+            other = np.zeros(self.frame.shape, bool)
+            for k in pair:
+                other |= np.isfinite(getattr(self, k)) & (self.frame != frame)
+            if other.any():
+                i = int(np.flatnonzero(other)[0])
+                raise ValueError(f"sample {i}: {pair} measured but its frame is {self.frame[i]!r}")
 
     def __len__(self):
         return self.u.size
 
     def measured(self, component: str) -> np.ndarray:
-        """Boolean mask of the samples where ``component`` was measured."""
+        """Boolean mask of the samples where ``component`` (one of :data:`COMPONENTS`) was measured."""
         return np.isfinite(getattr(self, component))
 
+    @property
+    def components(self) -> tuple:
+        """The components measured in at least one sample, in the order of :data:`COMPONENTS`."""
+        return tuple(k for k in COMPONENTS if self.measured(k).any())
+
+    @property
+    def row_names(self) -> tuple:
+        """The names of the three rows a fit compares (:meth:`rows`): ("F_X", "F_Y", "F_Q") in ship axes,
+        ("F_T", "F_N", "F_Q") in rudder axes, ("F_X|F_T", "F_Y|F_N", "F_Q") for a campaign of both."""
+        rudder = self.frame == "rudder"
+        if not rudder.any():
+            return FORCES
+        if rudder.all():
+            return (*FRAMES["rudder"], "F_Q")
+        return tuple(f"{a}|{b}" for a, b in zip(*FRAMES.values())) + ("F_Q",)
+
+    def rows(self) -> np.ndarray:
+        """The measurements as the fit compares them (3 x samples): each sample's in-plane pair in its
+        own frame (F_X, F_Y or F_T, F_N), then F_Q; NaN where not measured."""
+        rudder = self.frame == "rudder"
+        return np.stack([np.where(rudder, self.F_T, self.F_X), np.where(rudder, self.F_N, self.F_Y), self.F_Q])
+
+    def frame_angle(self) -> np.ndarray:
+        """Per sample, the angle [rad] that turns ship axes into its measured frame: delta where it was
+        measured in rudder axes, 0 in ship axes."""
+        return np.where(self.frame == "rudder", np.deg2rad(self.delta), 0.0)
+
     def counts(self) -> dict:
-        """Samples per component that a fit can use, and how many were left out (not measured)."""
-        return {k: {"used": int(self.measured(k).sum()), "not_measured": int((~self.measured(k)).sum())} for k in FORCES}
+        """Samples per measured component that a fit can use, and how many were left out (not measured):
+        the pair of each frame the campaign has, then F_Q."""
+        pairs = [pair for f, pair in FRAMES.items() if (self.frame == f).any()] or [FRAMES["ship"]]
+        names = [k for pair in pairs for k in pair] + ["F_Q"]
+        return {k: {"used": int(self.measured(k).sum()), "not_measured": int((~self.measured(k)).sum())} for k in names}
 
     def select(self, mask) -> Campaign:
         """The samples where ``mask`` is true (a boolean array over samples)."""
@@ -113,6 +198,44 @@ class Campaign:
             **{f.name: pick(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in ("extra", "source")},
             extra={k: v[mask] for k, v in self.extra.items()},
         )
+
+
+def reframed(campaign: Campaign, frame: str, mask=None) -> Campaign:
+    """``campaign`` with the in-plane pair of the samples in ``mask`` (default all) turned into ``frame``
+    ("ship" or "rudder"); a sample whose pair is half measured cannot be turned (ValueError)."""
+    if frame not in FRAMES:
+        raise ValueError(f"frame must be one of {list(FRAMES)}, got {frame!r}")
+    mask = np.ones(len(campaign), bool) if mask is None else np.asarray(mask, bool)
+    rows = campaign.rows()
+    half = mask & (np.isfinite(rows[0]) != np.isfinite(rows[1]))
+    if half.any():
+        raise ValueError(f"sample {int(np.flatnonzero(half)[0])}: one force of the pair measured, the pair cannot be turned")
+    rudder = campaign.frame == "rudder"
+    X, Y = np.where(rudder, to_ship_frame(campaign.delta, rows[0], rows[1]), rows[:2])
+    T, N = np.where(rudder, rows[:2], to_rudder_frame(campaign.delta, rows[0], rows[1]))
+    new = np.where(mask, frame, campaign.frame)
+    ship, turned = new == "ship", new == "rudder"
+    nan = np.nan
+    return dataclasses.replace(
+        campaign,
+        F_X=np.where(ship, X, nan),
+        F_Y=np.where(ship, Y, nan),
+        F_T=np.where(turned, T, nan),
+        F_N=np.where(turned, N, nan),
+        frame=new.astype("<U6"),
+    )
+
+
+def to_ship_frame(delta_deg, F_T, F_N):
+    """(F_X, F_Y) [N] of the rudder-fixed tangential and normal forces at rudder angles ``delta_deg``."""
+    d = np.deg2rad(np.asarray(delta_deg, float))
+    return F_T * np.cos(d) - F_N * np.sin(d), F_T * np.sin(d) + F_N * np.cos(d)
+
+
+def to_rudder_frame(delta_deg, F_X, F_Y):
+    """(F_T, F_N) [N] of the ship-axis forces at rudder angles ``delta_deg`` (the inverse of :func:`to_ship_frame`)."""
+    d = np.deg2rad(np.asarray(delta_deg, float))
+    return F_X * np.cos(d) + F_Y * np.sin(d), -F_X * np.sin(d) + F_Y * np.cos(d)
 
 
 def concatenate(parts) -> Campaign:
@@ -128,7 +251,7 @@ def concatenate(parts) -> Campaign:
     optional = {k: join(k) if all(getattr(p, k) is not None for p in parts) else None for k in ("T_P", "sample")}
     keys = set.intersection(*(set(p.extra) for p in parts))
     return Campaign(
-        **{k: join(k) for k in ("test_id", "test_type", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q")},
+        **{k: join(k) for k in ("test_id", "test_type", "ukc", "u", "v", "r", "n", "delta", *COMPONENTS, "frame")},
         **optional,
         extra={k: np.concatenate([p.extra[k] for p in parts]) for k in sorted(keys)},
         source=parts[0].source,
@@ -181,10 +304,11 @@ def load_campaign(path) -> Campaign:
     _check_header(path, header, rows)
     col = {h: j for j, h in enumerate(header)}
     n_rows = len(rows)
-    numeric = {k: np.empty(n_rows) for k in _NUMERIC + FORCES}
+    forces = tuple(k for k in COMPONENTS if k in col)
+    numeric = {k: np.empty(n_rows) for k in _NUMERIC + forces}
     optional = {k: np.empty(n_rows) for k in _OPTIONAL_NUMERIC if k in col}
     text = {k: [] for k in ("test_id", "test_type") if k in col}
-    extra_names = [h for h in header if h not in (*REQUIRED, *_OPTIONAL_NUMERIC, "test_type")]
+    extra_names = [h for h in header if h not in (*REQUIRED, *COMPONENTS, *_OPTIONAL_NUMERIC, "test_type")]
     extra = {h: [] for h in extra_names}
     lines = np.empty(n_rows, dtype=int)
     for i, (line, row) in enumerate(rows):
@@ -198,7 +322,7 @@ def load_campaign(path) -> Campaign:
             text[k].append(value)
         for k, arr in (*numeric.items(), *optional.items()):
             cell = row[col[k]].strip()
-            if cell == "" and (k in FORCES or k == "T_P"):
+            if cell == "" and (k in COMPONENTS or k == "T_P"):
                 arr[i] = np.nan  # not measured
                 continue
             arr[i] = finite_cell(path, line, k, cell, hint=" (leave a force cell empty where it was not measured)")
@@ -213,6 +337,7 @@ def load_campaign(path) -> Campaign:
     _check_duplicates(path, header, rows, test_id, optional.get("sample"), lines)
     _check_ranges(path, numeric, optional, lines, test_id)
     _check_not_all_zero(path, numeric, optional, lines)
+    frame = _frames(path, numeric, lines, test_id)
     delta = numeric["delta"]
     if np.all(np.abs(delta) <= 0.62) and np.any(np.abs(delta - np.round(delta)) > 1e-9):
         i = int(np.argmax(np.abs(delta)))
@@ -225,13 +350,49 @@ def load_campaign(path) -> Campaign:
     return Campaign(
         test_id=test_id,
         test_type=np.asarray(text.get("test_type", [""] * n_rows), dtype=str),
-        **{k: numeric[k] for k in _NUMERIC + FORCES},
+        **{k: numeric[k] for k in _NUMERIC},
+        **{k: numeric.get(k, np.full(n_rows, np.nan)) for k in COMPONENTS},
         T_P=optional.get("T_P"),
         sample=optional.get("sample"),
         extra={k: np.asarray(v, dtype=str) for k, v in extra.items()},
         source=str(path),
         lines=lines,
+        frame=frame,
     )
+
+
+def _frames(path, numeric, lines, test_id) -> np.ndarray:
+    """Per sample its frame ("ship" or "rudder"): the pair of columns it fills; a row that fills both, or a
+    test whose rows fill different pairs, is an error; a row that fills neither takes its test's frame
+    (or the file's, where the file has one pair)."""
+    has = {f: np.zeros(len(lines), bool) for f in FRAMES}
+    for f, pair in FRAMES.items():
+        for k in pair:
+            if k in numeric:
+                has[f] |= np.isfinite(numeric[k])
+    both = np.flatnonzero(has["ship"] & has["rudder"])
+    if both.size:
+        i = both[0]
+        raise InputError(
+            f"{path}, line {lines[i]}, column 'F_T': the row has both F_X/F_Y and F_T/F_N values; a sample is "
+            "measured in one frame (ship axes F_X, F_Y or the rudder's F_T, F_N)"
+        )
+    default = "rudder" if "F_X" not in numeric else "ship"
+    frame = np.where(has["rudder"], "rudder", np.where(has["ship"], "ship", "")).astype("<U6")
+    first: dict = {}
+    for i, (t, f) in enumerate(zip(test_id.tolist(), frame.tolist())):
+        if not f:
+            continue
+        j = first.setdefault(t, i)
+        if frame[j] != f:
+            raise InputError(
+                f"{path}, line {lines[i]}, column {FRAMES[f][0]!r}: test {t!r} is measured in {f} axes here and in "
+                f"{frame[j]} axes at line {lines[j]} (one test, one frame)"
+            )
+    for i in np.flatnonzero(frame == ""):
+        j = first.get(test_id[i])
+        frame[i] = frame[j] if j is not None else default
+    return frame
 
 
 def _check_header(path, header, rows):
@@ -241,13 +402,20 @@ def _check_header(path, header, rows):
     missing = [c for c in REQUIRED if c not in header]
     if missing:
         raise InputError(f"{path}: missing required column(s) {missing}; header is {header}")
+    pairs = [f for f, pair in FRAMES.items() if all(k in header for k in pair)]
+    half = [k for pair in FRAMES.values() for k in pair if k in header and not all(c in header for c in pair)]
+    if half or not pairs:
+        raise InputError(
+            f"{path}: the in-plane forces need the columns F_X, F_Y (ship axes) or F_T, F_N (rudder-fixed axes), "
+            f"or all four{f' (only {half} found)' if half else ''}; header is {header}"
+        )
     if not rows:
         raise InputError(f"{path}: no data rows")
 
 
 def _check_not_all_zero(path, numeric, optional, lines):
     """A force or T_P column whose measured values are all exactly 0 is an error (it was not measured)."""
-    for k in (*FORCES, "T_P"):
+    for k in (*COMPONENTS, "T_P"):
         f = numeric[k] if k in numeric else optional.get(k)
         if f is None:
             continue
@@ -309,17 +477,20 @@ def _check_duplicates(path, header, rows, test_id, sample, lines):
 
 
 def write_campaign(path, campaign: Campaign) -> Path:
-    """Write a campaign as CSV (empty cells where a force was not measured)."""
+    """Write a campaign as CSV (empty cells where a force was not measured): the F_X, F_Y columns, the
+    F_T, F_N columns, or both pairs, as the campaign's frames need."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    cols = ["test_id", "test_type", "sample", *_NUMERIC, *FORCES] + (["T_P"] if campaign.T_P is not None else [])
+    frames = [f for f in FRAMES if (campaign.frame == f).any()] or ["ship"]
+    forces = tuple(k for f in frames for k in FRAMES[f]) + ("F_Q",)
+    numeric = _NUMERIC + forces + (("T_P",) if campaign.T_P is not None else ())
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(cols + list(campaign.extra))
+        w.writerow(["test_id", "test_type", "sample", *numeric, *campaign.extra])
         sample = campaign.sample if campaign.sample is not None else np.arange(len(campaign))
         for i in range(len(campaign)):
             row = [campaign.test_id[i], campaign.test_type[i], f"{int(sample[i])}"]
-            for k in _NUMERIC + FORCES + (("T_P",) if campaign.T_P is not None else ()):
+            for k in numeric:
                 x = getattr(campaign, k)[i]
                 row.append("" if not np.isfinite(x) else repr(float(x)))
             row.extend(campaign.extra[k][i] for k in campaign.extra)

@@ -1,7 +1,8 @@
 """Coefficient files: the JSON format the fit writes and the forcemap, sweep and ship files read.
 
 ``{"format": "rudderjax-coefficients", "version": 1, "ukc": {"1": SET, ...}}`` with every table as
-``{"knots_deg", "values"}`` and delta0 in degrees (docs/files.md, "Coefficient file"). Loading checks
+``{"knots_deg", "values"}`` and delta0 in degrees, and optionally ``"torque_model"``, the torque model the
+sets were fitted with (the forcemap and predict commands then use it) (docs/files.md, "Coefficient file"). Loading checks
 the keys, the types and the range of every value and names the file and the key of a mistake.
 """
 
@@ -20,7 +21,9 @@ from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients, T
 from .io import InputError, read_text
 from .tables import Table
 
-__all__ = ["save_coefficients", "load_coefficients", "to_json"]
+__all__ = ["save_coefficients", "load_coefficients", "file_torque_model", "to_json"]
+
+_TORQUE_MODELS = ("2.9", "5.3", "5.12", "combined")
 
 _FORMAT = "rudderjax-coefficients"
 _SCALARS_DEG = {"delta0"}
@@ -48,12 +51,14 @@ def _host_module_to_json(m):
     return out
 
 
-def save_coefficients(path, coefficients: CoefficientsByUKC) -> Path:
-    """Write a coefficient file (JSON; tables as knots in degrees and values)."""
+def save_coefficients(path, coefficients: CoefficientsByUKC, *, torque_model: str | None = None) -> Path:
+    """Write a coefficient file (JSON; tables as knots in degrees and values; with ``torque_model``, the
+    torque model the sets are to be evaluated with)."""
     path = Path(path)
     doc = {
         "format": _FORMAT,
         "version": 1,
+        **({"torque_model": str(torque_model)} if torque_model is not None else {}),
         "ukc": {f"{u:g}": to_json(s) for u, s in zip(coefficients.ukc, coefficients.sets)},
     }
     path.write_text(json.dumps(doc, indent=1))
@@ -153,6 +158,21 @@ class _DuplicateKey(ValueError):
     pass
 
 
+def file_torque_model(path) -> str | None:
+    """The ``torque_model`` a coefficient file names (None where it names none; InputError for a name that
+    is not a torque model)."""
+    if path is None:
+        return None
+    try:
+        doc = json.loads(read_text(Path(path)))
+    except json.JSONDecodeError:
+        return None  # load_coefficients names the mistake
+    value = doc.get("torque_model") if isinstance(doc, dict) else None
+    if value is not None and value not in _TORQUE_MODELS:
+        raise InputError(f"{path}: key 'torque_model' is {value!r}; it must be one of {list(_TORQUE_MODELS)}")
+    return value
+
+
 def load_coefficients(path) -> CoefficientsByUKC:
     """Read a coefficient file written by :func:`save_coefficients` (or by hand).
 
@@ -175,6 +195,8 @@ def load_coefficients(path) -> CoefficientsByUKC:
     version = doc.get("version", 1)
     if isinstance(version, bool) or version != 1:
         raise InputError(f"{path}: key 'version' is {version!r}; this rudderjax reads version 1")
+    if doc.get("torque_model", "5.3") not in _TORQUE_MODELS:
+        raise InputError(f"{path}: key 'torque_model' is {doc['torque_model']!r}; it must be one of {list(_TORQUE_MODELS)}")
     if "ukc" not in doc or not isinstance(doc["ukc"], dict) or not doc["ukc"]:
         raise InputError(f"{path}: missing key 'ukc' (one coefficient set per under-keel clearance)")
     ukcs, sets = [], []

@@ -47,6 +47,7 @@ __all__ = [
     "constrain",
     "unconstrain",
     "identifiable",
+    "unphysical",
     "IDENTIFIABLE_FRACTION",
     "IDENTIFIABLE_FLOOR",
     "FREE",
@@ -263,3 +264,31 @@ def identifiable(stderr, theta) -> np.ndarray:
     calibration's report, the thrust's w_T knots and the planner."""
     floor = np.maximum(np.abs(np.asarray(theta, float)), IDENTIFIABLE_FLOOR)
     return np.asarray(stderr, float) < IDENTIFIABLE_FRACTION * floor
+
+
+_SLIPSTREAM = {"longitudinal": "F_X sees no slipstream", "lateral": "F_Y and F_Q see no slipstream"}
+
+
+def unphysical(index: ParameterIndex, theta, moved=None) -> dict:
+    """The values of ``theta`` no ship has, among the parameters ``moved`` (bool; default all): {display
+    name: why}. A share of the rudder in the jet eta below 0.01 (the force component sees no slipstream,
+    and every effect that acts through the jet has a zero gradient there), a wake ratio zeta outside
+    [0.2, 5], a wake fraction w_T of 0.9 or more, a negative jet swirl, an uplift below 0.05."""
+    theta = np.asarray(theta, float)
+    moved = np.ones(theta.size, bool) if moved is None else np.asarray(moved, bool)
+    out = {}
+    for p, x, m in zip(index.parameters, theta, moved):
+        if not m:
+            continue
+        direction, field, name = p.coefficient.split(".")[0], p.field, p.name
+        if field == "eta" and x < 0.01:
+            out[name] = f"{name} = {x:.3g}: {_SLIPSTREAM.get(direction, 'no slipstream')}"
+        elif field == "zeta" and not 0.2 <= x <= 5.0:
+            out[name] = f"{name} = {x:.3g}: the rudder's wake {x:.3g} times the propeller's (zeta outside [0.2, 5])"
+        elif field == "w_T" and x >= 0.9:
+            out[name] = f"{name} = {x:.3g}: a wake fraction no ship has (w_T >= 0.9)"
+        elif field == "swirl" and x < 0.0:
+            out[name] = f"{name} = {x:.3g} < 0: the slipstream's swirl would push the rudder aft"
+        elif field == "uplift" and x < 0.05:
+            out[name] = f"{name} = {x:.3g}: K_m all but vanishes in quadrant 4"
+    return out

@@ -10,8 +10,11 @@ The conversion, and what it infers (PROVENANCE.md beside the data says why):
   L_pp = 6.8279 m and rho = 1000 kg/m^3 (fresh water). The file does not say so: inferred from the
   plausibility of the forces (a thrust of 39 N at self propulsion, a rudder normal-force coefficient
   of about 0.8 at 25 deg), against 2.3 N for the alternative 1/2 rho U^2 L_pp T.
-- F_X = RX', F_Y = RY' (the movable rudder part; x forward, y starboard: the package's axes; RY' > 0
-  for delta > 0, the package's rudder-angle sign), T_P = TX' (the propeller thrust).
+- F_T = RX', F_N = RY': the movable rudder part's tangential and normal forces in rudder-fixed axes,
+  as the three-component gauge on the rudder stock measures them (F_T along the chord, positive
+  towards the leading edge; F_N positive to starboard at delta = 0; RY' > 0 for delta > 0, the
+  package's rudder-angle sign). Not ship-axis F_X, F_Y: at delta = 25 deg the hull's X drops four
+  times more than RX' does (PROVENANCE.md, "The gauge's axes"). T_P = TX' (the propeller thrust).
 - u = U, v = 0, r = 0 (beta = 0 and r = 0 in every run), n = rps, delta in degrees.
 - F_Q is not measured: left empty. ukc = 10: the tank is deep (many drafts); no coefficient set is
   needed at that depth (the fit starts from the nearest set of the ship).
@@ -30,7 +33,7 @@ SRC = ROOT / "rudderjax" / "data" / "kvlcc2-hmri-rudder-angle" / "hmri_rudder_an
 OUT = ROOT / "rudderjax" / "data" / "examples" / "kvlcc2_hmri_rudder_angle.csv"
 
 RHO, L_PP, UKC = 1000.0, 6.8279, 10.0
-COLUMNS = ("test_id", "test_type", "sample", "ukc", "u", "v", "r", "n", "delta", "F_X", "F_Y", "F_Q", "T_P")
+COLUMNS = ("test_id", "test_type", "sample", "ukc", "u", "v", "r", "n", "delta", "F_T", "F_N", "F_Q", "T_P")
 
 
 def convert_rows(rows) -> list[dict]:
@@ -54,8 +57,8 @@ def convert_rows(rows) -> list[dict]:
                 "r": 0.0,
                 "n": float(row["rps"]),
                 "delta": float(row["delta(deg)"]),
-                "F_X": float(row["RX'"]) * q,
-                "F_Y": float(row["RY'"]) * q,
+                "F_T": float(row["RX'"]) * q,
+                "F_N": float(row["RY'"]) * q,
                 "F_Q": "",
                 "T_P": float(row["TX'"]) * q,
             }

@@ -47,8 +47,34 @@ def recovery(small_1):
 def test_regression_stats_are_the_papers_trend_line():
     x = np.linspace(-2, 3, 50)
     s = regression_stats(0.9 * x + 0.1, x)
-    assert s["slope"] == pytest.approx(0.9) and s["intercept"] == pytest.approx(0.1) and s["r2"] == pytest.approx(1.0)
+    assert s["slope"] == pytest.approx(0.9) and s["intercept"] == pytest.approx(0.1) and s["trend_r2"] == pytest.approx(1.0)
     assert s["rmse"] == pytest.approx(np.sqrt(np.mean((0.1 - 0.1 * x) ** 2)))
+    assert s["cod"] == pytest.approx(1 - np.sum((0.1 - 0.1 * x) ** 2) / np.sum((x - x.mean()) ** 2))
+
+
+def test_a_wrong_amplitude_has_a_perfect_trend_line_and_a_negative_coefficient_of_determination():
+    """The case that misled: a prediction 2.6 times the measurement. The trend line's R^2 is 1 (it fits
+    any slope); 1 - SSE/SST is 1 - 1.6^2 (worse than the mean); the nrms is 1.6."""
+    x = np.random.default_rng(0).normal(0.0, 1.0, 200)
+    x -= x.mean()
+    s = regression_stats(2.6 * x, x)
+    assert s["trend_r2"] == pytest.approx(1.0) and s["slope"] == pytest.approx(2.6)
+    assert s["cod"] == pytest.approx(1 - 1.6**2) and s["nrmse"] == pytest.approx(1.6)
+
+
+def test_the_campaigns_own_noise_is_recovered_from_neighbouring_samples(kcs):
+    """noise_sd on a campaign with known Gaussian noise: within 30 % of it (an upper bound: the sweeps'
+    curvature), and 0 triples (NaN) for a campaign of single samples that share no sweep."""
+    from rudderjax.calibration.statistics import noise_sd
+
+    clean = generate_campaign(kcs, size="small", noise=0.0, seed=3, ukc=(1.0,))
+    rng = np.random.default_rng(5)
+    sd = 0.05 * np.std(clean.F_Y)
+    noisy = dataclasses.replace(clean, F_Y=clean.F_Y + rng.normal(0.0, sd, len(clean)))
+    est, triples = noise_sd(noisy, "F_Y")
+    assert triples > 100 and 0.9 * sd < est < 1.3 * sd, (est, sd)
+    lone = clean.select(np.r_[True, np.zeros(len(clean) - 1, bool)])
+    assert noise_sd(lone, "F_Y")[1] == 0 and np.isnan(noise_sd(lone, "F_Y")[0])
 
 
 def test_heldout_split_is_by_test_and_seeded(kcs):
@@ -105,12 +131,38 @@ def test_recovery_within_standard_errors_and_heldout_r2(recovery):
     assert np.all(np.abs(z) < 3.0), sorted(zip(np.abs(z), np.asarray(res.names)[ok]))[-5:]
     assert np.mean(np.abs(z) < 2.0) >= 0.9
     h = res.stats_heldout
-    assert h["F_X"]["r2"] >= 0.99 and h["F_Y"]["r2"] >= 0.99 and h["F_Q"]["r2"] >= 0.97, h
+    assert h["F_X"]["cod"] >= 0.99 and h["F_Y"]["cod"] >= 0.99 and h["F_Q"]["cod"] >= 0.97, h
     for k in ("F_X", "F_Y", "F_Q"):
         assert abs(h[k]["slope"] - 1) < 0.05
     # the non-identifiable ones carry a reason
     assert set(res.reasons) == {n for n, i in zip(res.names, ok) if not i}
     assert any("not used by torque model 5.3" in v for v in res.reasons.values())
+
+
+def test_recovery_from_the_gauges_axes():
+    """The recovery campaign measured by a gauge in rudder-fixed axes (F_T, F_N, the 2 % noise the gauge's,
+    in that frame): the fit compares the model in that frame and recovers the truth as well: every
+    identifiable value within 3 standard errors, held-out 1 - SSE/SST >= 0.99 for F_T, F_N and >= 0.97 for F_Q."""
+    from rudderjax.campaign import reframed
+
+    clean = generate_campaign(_forward_shift_kcs(), size="small", noise=0.0, seed=1, ukc=(1.0,))
+    turned = reframed(clean, "rudder")
+    rng = np.random.default_rng(1)
+    noisy = {
+        k: getattr(turned, k) + rng.normal(0.0, 0.02 * np.sqrt(np.mean(getattr(turned, k) ** 2)), len(turned))
+        for k in ("F_T", "F_N", "F_Q")
+    }
+    turned = dataclasses.replace(turned, **noisy)
+    held = heldout_mask(turned, 0.2)
+    res = fit_ukc(_forward_shift_kcs(), turned, heldout=held, schedule=Staged("graduated", start="null"))
+    truth = np.asarray(parameters(relayout(res.coefficients, _forward_shift_kcs().coefficients[1.0]))[0])
+    ok = res.identifiable
+    assert ok.sum() >= 40
+    z = (res.theta[ok] - truth[ok]) / res.stderr[ok]
+    assert np.all(np.abs(z) < 3.0), sorted(zip(np.abs(z), np.asarray(res.names)[ok]))[-5:]
+    h = res.stats_heldout
+    assert set(h) == {"F_T", "F_N", "F_Q"}
+    assert h["F_T"]["cod"] >= 0.99 and h["F_N"]["cod"] >= 0.99 and h["F_Q"]["cod"] >= 0.97, h
 
 
 def test_a_poor_start_is_fitted_and_reported_beside_the_truths(recovery):
@@ -192,9 +244,9 @@ def test_fit_command_writes_report_and_a_coefficient_file_forcemap_accepts(kcs, 
     for part in ("components", "heldout"):
         assert set(doc[part]) == {"F_X", "F_Y", "F_Q"}
         for s in doc[part].values():
-            assert {"slope", "intercept", "r2", "rmse"} <= set(s)
+            assert {"cod", "nrmse", "slope", "intercept", "trend_r2", "rmse"} <= set(s)
     assert set(doc["per_ukc"]) == {"1.0", "0.2"} and set(doc["per_ukc"]["0.2"]) == {"F_X", "F_Y", "F_Q"}
-    assert doc["components"]["F_Y"]["r2"] > 0.99
+    assert doc["components"]["F_Y"]["cod"] > 0.99
     coeffs = load_coefficients(out / "coefficients.json")
     assert set(coeffs.ukc) == {1.0, 0.2}
     assert (
@@ -231,16 +283,26 @@ def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
     assert all(f.is_file() for f in files)
 
 
-@pytest.mark.parametrize("torque_model, huber", [("5.3", None), ("5.12", 0.05), ("combined", None), ("2.9", 0.05)])
-def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber):
+@pytest.mark.parametrize(
+    "torque_model, huber, frames",
+    [("5.3", None, "ship"), ("5.12", 0.05, "ship"), ("combined", None, "both"), ("2.9", 0.05, "ship"), ("5.3", 0.05, "both")],
+)
+def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber, frames):
     """The sparse Jacobian the fit uses (looked-up-value probes, hat weights) equals jax.jacfwd,
     padded rows, columns left out, prior rows and c_P(alpha) (looked up at a parameter-dependent angle)
-    included."""
+    included, and with some tests measured in rudder axes (a turned pair: both rows reached by either set)."""
     import jax.numpy as jnp
 
+    from rudderjax.campaign import reframed
+
+    if frames == "both":
+        tests = np.unique(small_1.test_id)
+        small_1 = reframed(small_1, "rudder", np.isin(small_1.test_id, tests[::2]))
+        assert set(small_1.frame) == {"ship", "rudder"}
     c = cal.start_coefficients(kcs, None)
     prob = cal.Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber)
     pts, meas, w, sub = cal.campaign_arrays(small_1, np.ones(len(small_1), bool), len(small_1) + 7)
+    assert pts.shape[0] == (6 if frames == "both" else 5)
     scale = cal.component_scales(sub)
     args = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 3.0))
     z = prob.inverse(np.asarray(parameters(c)[0])) + 0.1 * np.random.default_rng(0).standard_normal(len(prob.names))

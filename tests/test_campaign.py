@@ -221,3 +221,63 @@ def test_torque_model_of_a_campaign_reads_every_table_of_its_truth(kcs, tmp_path
     np.testing.assert_allclose(
         c.F_X, generate_campaign(kcs, effects={"jet_swirl": 2.0}, torque_model="combined", **kw).F_X, rtol=1e-6, atol=1e-9
     )
+
+
+def _rudder_header(header=HEADER):
+    return [{"F_X": "F_T", "F_Y": "F_N"}.get(h, h) for h in header]
+
+
+def test_rudder_axes_columns_load_as_the_gauge_measured_them(tmp_path):
+    """F_T, F_N instead of F_X, F_Y: the samples in rudder axes, the rows the fit compares the measured
+    pair, the ship-axis columns empty; written back with the same columns."""
+    c = load_campaign(write(tmp_path / "r.csv", header=_rudder_header()))
+    assert list(c.frame) == ["rudder"] * 3 and c.row_names == ("F_T", "F_N", "F_Q")
+    assert np.all(np.isnan(c.F_X)) and c.F_T[1] == -0.6 and c.F_N[2] == -0.4
+    np.testing.assert_array_equal(c.rows()[1], c.F_N)
+    assert set(c.counts()) == {"F_T", "F_N", "F_Q"}
+    np.testing.assert_allclose(c.frame_angle(), np.deg2rad(c.delta))
+    back = load_campaign(write_campaign(tmp_path / "back.csv", c))
+    assert list(back.frame) == ["rudder"] * 3 and np.array_equal(back.F_T, c.F_T, equal_nan=True)
+
+
+def test_a_file_with_both_frames_takes_each_tests_pair(tmp_path):
+    """All four columns: each test fills one pair; a row with both, a test with both and half a pair in the
+    header are errors naming the line and the column."""
+    header = HEADER[:11] + ["F_T", "F_N"] + HEADER[11:]
+    rows = [r[:11] + ["", ""] + r[11:] for r in GOOD]
+    rows[2] = rows[2][:9] + ["", "", "0.1", "-0.4"] + rows[2][13:]  # the bollard test in rudder axes
+    c = load_campaign(write(tmp_path / "both.csv", header=header, rows=rows))
+    assert list(c.frame) == ["ship", "ship", "rudder"] and c.row_names == ("F_X|F_T", "F_Y|F_N", "F_Q")
+    assert set(c.counts()) == {"F_X", "F_Y", "F_T", "F_N", "F_Q"} and c.counts()["F_T"]["used"] == 1
+    bad = [list(r) for r in rows]
+    bad[0][11] = "0.3"  # F_T beside F_X in one row
+    with pytest.raises(InputError, match=r"line 2, column 'F_T': the row has both"):
+        load_campaign(write(tmp_path / "b1.csv", header=header, rows=bad))
+    bad = [list(r) for r in rows]
+    bad[1] = bad[1][:9] + ["", "", "-0.6", "2.9"] + bad[1][13:]  # test s1: ship axes, then rudder axes
+    with pytest.raises(InputError, match=r"line 3, column 'F_T': test 's1' is measured in rudder axes here"):
+        load_campaign(write(tmp_path / "b2.csv", header=header, rows=bad))
+    half = [h for h in header if h != "F_N"]
+    with pytest.raises(InputError, match=r"F_X, F_Y \(ship axes\) or F_T, F_N .*only \['F_T'\]"):
+        load_campaign(write(tmp_path / "b3.csv", header=half, rows=[r[:12] + r[13:] for r in rows]))
+
+
+def test_the_two_frames_turn_into_one_another(kcs):
+    """to_rudder_frame inverts to_ship_frame; at delta = 0 they agree; at 90 deg F_T = F_Y; the model's
+    forces turned are what the fit compares with a rudder-axis sample (the residuals' frame)."""
+    from rudderjax.calibration.residuals import measured_frame
+    from rudderjax.campaign import reframed, to_rudder_frame, to_ship_frame
+
+    rng = np.random.default_rng(2)
+    d, X, Y = rng.uniform(-180, 180, 50), rng.normal(size=50), rng.normal(size=50)
+    T, N = to_rudder_frame(d, X, Y)
+    np.testing.assert_allclose(to_ship_frame(d, T, N), (X, Y), atol=1e-12)
+    np.testing.assert_allclose(np.hypot(T, N), np.hypot(X, Y), atol=1e-12)  # a rotation
+    assert to_rudder_frame(0.0, 1.0, 2.0) == (1.0, 2.0)
+    np.testing.assert_allclose(to_rudder_frame(90.0, 1.0, 2.0), (2.0, -1.0), atol=1e-15)
+    camp = generate_campaign(kcs, size="small", noise=0.0, seed=1, ukc=(1.0,))
+    turned = reframed(camp, "rudder")
+    np.testing.assert_allclose(reframed(turned, "ship").rows(), camp.rows(), atol=1e-12)
+    F = np.stack([camp.F_X, camp.F_Y, camp.F_Q])
+    pts = np.stack([camp.u, camp.v, camp.r, camp.n, np.deg2rad(camp.delta), turned.frame_angle()])
+    np.testing.assert_allclose(np.asarray(measured_frame(F, pts)), turned.rows(), atol=1e-12)

@@ -144,7 +144,10 @@ class _StandInGrower:
     noise level, and per set of components fitted the refit's."""
 
     def __init__(self, joint, noise, refits):
+        import types
+
         self.joint, self.noise, self.refits = np.array(joint), np.array(noise), refits
+        self.sub = types.SimpleNamespace(row_names=("F_X", "F_Y", "F_Q"))  # a campaign in ship axes
 
     def refit(self, active, components):
         return self.joint, np.array(self.refits[tuple(components)])
@@ -310,23 +313,23 @@ def test_a_mimic_selected_in_place_of_the_hidden_effect_is_reported_ambiguous(kc
     assert "straightening_yaw" not in rep.final or "straightening_drift" in rep.final, rep.final
 
 
-def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_x_unexplained():
-    """Issue 15 item 4: on the 29 real HMRI runs the forward force at delta ~ 0 is localised (the base
-    model lies below the measured F_X over one region of delta that holds delta = 0) and named (the jet
-    swirl); with the jet swirl taken out of the library nothing else is named for F_X and F_X is
-    reported unexplained as a component, at a region that holds delta = 0."""
+def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_t_unexplained():
+    """Issue 15 item 4, in the gauge's axes (F_T, F_N): on the 29 real HMRI runs the forward force at
+    delta ~ 0 is localised (the base model lies below the measured F_T over one region of delta that holds
+    delta = 0) and named (the jet swirl); with the jet swirl taken out of the library nothing else is
+    named for F_T and F_T is reported unexplained as a component, at a region that holds delta = 0."""
     ship = rj.load_ship("kvlcc2-hmri")
     camp = rj.load_campaign("builtin:examples/kvlcc2_hmri_rudder_angle.csv")
     rep = discover(ship, camp)
-    f_x = [r for r in rep.regions_base if r["component"] == "F_X"]
-    assert f_x and f_x[0]["axis"] == "delta" and f_x[0]["side"] == "below", rep.regions_base
-    assert f_x[0]["lo"] <= 0 < f_x[0]["hi"] and f_x[0]["share"] > 0.5, f_x[0]
+    f_t = [r for r in rep.regions_base if r["component"] == "F_T"]
+    assert f_t and f_t[0]["axis"] == "delta" and f_t[0]["side"] == "below", rep.regions_base
+    assert f_t[0]["lo"] <= 0 < f_t[0]["hi"] and f_t[0]["share"] > 0.5, f_t[0]
     assert "jet_swirl" in rep.final, rep.final
     assert rep.gap_final < 0.25 * rep.gap_base
-    assert not any(u["where"].startswith("F_X") for u in rep.unexplained), rep.unexplained
+    assert not any(u["where"].startswith("F_T") for u in rep.unexplained), rep.unexplained
     without = discover(ship, camp, candidates=[e for e in EFFECTS if e != "jet_swirl"])
     assert "jet_swirl" not in without.final
-    f_x = [u for u in without.unexplained if u["where"].startswith("F_X")]
-    assert f_x and f_x[0]["cv_r2"] < 0.5, without.unexplained
-    region = next(r for r in without.regions_final if r["component"] == "F_X")
-    assert f_x[0]["where"] == f"F_X, {region['where']}" and region["lo"] <= 0 < region["hi"], (f_x, region)
+    f_t = [u for u in without.unexplained if u["where"].startswith("F_T")]
+    assert f_t and f_t[0]["cv_r2"] < 0.5, without.unexplained
+    region = next(r for r in without.regions_final if r["component"] == "F_T")
+    assert f_t[0]["where"] == f"F_T, {region['where']}" and region["lo"] <= 0 < region["hi"], (f_t, region)

@@ -1,6 +1,7 @@
 """Calibration on real data: the KVLCC2 example (HMRI, SIMMAN 2014), any depth, the jet-swirl term,
 missing components, the model-growth default, ``predict`` and bad settings."""
 
+import dataclasses
 import importlib.util
 import json
 import warnings
@@ -12,6 +13,7 @@ import pytest
 import rudderjax as rj
 from rudderjax.app.cli import main
 from rudderjax.calibration import fold_ids
+from rudderjax.campaign import to_ship_frame
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = "builtin:examples/kvlcc2_hmri_rudder_angle.csv"
@@ -37,9 +39,13 @@ def test_conversion_script_reproduces_the_example(tmp_path, hmri):
     # F' = F / (1/2 rho U^2 L_pp^2): run 319 (25 deg, 1.1702 m/s) has RY' = 1.1082e-3 and TX' = 1.2349e-3
     i = int(np.flatnonzero(hmri.test_id == "hmri-319")[0])
     q = 0.5 * 1000.0 * 1.1702**2 * 6.8279**2
-    assert hmri.F_Y[i] == pytest.approx(1.1082e-3 * q, rel=1e-9) and hmri.T_P[i] == pytest.approx(1.2349e-3 * q, rel=1e-9)
-    assert 35 < hmri.F_Y[i] < 36 and 39 < hmri.T_P[i] < 40  # newtons, the plausibility PROVENANCE.md cites
+    assert hmri.F_N[i] == pytest.approx(1.1082e-3 * q, rel=1e-9) and hmri.T_P[i] == pytest.approx(1.2349e-3 * q, rel=1e-9)
+    assert 35 < hmri.F_N[i] < 36 and 39 < hmri.T_P[i] < 40  # newtons, the plausibility PROVENANCE.md cites
     assert len(hmri) == 29 and np.all(np.isnan(hmri.F_Q)) and np.all(hmri.ukc == 10.0)
+    # the gauge's rudder-fixed axes: no ship-axis columns; at 25 deg the ship-axis F_X is about -16 N
+    assert set(hmri.frame) == {"rudder"} and np.all(np.isnan(hmri.F_X)) and hmri.row_names == ("F_T", "F_N", "F_Q")
+    F_X, _ = to_ship_frame(hmri.delta[i], hmri.F_T[i], hmri.F_N[i])
+    assert -17 < F_X < -15 and -2 < hmri.F_T[i] < -1
 
 
 def test_any_depth_selects_interpolates_or_takes_the_nearest_set(kcs):
@@ -95,13 +101,15 @@ def kvlcc2_fit(tmp_path_factory):
 
 
 def test_real_kvlcc2_runs_fit_with_a_handful_of_values_and_the_jet_swirl(kvlcc2_fit):
-    """The default (growth) on the 29 real runs: F_X at delta = 0 is forward; only the jet swirl can make
-    it, and the chosen model has it; cross-validated R^2 F_Y >= 0.95 and F_X >= 0.90 with < 10 values."""
+    """The default (growth) on the 29 real runs in the gauge's axes: F_T at delta = 0 is forward; only the
+    jet swirl can make it, and the chosen model has it; cross-validated 1 - SSE/SST F_N >= 0.95 and F_T >=
+    0.90 with < 10 values; the report's verdicts name where the misfit lies."""
     doc = json.loads((kvlcc2_fit / "report.json").read_text())
     model = doc["fit"]["ukc"]["10.0"]["model"]
     assert "jet_swirl" in model["effects"], model
-    assert model["cv_r2"]["F_Y"] >= 0.95 and model["cv_r2"]["F_X"] >= 0.90, model["cv_r2"]
-    assert model["cv_base"]["r2"]["F_X"] < 0.5  # the plain model cannot
+    assert model["cv_r2"]["F_N"] >= 0.95 and model["cv_r2"]["F_T"] >= 0.90, model["cv_r2"]
+    assert model["cv_base"]["r2"]["F_T"] < 0.5  # the plain model cannot
+    assert set(doc["verdicts"]) == {"F_T", "F_N"} and doc["verdicts"]["F_N"]["noise_triples"] > 20
     assert model["fitted_values"] < 10
     assert doc["components"]["F_Q"] == {"measured": False, "n": 0}  # marked, never NaN
     assert "NaN" not in (kvlcc2_fit / "report.json").read_text()
@@ -115,9 +123,18 @@ def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
     assert main(["predict", EXAMPLE, "--ship", "kvlcc2-hmri", "--coefficients", coefficients, "--out", str(out)]) == 0
     doc = json.loads((out / "report.json").read_text())
     assert doc["components"]["F_Q"] == {"measured": False, "n": 0}
-    assert doc["components"]["F_Y"]["r2"] > 0.97 and doc["components"]["F_Y"]["n"] == 29
+    assert doc["components"]["F_N"]["cod"] > 0.95 and doc["components"]["F_N"]["n"] == 29
+    assert set(doc["other_frame"]) == {"F_X", "F_Y"} and doc["other_frame"]["F_Y"]["n"] == 29
     lines = (out / "prediction.csv").read_text().splitlines()
-    assert len(lines) == 30 and lines[0].endswith("F_X_model,F_Y_model,F_Q_model")
+    assert len(lines) == 30 and lines[0].endswith("F_X_model,F_Y_model,F_T_model,F_N_model,F_Q_model")
+    # both frames in the file: the measured and the modelled ship-axis pair are the rudder-axis pair turned
+    import csv as _csv
+
+    rows = list(_csv.DictReader(lines))
+    r = next(x for x in rows if x["test_id"] == "hmri-319")
+    for kind in ("", "_model"):
+        X, Y = to_ship_frame(25.0, float(r["F_T" + kind]), float(r["F_N" + kind]))
+        assert float(r["F_X" + kind]) == pytest.approx(X, rel=1e-8) and float(r["F_Y" + kind]) == pytest.approx(Y, rel=1e-8)
 
 
 @pytest.mark.parametrize(
@@ -241,3 +258,139 @@ def test_an_addition_must_be_significant_test_by_test():
     lower_one_test = cv(0.4, one_test.per_test)
     assert rule.chosen({("x",): everywhere, ("w",): lower_one_test}, a) == ("x",)
     assert rule.chosen({("w",): lower_one_test}, a) is None
+
+
+def test_the_score_test_depends_on_the_base_model_only_through_its_span(kcs):
+    """The score statistic of every candidate is unchanged by another basis of the base directions, by a
+    repeated direction and by a direction the data do not see (a torque table the torque model does not
+    read): adding an unrelated parameter cannot move it (it had moved 0.70 -> 1.89 on a real campaign)."""
+    from rudderjax.calibration import Grower, start_coefficients
+    from rudderjax.calibration.score import score_tests
+
+    camp = rj.generate_campaign(kcs, size="small", noise=0.02, seed=4, ukc=(1.0,))
+    layout = start_coefficients(kcs, "null", ukc=1.0)
+    g = Grower(kcs, camp, np.ones(len(camp), bool), layout, torque_model="5.3", smoothness=0.01, folds=2, seed=0, max_iter=30)
+    z, _ = g.full([])
+    P = g.directions([])
+    candidates = ["jet_swirl", "wake_loading", "eta_free", "neutral_angle", "km_rudder_angle"]
+    args = g.all.args(1.0)
+    ref = score_tests(g.problems[-1], z, P, candidates, g.index, args, separate=False)
+    rng = np.random.default_rng(0)
+    M = np.eye(P.shape[1]) + 0.3 * rng.standard_normal((P.shape[1], P.shape[1]))
+    unseen = np.zeros((g.index.n, 1))
+    unseen[g.index("torque.c_P_alpha")[0], 0] = 1.0  # not read by (5.3): a zero Jacobian column
+    for other in (P @ M, np.hstack([P, P[:, :1]]), np.hstack([P, unseen])):
+        got = score_tests(g.problems[-1], z, other, candidates, g.index, args, separate=False)
+        for c in candidates:
+            assert got[c]["df"] == ref[c]["df"]
+            assert got[c]["statistic"] == pytest.approx(ref[c]["statistic"], rel=1e-6, abs=1e-9), c
+
+
+def test_a_gain_bought_with_another_components_loss_is_not_an_addition():
+    """The guard: a model that lowers the mean error but raises one component's beyond that component's
+    noise floor does not pass, and ``traded`` names the component; within the floor it passes."""
+    from rudderjax.calibration import CVSummary, Selection
+
+    per_test = np.full(30, 1 / 30)
+    current = CVSummary(error=0.3, r2={"F_Y": 0.9, "F_Q": 0.5}, per_test=per_test, floor=0.02, floors={"F_Y": 0.02, "F_Q": 0.02})
+    trade = CVSummary(error=0.15, r2={"F_Y": 0.8, "F_Q": 0.9}, per_test=per_test * 0.5, floor=0.02)
+    fair = CVSummary(error=0.15, r2={"F_Y": 0.89, "F_Q": 0.91}, per_test=per_test * 0.5, floor=0.02)
+    rule = Selection(min_gain=0.05, min_z=1.0)
+    assert rule.traded(trade, current) == ["F_Y"] and rule.traded(fair, current) == []
+    assert not rule.passes({("x",): trade}, current) and rule.passes({("x",): fair}, current)
+    assert Selection(guard=False).passes({("x",): trade}, current)
+
+
+def test_torque_terms_chosen_with_the_effects_name_their_torque_model():
+    from rudderjax.calibration.schedule import resolve_torque_model, torque_model_of
+
+    assert torque_model_of([]) == "2.9" and torque_model_of(["separate_xy"]) == "2.9"
+    assert torque_model_of(["cp_loading"]) == "5.3" and torque_model_of(["torque_drift_yaw"]) == "5.3"
+    assert torque_model_of(["torque_propulsion", "torque_drift_yaw"]) == "5.12"
+    assert torque_model_of(["torque_propulsion", "cp_loading"]) == "combined"
+    assert resolve_torque_model("auto", True) == "combined" and resolve_torque_model("auto", False) == "5.3"
+    with pytest.raises(ValueError, match="torque_model"):
+        resolve_torque_model("5.4", True)
+
+
+def test_values_no_ship_has_are_named():
+    """unphysical: eta at 0 (the component sees no slipstream), zeta far from 1, w_T near 1, a negative
+    swirl; only among the parameters the model moves."""
+    from rudderjax.parameters import parameters, unphysical
+
+    theta, index, _ = parameters(rj.plain_coefficients(rj.load_ship("kcs"), 1.0))
+    theta = np.array(theta)
+    assert unphysical(index, theta) == {}
+    theta[index("longitudinal.eta")] = 1e-9
+    theta[index("lateral.zeta")[0]] = 35.0
+    theta[index("w_T")[2]] = 0.99
+    theta[index("swirl")] = -0.1
+    flags = unphysical(index, theta)
+    assert "F_X sees no slipstream" in flags["longitudinal.eta"] and "swirl" in flags and len(flags) == 4, flags
+    moved = np.zeros(theta.size, bool)
+    moved[index("swirl")] = True
+    assert list(unphysical(index, theta, moved)) == ["swirl"]
+
+
+def test_a_candidate_locked_out_by_a_degenerate_fit_is_still_cross_validated(hmri, kvlcc2):
+    """The lock-out of issue 33: a fit that puts the longitudinal eta at 0 zeroes the jet swirl's
+    gradient, so its score test has no degrees of freedom there. The grower ranks it all the same (locked
+    out: testable at the plain model's fit), the round cross-validates it, and the fit is flagged."""
+    from rudderjax.calibration import Grower, start_coefficients
+    from rudderjax.calibration.growth import _leading
+
+    layout = start_coefficients(kvlcc2, "null", ukc=10.0)
+    g = Grower(kvlcc2, hmri, np.ones(len(hmri), bool), layout, torque_model="5.3", smoothness=0.01, folds=3, seed=0, max_iter=20)
+    z, loss = g.full(["separate_xy"])
+    z = np.array(z)
+    z[g.index("longitudinal.eta")] = -800.0  # sigmoid(-800) = 0 exactly: the degenerate point
+    g._fits[(frozenset(["separate_xy"]), 1.0)] = (z, loss)
+    order, scores = g.ranked(["separate_xy"], ["jet_swirl", "neutral_angle", "straightening_drift"])
+    assert scores["jet_swirl"]["df"] == 0 and scores["jet_swirl"].get("locked_out")
+    assert "jet_swirl" in order and "straightening_drift" not in order  # no sample has drift: not reachable
+    assert "jet_swirl" in _leading(order, scores, confirm_top=1)
+    assert "F_X sees no slipstream" in g.unphysical(["separate_xy"])["longitudinal.eta"]
+
+
+def test_every_fit_output_is_accepted_by_the_next_command(kvlcc2_fit, tmp_path):
+    """The fitted coefficients.json (with its torque model) loads in predict, forcemap and a ship file."""
+    coefficients = kvlcc2_fit / "coefficients.json"
+    doc = json.loads(coefficients.read_text())
+    assert doc["torque_model"] in ("2.9", "5.3", "5.12", "combined")
+    rj.load_coefficients(coefficients)  # every value in range (an eta of 0 was refused here)
+    fm = tmp_path / "fm"
+    args = ["forcemap", "--ship", "kvlcc2-hmri", "--coefficients", str(coefficients), "--ukc", "10"]
+    assert main([*args, "--delta-step", "5", "--eps-step", "30", "--out", str(fm)]) == 0
+    toml = (ROOT / "rudderjax" / "data" / "ships" / "kvlcc2-hmri.toml").read_text()
+    (tmp_path / "ship.toml").write_text(toml + f'\n[coefficients]\nfile = "{coefficients}"\n')
+    ship = rj.load_ship(str(tmp_path / "ship.toml"))
+    f = rj.rudder_forces(ship, u=1.17, v=0.0, r=0.0, n=9.9, delta=10.0, ukc=10.0)
+    assert np.isfinite(float(f.F_Y)) and float(f.F_Y) > 0
+
+
+def test_one_propeller_operating_point_holds_w_T_and_says_so(kcs):
+    """Every sample at one loading angle: the forces cannot tell w_T from zeta, so w_T is held (at the
+    ship's own values without T_P, at the thrust fit's with it: at one loading angle the thrust identifies
+    no single knot, so every knot was fitted with the forces and could run to its bound 1) and the grower
+    says so; a campaign over many loading angles fits every knot."""
+    from rudderjax.calibration import Grower, start_coefficients
+
+    camp = rj.generate_campaign(kcs, size="small", noise=0.01, seed=2, ukc=(1.0,))
+    layout = start_coefficients(kcs, "null", ukc=1.0)
+    options = dict(torque_model="5.3", smoothness=0.01, folds=2, seed=0, max_iter=10)
+    wide = Grower(kcs, camp, np.ones(len(camp), bool), layout, **options)
+    assert wide.wake_note == "" and wide.w_T_free.size == np.asarray(layout.w_T.knots).size
+    pairs, counts = np.unique(np.stack([camp.u, camp.n]), axis=1, return_counts=True)
+    u, n = pairs[:, np.argmax(counts)]
+    one = camp.select((camp.u == u) & (camp.n == n))
+    assert len(set(one.test_id)) >= 2
+    no_thrust = dataclasses.replace(one, T_P=None)
+    g = Grower(kcs, no_thrust, np.ones(len(one), bool), layout, **options)
+    assert g.w_T_free.size == 0 and "ship's own values" in g.wake_note
+    w_T = np.asarray(g.problems[-1].forward(g.z0))[g.index("w_T")]
+    knots = np.asarray(layout.w_T.knots)
+    np.testing.assert_allclose(w_T, np.asarray(kcs.coefficients.at(1.0).w_T(knots)), atol=1e-9)
+    g = Grower(kcs, one, np.ones(len(one), bool), layout, **options)
+    assert "thrust fit's values" in g.wake_note and g.w_T_free.size == 0
+    w_T = np.asarray(g.problems[-1].forward(g.z0))[g.index("w_T")]
+    assert np.all((w_T > -0.5) & (w_T < 0.9)), w_T  # a wake fraction a ship can have, not at the bound 1

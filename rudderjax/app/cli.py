@@ -62,7 +62,7 @@ def _axis_count(option, span, step, minimum=2):
 def _forcemap(args) -> int:
     import numpy as np
 
-    from ..coefficient_files import load_coefficients
+    from ..coefficient_files import file_torque_model, load_coefficients
     from ..ship import load_ship
     from .outputs import check_folder, output_folder
     from .startup import defer_dask, defer_distributed
@@ -87,6 +87,7 @@ def _forcemap(args) -> int:
 
     ship = load_ship(args.ship)
     coefficients = load_coefficients(args.coefficients) if args.coefficients else None
+    torque_model = args.torque_model or file_torque_model(args.coefficients) or "5.3"
     delta = np.arange(-args.delta_max, args.delta_max + 1e-9, args.delta_step)
     eps = np.arange(-180.0, 180.0 + 1e-9, args.eps_step)
     with output_folder(args.out, inputs=inputs, names=names) as staging:
@@ -96,7 +97,7 @@ def _forcemap(args) -> int:
             delta=delta,
             eps_star=eps,
             ukc=args.ukc,
-            torque_model=args.torque_model,
+            torque_model=torque_model,
             out_dir=staging,
             null=tuple(args.null),
             nondimensional=args.nondimensional,

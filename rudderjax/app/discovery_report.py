@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..campaign import FORCES
 from ..discovery import DiscoveryReport
 from ..discovery.localise import LARGE_BIN
 from ..discovery.workflow import OWN_SHARE, THRUST_PRIOR_REASON
 from ..ship import Ship
+from .fit_report import json_safe, marked, statistics_table
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -33,8 +33,10 @@ def report_dict(report: DiscoveryReport) -> dict:
             value = [dataclasses.asdict(t) for t in value]
         elif key == "cv":
             value = {} if value is None else dataclasses.asdict(value)
+        elif key in ("heldout_base", "heldout_final"):
+            value = marked(value)
         out[key] = _plain(value)
-    return out
+    return json_safe(out)
 
 
 def _step_dict(step) -> dict:
@@ -61,10 +63,10 @@ def residual_maps(report: DiscoveryReport, ship: Ship) -> Figure:
     maps, sub = report.maps, report.samples
     eps = np.rad2deg(np.arctan2(sub.u, 0.7 * np.pi * sub.n * float(ship.propeller.D_P)))
     e_edges, d_edges = np.arange(-180, 181, 30.0), np.arange(-40, 41, 10.0)
-    rms = np.full((len(maps), len(FORCES), e_edges.size - 1, d_edges.size - 1), np.nan)
+    names = sub.row_names
+    rms = np.full((len(maps), len(names), e_edges.size - 1, d_edges.size - 1), np.nan)
     measured = []
-    for i, k in enumerate(FORCES):
-        meas = getattr(sub, k)
+    for i, meas in enumerate(sub.rows()):
         ok = np.isfinite(meas)
         measured.append(bool(ok.any()))
         if not ok.any():
@@ -79,7 +81,7 @@ def residual_maps(report: DiscoveryReport, ship: Ship) -> Figure:
 
     fig = Figure(figsize=(12, 2.8 * len(maps)), constrained_layout=True)
     axes = fig.subplots(len(maps), 3, squeeze=False)
-    for i, k in enumerate(FORCES):
+    for i, k in enumerate(names):
         column = rms[:, i]
         vmax = max(0.05, float(np.nanmax(column))) if np.isfinite(column).any() else 0.05
         im = None
@@ -117,7 +119,7 @@ def write_discovery_report(report: DiscoveryReport, ship: Ship, out_dir) -> list
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     doc = report_dict(report)
-    (out / "report.json").write_text(json.dumps(doc, indent=1, default=float))
+    (out / "report.json").write_text(json.dumps(doc, indent=1))
     residual_maps(report, ship).savefig(out / "residual_maps.png", dpi=100)
     (out / "report.md").write_text(_markdown(doc))
     return [out / "report.json", out / "report.md", out / "residual_maps.png"]
@@ -150,7 +152,15 @@ def _markdown(report: dict) -> str:
         f"# Discrepancy report (ukc {report['ukc']:g})",
         "",
         f"Base model: plain model + {report['base'] or 'nothing'}; held-out gap {report['gap_base']:.4f} "
-        "(pooled rms of (modelled - measured)/sd over F_X, F_Y, F_Q).",
+        "(pooled rms of (modelled - measured)/sd over the measured components).",
+        "",
+        "## How well the base and the final model predict the held-out tests",
+        "",
+        "Per component in the frame it was measured in: 1 - SSE/SST of the prediction, the rms error over the",
+        "measurements' rms, the rms error, and the paper's trend line beside them (its R^2 does not see a wrong",
+        "amplitude).",
+        "",
+        *statistics_table(None, [("", "base", report.get("heldout_base", {})), ("", "final", report.get("heldout_final", {}))]),
         "",
         "## Where the base model disagrees (share of each component's residual sum of squares)",
         "",
@@ -250,11 +260,11 @@ def _unexplained_section(report: dict) -> list:
     if report["unexplained"]:
         lines += ["## Unexplained (no library effect helps)", ""]
         lines += [
-            f"- {u['where']}: the component as a whole is not explained (cross-validated R² {u['cv_r2']:.2f}); "
+            f"- {u['where']}: the component as a whole is not explained (cross-validated 1 - SSE/SST {u['cv_r2']:.2f}); "
             f"the model lies {u['side']} the measurements here ({u['share']:.0%} of its residual sum of squares, "
             f"largest at {u['peak'].split(' in ', 1)[1]})"
             if "side" in u
-            else f"- {u['where']}: the component as a whole is not explained (cross-validated R² {u['cv_r2']:.2f}); "
+            else f"- {u['where']}: the component as a whole is not explained (cross-validated 1 - SSE/SST {u['cv_r2']:.2f}); "
             f"its residual's largest mean square in this bin ({u['share']:.0%} of it)"
             if "cv_r2" in u
             else f"- {u['where']}: {u['share']:.0%} of the residual, {u['mean_square_over_noise']:.1f} x the noise level"

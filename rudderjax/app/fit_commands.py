@@ -69,11 +69,16 @@ def fit_command(args) -> int:
         if r.model is not None:
             cv = ", ".join(f"{k} {v:.4f}" for k, v in r.model.cv_r2.items())
             print(
-                f"  ukc {u:g}: model plain + {r.model.effects or 'nothing'}; cross-validated R2 {cv}; "
+                f"  ukc {u:g}: model plain + {r.model.effects or 'nothing'}; cross-validated 1-SSE/SST {cv}; "
                 f"{r.model.fitted_values} values fitted"
             )
     for split, stats in (("fit", fit.stats_fit), ("held out", fit.stats_heldout)):
-        shown = [f"{k} R2 {s['r2']:.5f} slope {s['slope']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in stats.items()]
+        shown = [
+            f"{k} 1-SSE/SST {s['cod']:.4f} nrms {s['nrmse']:.3f} (trend slope {s['slope']:.3f})"
+            if s["n"] > 1
+            else f"{k} not measured"
+            for k, s in stats.items()
+        ]
         print(f"  {split}: " + ", ".join(shown))
     bad = [u for u, r in fit.per_ukc.items() if not r.same_loss]
     if bad:
@@ -86,7 +91,7 @@ def predict_command(args) -> int:
     from pathlib import Path
 
     from ..campaign import load_campaign
-    from ..coefficient_files import load_coefficients
+    from ..coefficient_files import file_torque_model, load_coefficients
     from ..ship import load_ship
     from .outputs import check_folder, output_folder
     from .predict import PREDICT_FILES, write_prediction
@@ -95,12 +100,20 @@ def predict_command(args) -> int:
     ship = load_ship(args.ship)
     campaign = load_campaign(args.campaign)
     coefficients = load_coefficients(args.coefficients) if args.coefficients else ship.coefficients
+    torque_model = args.torque_model or file_torque_model(args.coefficients) or "5.3"
     with output_folder(args.out, names=PREDICT_FILES, inputs=(args.campaign, args.coefficients)) as staging:
-        files, doc = write_prediction(ship, campaign, coefficients, staging, torque_model=args.torque_model)
+        files, doc = write_prediction(ship, campaign, coefficients, staging, torque_model=torque_model)
     for f in files:
         print(f"wrote {Path(args.out) / f.name}")
     for k, s in doc["components"].items():
-        print(f"  {k}: " + (f"R2 {s['r2']:.5f} slope {s['slope']:.4f} rmse {s['rmse']:.4g}" if s["measured"] else "not measured"))
+        shown = f"1-SSE/SST {s['cod']:.4f} nrms {s['nrmse']:.3f} rmse {s['rmse']:.4g}" if s["measured"] else ""
+        shown += f" (trend slope {s['slope']:.3f}, R2 {s['trend_r2']:.4f})" if s["measured"] else ""
+        print(f"  {k}: " + (shown if s["measured"] else "not measured"))
+    for k, v in doc.get("verdicts", {}).items():
+        print(
+            f"  {k}: {v['verdict']}"
+            + (f" (misfit mostly at {v['where']})" if "where" in v and "noise" not in v["verdict"] else "")
+        )
     return 0
 
 

@@ -1,13 +1,18 @@
 """What a calibration writes: the fitted coefficients, ``report.json``, a markdown report and plots.
 
-``report.json`` (all statistics are the paper's Tables 2/3: the regression of modelled on measured,
-F_mod = slope F_meas + intercept, its R^2, and the rmse in N or N m)::
+``report.json`` (per measured component, in the frame it was measured in: F_X, F_Y in ship axes, F_T,
+F_N in rudder axes, F_Q; the statistics of :func:`rudderjax.calibration.regression_stats`: cod = 1 -
+SSE/SST of the prediction, nrmse, rmse in N or N m, n, and the paper's trend line slope, intercept,
+trend_r2)::
 
     {"n_samples": N,
-     "components": {"F_X": {"slope", "intercept", "r2", "rmse", "n"}, "F_Y": {...}, "F_Q": {...}},
-     "per_ukc": {"1.0": {"F_X": {...}, ...}, ...},          # fitting samples
+     "components": {"F_T": {"cod", "nrmse", "rmse", "n", "slope", "intercept", "trend_r2", "measured"}, ...},
+     "per_ukc": {"1.0": {"F_T": {...}, ...}, ...},          # fitting samples
      "heldout": {...same shape as components...},            # held-out tests (out of sample)
      "heldout_per_ukc": {...same shape as per_ukc...},
+     "heldout_by_test_type": {"drift": {...same shape as components...}, ...},
+     "verdicts": {"F_T": {"verdict", "basis", "cod", "noise_sd", "noise_triples", "noise_allows_cod",
+                  "error_over_noise", "where", "where_share"}, ...},
      "coefficients": "coefficients.json",                    # accepted by forcemap and sweep
      "fit": {"torque_model", "schedule", "seconds", "ukc": {"1.0": {"loss", "iterations",
              "converged", "starts": [{"start", "loss"}], "same_loss", "stages", "counts",
@@ -24,11 +29,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..campaign import FORCES, Campaign
+from ..calibration.statistics import component_statistics
+from ..campaign import COMPONENTS, Campaign
 from ..coefficient_files import save_coefficients
 from ..kinematics import apparent_loading_angle, drift_angle
 from ..model import select_coefficients
 from ..parameters import parameters, relayout
+from .verdicts import verdict_lines
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -37,7 +44,11 @@ REPORT_FILES = ("coefficients.json", "report.json", "report.md", "scatter.png", 
 
 __all__ = [
     "REPORT_FILES",
+    "json_safe",
     "marked",
+    "predicted_rows",
+    "by_test_type",
+    "statistics_table",
     "model_dict",
     "write_fit_report",
     "ukc_key",
@@ -47,7 +58,7 @@ __all__ = [
     "fit_residuals",
 ]
 
-_UNITS = {"F_X": "N", "F_Y": "N", "F_Q": "N m"}
+_UNITS = {"F_X": "N", "F_Y": "N", "F_T": "N", "F_N": "N", "F_Q": "N m"}
 
 
 def ukc_key(u: float) -> str:
@@ -55,14 +66,14 @@ def ukc_key(u: float) -> str:
     return repr(float(u))
 
 
-def _clean(x):
+def json_safe(x):
     """JSON-safe copy (NaN -> None, numpy -> python)."""
     if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
+        return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return json_safe(x.tolist())
     if isinstance(x, (np.floating, float)):
         return None if not np.isfinite(x) else float(x)
     if isinstance(x, (np.integer,)):
@@ -76,11 +87,11 @@ def marked(stats: dict) -> dict:
     """Per component, its statistics, or ``{"measured": false, "n": ...}`` where it was not measured
     (fewer than two finite values): never NaN in a report."""
     out = {}
-    for k in FORCES:
+    for k in COMPONENTS:
         s = stats.get(k)
         if s is None:
             continue
-        ok = s.get("n", 0) >= 2 and all(np.isfinite(s[f]) for f in ("slope", "intercept", "r2", "rmse"))
+        ok = s.get("n", 0) >= 2 and all(np.isfinite(s[f]) for f in ("cod", "nrmse", "rmse", "slope", "intercept", "trend_r2"))
         out[k] = {**s, "measured": True} if ok else {"measured": False, "n": int(s.get("n", 0))}
     return out
 
@@ -99,16 +110,37 @@ def model_dict(m) -> dict:
         "smoothness": m.smoothness,
         "fitted_values": m.fitted_values,
         "left_at_null": list(m.left_at_null),
+        "at_bounds": dict(m.at_bounds),
+        "locked_out": list(m.locked_out),
+        "refused": dict(m.refused),
+        "traded": dict(m.traded),
     }
 
 
-def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
-    """The content of ``report.json`` for a :class:`rudderjax.calibration.CampaignFit`."""
+def predicted_rows(fit, campaign: Campaign):
+    """(the fit's model rows at every sample of ``campaign``, 3 x N, NaN outside the fit's ukc; the held-out
+    mask) of a :class:`rudderjax.calibration.CampaignFit`."""
+    pred, held = np.full((3, len(campaign)), np.nan), np.zeros(len(campaign), bool)
+    for r in fit.per_ukc.values():
+        pred[:, r.mask] = r.predicted
+        held[np.flatnonzero(r.mask)[r.heldout]] = True
+    return pred, held
+
+
+def by_test_type(pred, campaign: Campaign, mask) -> dict:
+    """:func:`marked` statistics per test type of the samples in ``mask``."""
+    types = sorted(set(campaign.test_type[mask].tolist()))
+    return {t or "(no type)": marked(component_statistics(pred, campaign, mask & (campaign.test_type == t))) for t in types}
+
+
+def report_dict(fit, *, coefficients_file: str = "coefficients.json", campaign=None, ship=None) -> dict:
+    """The content of ``report.json`` for a :class:`rudderjax.calibration.CampaignFit`; with the campaign
+    and the ship, the held-out statistics per test type and the verdicts (:mod:`rudderjax.app.verdicts`)."""
     per_ukc = {ukc_key(u): marked(r.stats_fit) for u, r in fit.per_ukc.items()}
     held = {ukc_key(u): marked(r.stats_heldout) for u, r in fit.per_ukc.items()}
     details = {}
     for u, r in fit.per_ukc.items():
-        wake = {k: v for k, v in r.wake.items() if k in ("source", "used", "excluded")}
+        wake = {k: v for k, v in r.wake.items() if k in ("source", "used", "excluded", "held")}
         details[ukc_key(u)] = {
             "loss": r.loss,
             "iterations": r.iterations,
@@ -125,13 +157,27 @@ def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
             "seconds": r.seconds,
             **({"model": model_dict(r.model)} if r.model is not None else {}),
         }
-    return _clean(
+    extra = {}
+    if campaign is not None:
+        from .verdicts import component_verdicts
+
+        pred, held_mask = predicted_rows(fit, campaign)
+        in_fit = np.isfinite(pred).any(axis=0)
+        basis, stats, mask = "held-out tests", marked(fit.stats_heldout), held_mask
+        if not held_mask.any():
+            basis, stats, mask = "fitting samples (nothing held out)", marked(fit.stats_fit), in_fit
+        extra = {
+            "heldout_by_test_type": by_test_type(pred, campaign, held_mask) if held_mask.any() else {},
+            "verdicts": component_verdicts(stats, campaign.select(in_fit), pred[:, in_fit], ship, basis=basis, mask=mask[in_fit]),
+        }
+    return json_safe(
         {
             "n_samples": fit.n_samples,
             "components": marked(fit.stats_fit),
             "per_ukc": per_ukc,
             "heldout": marked(fit.stats_heldout),
             "heldout_per_ukc": held,
+            **extra,
             "coefficients": coefficients_file,
             "fit": {"torque_model": fit.torque_model, "schedule": fit.schedule, "seconds": fit.seconds, "ukc": details},
         }
@@ -139,7 +185,7 @@ def report_dict(fit, *, coefficients_file: str = "coefficients.json") -> dict:
 
 
 def fit_scatter(fit, campaign: Campaign) -> Figure:
-    """Modelled against measured F_X, F_Y, F_Q per ukc, fitted and held-out samples apart."""
+    """Modelled against measured, per measured row (F_X or F_T, F_Y or F_N, F_Q) and ukc, fitted and held-out samples apart."""
     levels = list(fit.per_ukc)
     from matplotlib.figure import Figure  # matplotlib only when a figure is drawn
 
@@ -148,9 +194,9 @@ def fit_scatter(fit, campaign: Campaign) -> Figure:
     for j, u in enumerate(levels):
         r = fit.per_ukc[u]
         sub = campaign.select(r.mask)
-        for i, k in enumerate(FORCES):
+        for i, (k, meas) in enumerate(zip(sub.row_names, sub.rows())):
             ax = axes[i, j]
-            meas, mod = getattr(sub, k), r.predicted[i]
+            mod = r.predicted[i]
             if np.isfinite(meas).sum() < 2:
                 ax.text(0.5, 0.5, f"{k} not measured", ha="center", va="center", transform=ax.transAxes)
                 ax.set_axis_off()
@@ -160,9 +206,11 @@ def fit_scatter(fit, campaign: Campaign) -> Figure:
             lim = np.nanmax(np.abs(meas)) * 1.05 if np.isfinite(meas).any() else 1.0
             ax.plot([-lim, lim], [-lim, lim], "k-", lw=0.6)
             s = r.stats_heldout.get(k) or r.stats_fit.get(k, {})
-            ax.set_title(f"ukc {u:g}, {k}: R2 {s.get('r2', float('nan')):.4f}", fontsize=9)
-            ax.set_xlabel(f"measured {k} [{_UNITS[k]}]", fontsize=8)
-            ax.set_ylabel(f"modelled {k} [{_UNITS[k]}]", fontsize=8)
+            split = "held out" if r.stats_heldout.get(k) else "fit"
+            ax.set_title(f"ukc {u:g}, {k}: 1-SSE/SST {s.get('cod', float('nan')):.4f} ({split})", fontsize=9)
+            unit = _UNITS.get(k.split("|")[0], "N")
+            ax.set_xlabel(f"measured {k} [{unit}]", fontsize=8)
+            ax.set_ylabel(f"modelled {k} [{unit}]", fontsize=8)
     axes[0, 0].legend(fontsize=7, markerscale=4)
     fig.tight_layout()
     return fig
@@ -209,7 +257,8 @@ def fit_tables(fit, truth=None) -> Figure:
 
 
 def fit_residuals(fit, campaign: Campaign, ship) -> Figure:
-    """Residuals (modelled - measured) of F_X, F_Y, F_Q against eps*, delta and beta, per ukc."""
+    """Residuals (modelled - measured) of the measured rows (F_X or F_T, F_Y or F_N, F_Q) against eps*,
+    delta and beta, per ukc."""
     from matplotlib.figure import Figure  # matplotlib only when a figure is drawn
 
     fig = Figure(figsize=(12, 8.5))
@@ -218,14 +267,14 @@ def fit_residuals(fit, campaign: Campaign, ship) -> Figure:
         sub = campaign.select(r.mask)
         eps = np.rad2deg(np.asarray(apparent_loading_angle(sub.u, sub.n, D_P=float(ship.propeller.D_P))))
         beta = np.rad2deg(np.asarray(drift_angle(sub.u, sub.v)))
-        for i, k in enumerate(FORCES):
-            res = r.predicted[i] - getattr(sub, k)
+        for i, (k, meas) in enumerate(zip(sub.row_names, sub.rows())):
+            res = r.predicted[i] - meas
             for j, (x, lab) in enumerate(((eps, "eps* [deg]"), (sub.delta, "delta [deg]"), (beta, "beta [deg]"))):
                 ax = axes[i, j]
                 ax.plot(x, res, ".", ms=1.5, color=f"C{c}", label=f"ukc {u:g}" if i == j == 0 else None)
                 ax.axhline(0, color="k", lw=0.5)
                 ax.set_xlabel(lab, fontsize=8)
-                ax.set_ylabel(f"{k} modelled - measured [{_UNITS[k]}]", fontsize=8)
+                ax.set_ylabel(f"{k} modelled - measured [{_UNITS.get(k.split('|')[0], 'N')}]", fontsize=8)
                 ax.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=7, markerscale=4)
     fig.tight_layout()
@@ -251,6 +300,21 @@ def _model_section(m) -> list:
         tried = ", ".join(f"{r['effect']} ({r['cv_after']:.4g})" for r in m["rejected_last_step"])
         lines += ["", f"Tried last and not added (error after): {tried}."]
     lines += ["", "Left at their null value for lack of evidence: " + (", ".join(m["left_at_null"]) or "none") + ".", ""]
+    if m.get("at_bounds"):
+        lines += ["**Values no ship has in the final fit:** " + "; ".join(m["at_bounds"].values()) + ".", ""]
+    if m.get("locked_out"):
+        lines += [
+            "The score test could not test "
+            + ", ".join(m["locked_out"])
+            + " at some step (the model's gradient along it vanished at that fit); cross-validated all the same.",
+            "",
+        ]
+    if m.get("refused"):
+        why = "; ".join(f"{k} ({', '.join(v.values())})" for k, v in m["refused"].items())
+        lines += [f"Not added for values no ship has: {why}.", ""]
+    if m.get("traded"):
+        why = "; ".join(f"{k} (raises {', '.join(v)})" for k, v in m["traded"].items())
+        lines += [f"Not added for trading one component for another beyond its noise: {why}.", ""]
     return lines
 
 
@@ -275,7 +339,8 @@ def _ukc_section(key, d) -> list:
         f"- final loss {d['loss']:.6g} after {d['iterations']} iterations; starts: {starts}; {verdict}.",
         f"- w_T: {d['wake']['source']}"
         + (f", {d['wake'].get('used', 0)} samples used" if "used" in d["wake"] else "")
-        + "".join(f"; left out: {v} ({k})" for k, v in d["wake"].get("excluded", {}).items()),
+        + "".join(f"; left out: {v} ({k})" for k, v in d["wake"].get("excluded", {}).items())
+        + (f"; **{d['wake']['held']}**" if d["wake"].get("held") else ""),
         "- samples per component: "
         + ", ".join(f"{k} {v['used']} used, {v['not_measured']} not measured" for k, v in d["counts"].items())
         + "".join(f"; {v} {k}" for k, v in d["excluded"].items()),
@@ -307,38 +372,29 @@ def _markdown(doc, fit, *, campaign_name, ship_name):
         f"Ship `{ship_name}`, torque model ({fit.torque_model}), schedule `{doc['fit']['schedule']}`, "
         f"{doc['n_samples']} samples, {fit.seconds:.1f} s. Fitted coefficients: `{doc['coefficients']}`.",
         "",
-        "## Modelled against measured (the paper's Tables 2 and 3)",
-        "",
-        "Trend line F_mod = slope F_meas + intercept, its R^2, and the rmse, over the fitting samples and",
-        "over the held-out tests (out of sample).",
-        "",
-        "| ukc | split | component | slope | intercept | R^2 | rmse | n |",
-        "|---|---|---|---|---|---|---|---|",
     ]
-
-    def rows(ukc, split, stats):
-        for k in FORCES:
-            s = stats.get(k)
-            if s and not s.get("measured", True):
-                lines.append(f"| {ukc} | {split} | {k} | not measured | | | | {s['n']} |")
-            elif s:
-                cells = (
-                    ukc,
-                    split,
-                    k,
-                    f"{s['slope']:.4f}",
-                    f"{s['intercept']:.4g}",
-                    f"{s['r2']:.5f}",
-                    f"{s['rmse']:.4g}",
-                    s["n"],
-                )
-                lines.append("| " + " | ".join(str(c) for c in cells) + " |")
-
-    rows("all", "fit", doc["components"])
-    rows("all", "held out", doc["heldout"])
-    for key in doc["per_ukc"]:
-        rows(key, "fit", doc["per_ukc"][key])
-        rows(key, "held out", doc["heldout_per_ukc"][key])
+    if doc.get("verdicts"):
+        lines += ["## Verdict per component", "", *verdict_lines(doc["verdicts"], _UNITS), ""]
+    lines += [
+        "## How well the model predicts",
+        "",
+        "Per component in the frame it was measured in: the coefficient of determination of the prediction,",
+        "1 - SSE/SST (1 exact, 0 no better than the measurements' mean, below 0 worse), the rms error over the",
+        "measurements' rms, and the rms error; beside them the paper's trend line (Tables 2 and 3)",
+        "F_mod = slope F_meas + intercept and its R^2, which does not see a wrong amplitude. Over the fitting",
+        "samples and over the held-out tests (out of sample).",
+        "",
+        *statistics_table(
+            doc,
+            [("all", "fit", doc["components"]), ("all", "held out", doc["heldout"])]
+            + [
+                (key, split, d[key])
+                for key in doc["per_ukc"]
+                for split, d in (("fit", doc["per_ukc"]), ("held out", doc["heldout_per_ukc"]))
+            ]
+            + [(f"all, {t} tests", "held out", st) for t, st in doc.get("heldout_by_test_type", {}).items()],
+        ),
+    ]
     lines += ["", "## Starts, stages and identifiability", ""]
     for key, d in doc["fit"]["ukc"].items():
         lines += _ukc_section(key, d)
@@ -355,12 +411,29 @@ def _markdown(doc, fit, *, campaign_name, ship_name):
     return "\n".join(lines)
 
 
+def statistics_table(doc, blocks) -> list:
+    """The markdown table of statistics ``blocks`` ((ukc, split, {component: marked stats}), ...)."""
+    lines = [
+        "| ukc | split | component | 1 - SSE/SST | nrms | rmse | n | trend slope | trend intercept | trend R^2 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for ukc, split, stats in blocks:
+        for k, s in stats.items():
+            if not s.get("measured", True):
+                lines.append(f"| {ukc} | {split} | {k} | not measured | | | {s['n']} | | | |")
+                continue
+            cells = (ukc, split, k, f"{s['cod']:.4f}", f"{s['nrmse']:.4f}", f"{s['rmse']:.4g}", s["n"])
+            cells += (f"{s['slope']:.4f}", f"{s['intercept']:.4g}", f"{s['trend_r2']:.4f}")
+            lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return lines
+
+
 def write_fit_report(fit, campaign: Campaign, ship, out_dir, *, truth=None) -> list:
     """Write coefficients.json, report.json, report.md, scatter.png, tables.png, residuals.png to ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    coef = save_coefficients(out / "coefficients.json", fit.coefficients)
-    doc = report_dict(fit, coefficients_file=coef.name)
+    coef = save_coefficients(out / "coefficients.json", fit.coefficients, torque_model=fit.torque_model)
+    doc = report_dict(fit, coefficients_file=coef.name, campaign=campaign, ship=ship)
     (out / "report.json").write_text(json.dumps(doc, indent=1))
     fit_scatter(fit, campaign).savefig(out / "scatter.png", dpi=110)
     fit_tables(fit, truth=truth).savefig(out / "tables.png", dpi=110)

@@ -24,7 +24,12 @@ def _forcemap_options(sub, fmt) -> None:
     fm.add_argument("--ship", default="kcs", help=_SHIP_HELP)
     fm.add_argument("--coefficients", default=None, help="coefficient file (JSON) (default: the ship's)")
     fm.add_argument("--ukc", type=number(low=0, low_open=True), default=1.0, help="under-keel clearance, fraction of draft")
-    fm.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12"], help=_TORQUE_HELP)
+    fm.add_argument(
+        "--torque-model",
+        default=None,
+        choices=["2.9", "5.3", "5.12", "combined"],
+        help=_TORQUE_HELP + " (default: the coefficient file's, else 5.3)",
+    )
     fm.add_argument("--delta-max", type=number(low=0, low_open=True, high=180), default=35.0, help="largest |delta| [deg]")
     fm.add_argument("--delta-step", type=number(low=0, low_open=True), default=1.0, help="delta step [deg]")
     fm.add_argument("--eps-step", type=number(low=0, low_open=True, high=180), default=2.0, help="eps* step [deg]")
@@ -167,7 +172,13 @@ def _fit_options(sub, fmt) -> None:
         "--heldout", type=number(low=0, high=1, high_open=True), default=0.2, help="fraction of tests held out (0: none)"
     )
     fi.add_argument("--seed", type=number(integer=True, low=0), default=0, help="seed of the held-out split")
-    fi.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12"], help="torque model of F_Q")
+    fi.add_argument(
+        "--torque-model",
+        default="auto",
+        choices=["auto", "2.9", "5.3", "5.12", "combined"],
+        help="torque model of F_Q (auto: the growth chooses the (5.3) and (5.12) terms by cross-validation; "
+        "the full-table schedules fit (5.3))",
+    )
 
 
 def _predict_options(sub, fmt) -> None:
@@ -178,7 +189,12 @@ def _predict_options(sub, fmt) -> None:
     pr.add_argument("--ship", default="kcs", help="built-in ship or a ship TOML")
     pr.add_argument("--coefficients", default=None, help="coefficient file (e.g. a fit's coefficients.json); default: the ship's")
     pr.add_argument("--out", required=True, help="output folder (prediction.csv, report.json)")
-    pr.add_argument("--torque-model", default="5.3", choices=["2.9", "5.3", "5.12", "combined"], help="torque model of F_Q")
+    pr.add_argument(
+        "--torque-model",
+        default=None,
+        choices=["2.9", "5.3", "5.12", "combined"],
+        help="torque model of F_Q (default: the coefficient file's, else 5.3)",
+    )
 
 
 def _discover_options(sub, fmt) -> None:

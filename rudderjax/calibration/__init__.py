@@ -48,6 +48,7 @@ from .score import directions_matrix as directions_matrix
 from .score import score_tests as score_tests
 from .solver import levenberg_marquardt as levenberg_marquardt
 from .solver import stage_directions as stage_directions
+from .statistics import component_statistics as component_statistics
 from .statistics import heldout_mask as heldout_mask
 from .statistics import regression_stats as regression_stats
 from .wake import wake_from_thrust as wake_from_thrust

@@ -24,12 +24,14 @@ class CVSummary:
         per_test: each test's share of ``error`` (they sum to it), to compare two models test by test.
         floor: the error the noise alone would leave (per component the median over tests of the mean
             squared held-out residual, times the samples, over the SS about the mean; then the mean).
+        floors: that per component (keyed as ``r2``).
     """
 
     error: float
     r2: dict
     per_test: np.ndarray = dataclasses.field(repr=False)
     floor: float
+    floors: dict = dataclasses.field(default_factory=dict)
 
 
 def fold_ids(campaign: Campaign, folds: int = 5, seed: int = 0) -> np.ndarray:
@@ -57,22 +59,24 @@ def median_over_tests(sq, ok, test_index) -> float:
     return float(np.median(np.bincount(test_index, sq, tests)[counts > 0] / counts[counts > 0]))
 
 
-def cv_summary(sq, meas, ok, test_index) -> CVSummary:
+def cv_summary(sq, meas, ok, test_index, names=FORCES) -> CVSummary:
     """The cross-validated error (:class:`CVSummary`) of held-out squared residuals ``sq`` (3 x samples; 0
-    where not measured) of the measurements ``meas`` (``ok`` where measured; ``test_index`` per sample)."""
+    where not measured) of the measurements ``meas`` (``ok`` where measured; ``test_index`` per sample);
+    ``names``: the rows' names (:attr:`rudderjax.Campaign.row_names`)."""
     sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
     measured = np.flatnonzero(sst > 0)
     tests = test_index.max() + 1
-    per_test, floor, err = np.zeros(tests), [], {}
+    per_test, floor, err = np.zeros(tests), {}, {}
     for i in measured:
         per_test += np.bincount(test_index, sq[i], tests) / sst[i] / measured.size
-        floor.append(median_over_tests(sq[i], ok[i], test_index) * ok[i].sum() / sst[i])
-        err[FORCES[i]] = float(sq[i].sum() / sst[i])
+        floor[names[i]] = float(median_over_tests(sq[i], ok[i], test_index) * ok[i].sum() / sst[i])
+        err[names[i]] = float(sq[i].sum() / sst[i])
     return CVSummary(
         error=float(np.mean(list(err.values()))),
         r2={k: 1.0 - e for k, e in err.items()},
         per_test=per_test,
-        floor=float(np.mean(floor)),
+        floor=float(np.mean(list(floor.values()))),
+        floors=floor,
     )
 
 

@@ -42,11 +42,11 @@ from .arrays import campaign_arrays, component_scales
 from .growth import grow
 from .problem import Problem
 from .results import CampaignFit, FitResult, GrowthSummary
-from .schedule import SCHEDULES, Growth, Staged, stage_mask, torque_tables_used
+from .schedule import SCHEDULES, Growth, Staged, resolve_torque_model, stage_mask, torque_model_of, torque_tables_used
 from .solver import levenberg_marquardt, stage_directions
 from .starts import MAX_STARTS as MAX_STARTS  # the most starts of the default fit, named here too
 from .starts import grown_starts
-from .statistics import heldout_mask, regression_stats
+from .statistics import component_statistics, heldout_mask
 from .uncertainty import DEFAULT_ESTIMATOR, direction_errors, identifiability, omitted_directions, standard_errors
 from .wake import thrust_prior, wake_from_thrust
 
@@ -130,7 +130,7 @@ def fit_ukc(
     knot_step_deg: float = 15.0,
     smoothness: float = 0.01,
     heldout: np.ndarray | None = None,
-    torque_model: str = "5.3",
+    torque_model: str = "auto",
     max_iter: int = 60,
     progress=None,
 ) -> FitResult:
@@ -144,7 +144,9 @@ def fit_ukc(
         knot_step_deg: the uniform knot spacing added to every table.
         smoothness: weight of the second-difference penalty.
         heldout: boolean mask over the campaign of held-out samples (not fitted; reported apart).
-        torque_model: "2.9", "5.3", "5.12" or "combined".
+        torque_model: "auto" (default: the growth fits under "combined" and chooses the torque terms by
+            cross-validation like the effects; the full-table schedules fit (5.3)), "2.9", "5.3", "5.12" or
+            "combined". :attr:`FitResult.torque_model` names the model to evaluate the fitted set with.
         max_iter: per Levenberg-Marquardt run, the iteration limit.
         progress: a callable given a line per growth step (e.g. ``print``).
     """
@@ -156,6 +158,7 @@ def fit_ukc(
     if not sel.any():
         raise ValueError(f"the campaign has no samples at ukc = {ukc}")
     held = np.zeros(len(campaign), bool) if heldout is None else np.asarray(heldout, bool)
+    torque_model = resolve_torque_model(torque_model, isinstance(schedule, Growth))
     options = dict(
         ukc=ukc, t0=t0, knot_step_deg=knot_step_deg, smoothness=smoothness, torque_model=torque_model, max_iter=max_iter
     )
@@ -211,6 +214,7 @@ def _fit_staged(ship, campaign, sel, held, schedule: Staged, *, ukc, t0, knot_st
         same_loss=same,
         wake=wake_info,
         traces=[r[6] for r in results],
+        torque_model=torque_model,
     )
 
 
@@ -260,9 +264,7 @@ def _statistics(problem, z, campaign, sel, held):
     held_sel = held[sel]
 
     def stats(mask):
-        if not mask.any():
-            return {}
-        return {k: regression_stats(pred[i][mask], getattr(all_sub, k)[mask]) for i, k in enumerate(FORCES)}
+        return component_statistics(pred, all_sub, mask) if mask.any() else {}
 
     return pred, stats(~held_sel), stats(held_sel)
 
@@ -302,11 +304,11 @@ def fit_campaign(
         res = per[u] = fit_ukc(ship, campaign, ukc=u, heldout=held, schedule=schedule, **options)
         if progress is not None:
             r2 = (
-                ", ".join(f"{k} {s['r2']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in res.stats_heldout.items())
+                ", ".join(f"{k} {s['cod']:.4f}" if s["n"] > 1 else f"{k} not measured" for k, s in res.stats_heldout.items())
                 or "(nothing held out)"
             )
             how = f"after {res.iterations} iterations" if res.model is None else f"plain + {res.model.effects or 'nothing'}"
-            progress(f"ukc {u:g}: loss {res.loss:.5g} {how}, held-out R2 {r2} ({res.seconds:.1f} s)")
+            progress(f"ukc {u:g}: loss {res.loss:.5g} {how}, held-out 1-SSE/SST {r2} ({res.seconds:.1f} s)")
     # pooled statistics over all ukc
     pred = np.full((3, len(campaign)), np.nan)
     in_fit = np.zeros(len(campaign), bool)
@@ -315,9 +317,7 @@ def fit_campaign(
         in_fit |= res.mask
 
     def pooled(mask):
-        if not mask.any():
-            return {}
-        return {k: regression_stats(pred[i][mask], getattr(campaign, k)[mask]) for i, k in enumerate(FORCES)}
+        return component_statistics(pred, campaign, mask) if mask.any() else {}
 
     return CampaignFit(
         coefficients=CoefficientsByUKC(ukc=tuple(levels), sets=tuple(per[u].coefficients for u in levels)),
@@ -325,10 +325,15 @@ def fit_campaign(
         stats_fit=pooled(in_fit & ~held),
         stats_heldout=pooled(in_fit & held),
         n_samples=int(in_fit.sum()),
-        torque_model=options.get("torque_model", "5.3"),
+        torque_model=_one_torque_model([r.torque_model for r in per.values()]),
         seconds=time.perf_counter() - t0,
         schedule=schedule.name,
     )
+
+
+def _one_torque_model(models) -> str:
+    """The torque model of a campaign's fits: theirs where they agree, else the union, "combined"."""
+    return models[0] if len(set(models)) == 1 else "combined"
 
 
 def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, smoothness, torque_model, max_iter):
@@ -384,8 +389,12 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
         stages=[{"start": "plain model", "loss": g.loss, "stages": [growth_stage]}],
         starts=[{k: v for k, v in st.items() if k != "z"} for st in starts],
         same_loss=same,
-        wake={"source": "thrust identity (4.1)" if has_thrust else "fitted"},
+        wake={
+            "source": "thrust identity (4.1)" if has_thrust else "fitted",
+            **({"held": g.grower.wake_note} if g.grower.wake_note else {}),
+        },
         model=growth_summary(g, problem),
+        torque_model=torque_model_of(g.final) if torque_model == "combined" else torque_model,
     )
 
 
@@ -403,4 +412,8 @@ def growth_summary(g, problem) -> GrowthSummary:
         smoothness=g.smoothness,
         fitted_values=g.fitted_values,
         left_at_null=[c for c, idx in problem.index.groups.items() if not moved[idx].any()],
+        at_bounds=dict(g.at_bounds),
+        locked_out=tuple(g.locked_out),
+        refused=dict(g.refused),
+        traded=dict(g.traded),
     )

@@ -11,7 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..effects import base_directions, effect_directions
-from ..parameters import parameters
+from ..kinematics import apparent_loading_angle
+from ..model import select_coefficients
+from ..parameters import parameters, unphysical
 from .arrays import campaign_arrays, component_scales
 from .crossval import CVSummary, cv_summary, fold_ids, median_over_tests
 from .problem import Problem
@@ -93,13 +95,34 @@ class Grower:
         """(the w_T knots fitted with the forces, the problems' prior rows or None). Where the campaign
         has T_P, ``theta0`` takes the thrust fit's values at the knots it identifies (in place); with
         ``thrust="prior"`` every knot is fitted, with the thrust's information on those as prior rows
-        (:func:`thrust_prior`), with ``"hold"`` they are held at the thrust's values and the others fitted."""
+        (:func:`thrust_prior`), with ``"hold"`` they are held at the thrust's values and the others fitted.
+
+        Where the samples' loading angles eps* span less than half a knot step, the forces cannot tell
+        w_T from the wake ratio zeta (one operating point of the propeller): every knot is then held, at
+        the thrust fit's table where T_P is measured (whatever ``thrust`` says), else at the ship's own
+        set's w_T (its prior). ``self.wake_note`` says which, for the report."""
         index, sub = self.index, self.sub
-        every = np.arange(index("w_T").size)
+        every, wi = np.arange(index("w_T").size), index("w_T")
+        knots = np.asarray(layout.w_T.knots)
+        turning = sub.n != 0
+        eps = np.asarray(apparent_loading_angle(sub.u[turning], sub.n[turning], D_P=float(self.ship.propeller.D_P)))
+        step = float(np.median(np.diff(np.r_[knots, knots[0] + 2 * np.pi]))) if knots.size > 1 else 2 * np.pi
+        narrow = eps.size > 0 and float(np.ptp(eps)) < 0.5 * step
+        span = f"the loading angles eps* span {np.rad2deg(np.ptp(eps)):.1f} deg, less than half a knot step" if narrow else ""
+        self.wake_note = ""
         if sub.T_P is None or not np.isfinite(sub.T_P).any():
-            return every, None
+            if not narrow:
+                return every, None
+            ukc = float(sub.ukc[0])
+            theta0[wi] = np.asarray(select_coefficients(self.ship.coefficients, ukc).w_T(jnp.asarray(knots)))
+            self.wake_note = f"w_T held at the ship's own values ({span}: the forces cannot tell w_T from zeta)"
+            return np.zeros(0, int), None
         table, info = wake_from_thrust(self.ship, sub, layout.w_T, smoothness=smoothness)
-        wi, ok = index("w_T"), info["identified"]
+        ok = info["identified"]
+        if narrow:  # every knot at the thrust fit's table: at one loading angle it identifies no single knot
+            theta0[wi] = np.asarray(table.values)
+            self.wake_note = f"w_T held at the thrust fit's values ({span}: the forces cannot tell w_T from zeta)"
+            return np.zeros(0, int), None
         theta0[wi[ok]] = np.asarray(table.values)[ok]
         if thrust == "hold":
             return np.flatnonzero(~ok), None
@@ -148,8 +171,9 @@ class Grower:
 
     def refit(self, active, components):
         """The mean squared (normalised) residual of every component at the model's fit on all samples,
-        and after refitting that model to ``components`` only (indices into F_X, F_Y, F_Q; the others'
-        weights 0), warm-started from the fit: two arrays of 3 (NaN where a component is not measured).
+        and after refitting that model to ``components`` only (indices into the rows,
+        :attr:`rudderjax.Campaign.row_names`: F_X or F_T, F_Y or F_N, F_Q; the others' weights 0),
+        warm-started from the fit: two arrays of 3 (NaN where a component is not measured).
         :meth:`noise_level` gives the noise's share of the first."""
         P = self.directions(active)
         z_all, _ = self.full(active)
@@ -203,17 +227,42 @@ class Grower:
             te = self.test[k]
             pred = np.asarray(self.problems[k].model(z, te.pts))
             sq[:, self.fold == k] = (te.w * (pred - te.meas) ** 2)[:, : te.n]
-        self._cv[key] = cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index)
+        self._cv[key] = cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index, self.sub.row_names)
         return self._cv[key]
 
-    def ranked(self, active, candidates):
-        """(candidates by their score test at the fit of ``active`` on all samples, best first, df > 0
-        only; every candidate's score test)."""
-        P = self.directions(active)
-        problem = self.problems[-1]
+    def unphysical(self, active, smooth=1.0) -> dict:
+        """The values no ship has in the fit of ``active`` on all samples, among those the model moves
+        (:func:`rudderjax.parameters.unphysical`: {name: why})."""
+        z, _ = self.full(active, smooth)
+        moved = np.any(self.directions(active) != 0, axis=1)
+        return unphysical(self.index, self.problems[-1].forward(z), moved)
+
+    def _scores(self, active, candidates):
+        """Every candidate's score test at the fit of ``active`` on all samples (:func:`score_tests`)."""
         z, _ = self.full(active)
-        scores = score_tests(problem, z, P, candidates, self.index, self.all.args(1.0), separate="separate_xy" in active)
-        return sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"]), scores
+        args = self.all.args(1.0)
+        return score_tests(
+            self.problems[-1], z, self.directions(active), candidates, self.index, args, separate="separate_xy" in active
+        )
+
+    def ranked(self, active, candidates):
+        """(candidates by their score test at the fit of ``active`` on all samples, best first, then the
+        *locked out*: those the score test cannot test there (df = 0: the model's gradient along the effect
+        vanishes at that fit, e.g. the jet swirl where the fit put the longitudinal eta at 0) but can at the
+        plain model's fit; cross-validation still can, its fits start from the plain model's null too;
+        every candidate's score test). A candidate the score test cannot test at either fit reaches no
+        measured sample (a drift effect in a campaign without drift) and is left out."""
+        scores = self._scores(active, candidates)
+        tested = sorted((c for c in scores if scores[c]["df"] > 0), key=lambda c: -scores[c]["z"])
+        untested = [c for c in scores if scores[c]["df"] == 0]
+        if untested and active:
+            plain = self._scores([], untested)
+            locked = [c for c in untested if plain[c]["df"] > 0]
+            for c in locked:
+                scores[c] = {**scores[c], "locked_out": True}
+        else:
+            locked = []
+        return tested + locked, scores
 
 
 def graduated_fit(problem, z, P, args_at, *, solve, max_iter, steps=_STEPS, tol=1e-10):

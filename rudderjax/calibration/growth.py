@@ -15,17 +15,26 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
    whose tables the torque model reads.
 3. **Forward selection by K-fold cross-validation** by test, stratified by test type
    (:func:`fold_ids`). Per step the candidates are ranked by a score test at the current fit
-   (:func:`score_tests`, one Jacobian), the leading ones are fitted in every fold, :data:`CONFIRM_BATCH`
-   at a time in score order up to ``confirm_top``, until the one with the lowest cross-validated error
-   so far passes: it is added if it lowers the error by at least
-   ``min_gain`` (relative) and consistently over the tests: the signed-rank normal score of the
+   (:func:`score_tests`, one Jacobian; it depends on the current model only through the space its
+   directions span). The leading ones are fitted in every fold, :data:`CONFIRM_BATCH` at a time in score
+   order, until the one with the lowest cross-validated error so far passes; *leading* is the first
+   ``confirm_top``, every one whose score reaches :data:`SIGNIFICANT_SCORE`, and every one *locked out*:
+   a candidate whose gradient vanishes at the current fit (the jet swirl where the fit put the
+   longitudinal eta at 0) has no degrees of freedom in the score test but is cross-validated all the
+   same (its fits also start from the plain model's null). An addition passes if it lowers the error by
+   at least ``min_gain`` (relative) and consistently over the tests: the signed-rank normal score of the
    per-test differences of held-out error (:func:`paired_z`) at least :data:`MIN_Z` (the
-   one-standard-error rule). Where none does, the pairs of the leading candidates are tried: effects
-   that explain a disagreement together, neither enough alone, a pair counting only if it also beats
-   each of its effects alone by ``min_gain`` (on the HMRI KVLCC2 runs the jet swirl and a free eta
-   together explain the forward force).
+   one-standard-error rule); if it raises no measured component's error beyond that component's noise
+   floor (:meth:`Selection.traded`: no component traded for another); and if its fit has no value a
+   ship cannot have that the current model did not (:func:`rudderjax.parameters.unphysical`: an eta at
+   0, a zeta outside [0.2, 5], a w_T of 0.9 or more, a negative swirl). Where none does, the pairs of the
+   ``confirm_top`` leading candidates are tried: effects that explain a disagreement together, neither
+   enough alone, a pair counting only if it also beats each of its effects alone by ``min_gain`` (on the
+   HMRI KVLCC2 runs the jet swirl and separate sets together explain the forward force).
    The error is the mean over the measured components of the held-out sum of squared residuals
-   over the sum of squares about the mean (1 - cross-validated R^2).
+   over the sum of squares about the mean (1 - cross-validated R^2). Under the torque model "combined"
+   (the default, ``torque_model="auto"``), the torque terms of (5.3) and (5.12) are candidates like the
+   effects: the chosen model names its torque model (:func:`rudderjax.calibration.schedule.torque_model_of`).
 4. **Backward elimination**, once forward selection stops: an added effect that no longer earns
    ``min_gain`` after later additions is removed.
 5. **Smoothness by cross-validation**: when the chosen model has a table effect, its smoothness weight
@@ -44,6 +53,7 @@ of :data:`rudderjax.calibration.grower.SELECTION_TOL` per iteration (docs/perfor
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax.numpy as jnp
 import numpy as np
@@ -59,6 +69,7 @@ from .solver import levenberg_marquardt
 __all__ = [
     "CONFIRM_BATCH",
     "MIN_Z",
+    "SIGNIFICANT_SCORE",
     "GrownModel",
     "Round",
     "Selection",
@@ -73,6 +84,10 @@ MIN_Z = 1.0
 one-standard-error rule of cross-validation (Hastie, Tibshirani & Friedman, *The Elements of
 Statistical Learning*, sec. 7.10) test by test, so that a gain carried by a few tests is not an
 addition (measured: docs/validation.md, "Constants")."""
+SIGNIFICANT_SCORE = 1.645
+"""A candidate whose score test's normal score is at least this (one-sided p < 0.05) is cross-validated
+at its step however many lead it (besides the ``confirm_top`` leading ones and those the score test
+cannot test)."""
 CONFIRM_BATCH = 2
 """Per step the leading candidates are cross-validated this many at a time, in score order, until the
 best so far passes (the same additions as all of them at a fraction of the cost: docs/validation.md,
@@ -117,6 +132,10 @@ class Round:
         scores: every remaining candidate's score test at that model's fit (:func:`score_tests`).
         tried: the models cross-validated, by the tuple of effects added, with their :class:`CVSummary`.
         added: the effects added (a tuple of one or two), None at the last round.
+        refused: the tried models whose fit has values no ship has that the round's model had not
+            (:meth:`Grower.unphysical`), not added whatever their error: {effects: {name: why}}.
+        locked_out: the candidates the score test could not test at the round's fit but could at the
+            plain model's (cross-validated all the same: :meth:`Grower.ranked`).
     """
 
     active: tuple
@@ -124,6 +143,8 @@ class Round:
     current: CVSummary
     tried: dict
     added: tuple | None
+    refused: dict = dataclasses.field(default_factory=dict)
+    locked_out: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,18 +157,29 @@ class Selection:
             the gain alone).
         min_excess_share: None, or the share of the current model's error above its noise floor an addition
             must also close (the discovery's rule for naming an effect).
+        guard: whether an addition must also leave every measured component's cross-validated error
+            within its noise floor (:attr:`CVSummary.floors`) of the current model's: a gain in one
+            component may not be bought with a loss in another.
     """
 
     min_gain: float = 0.05
     min_z: float = MIN_Z
     min_excess_share: float | None = None
+    guard: bool = True
+
+    def traded(self, best: CVSummary, current: CVSummary) -> list:
+        """The components whose cross-validated error ``best`` raises by more than the current model's
+        noise floor of that component (none without the ``guard``)."""
+        if not self.guard:
+            return []
+        return [k for k in current.r2 if k in best.r2 and current.r2[k] - best.r2[k] > current.floors.get(k, 0.0)]
 
     def passes(self, tried: dict, current: CVSummary, key: tuple | None = None) -> bool:
         """Whether the tried model ``key`` (default: the one of lowest error) lowers the cross-validated
         error by at least ``min_gain`` (relative) with a test-by-test signed-rank score of at least
         ``min_z``; a pair must also lower it by ``min_gain`` below each of its effects alone, where those
         were tried (both are needed); with ``min_excess_share``, close that share of the current model's
-        error above its noise floor."""
+        error above its noise floor; with the ``guard``, trade no component (:meth:`traded`)."""
         if not tried:
             return False
         key = min(tried, key=lambda c: tried[c].error) if key is None else key
@@ -159,6 +191,8 @@ class Selection:
         if self.min_excess_share is not None:
             if current.error - best.error < self.min_excess_share * (current.error - current.floor):
                 return False
+        if self.traded(best, current):
+            return False
         return self.min_z <= 0 or paired_z(current, best) >= self.min_z
 
     def chosen(self, tried: dict, current: CVSummary) -> tuple | None:
@@ -185,6 +219,12 @@ class GrownModel:
         history: the forward :class:`Round` records.
         cv_final: the final model's :class:`CVSummary`; grower: the :class:`Grower` (its cached fits and
             cross-validation of any model on the same samples).
+        at_bounds: the final fit's values no ship has ({name: why}, :meth:`Grower.unphysical`; empty
+            when all are physical).
+        locked_out: the candidates some round's score test could not test (cross-validated all the same).
+        refused: the models not added for values no ship has, {effects joined by "+": {name: why}}.
+        traded: the models not added because they raise another component's error beyond its noise
+            floor, {effects joined by "+": [components]} (:meth:`Selection.traded`).
     """
 
     final: list
@@ -204,6 +244,10 @@ class GrownModel:
     history: tuple = dataclasses.field(default=(), repr=False)
     cv_final: CVSummary | None = dataclasses.field(default=None, repr=False)
     grower: Grower | None = dataclasses.field(default=None, repr=False)
+    at_bounds: dict = dataclasses.field(default_factory=dict)
+    locked_out: tuple = ()
+    refused: dict = dataclasses.field(default_factory=dict)
+    traded: dict = dataclasses.field(default_factory=dict)
 
 
 def _candidates(campaign, torque_model, candidates):
@@ -289,7 +333,22 @@ def grow(
         history=tuple(history),
         cv_final=current,
         grower=g,
+        at_bounds=g.unphysical(active, smooth),
+        locked_out=tuple(dict.fromkeys(c for h in history for c in h.locked_out)),
+        refused={"+".join(k): v for h in history for k, v in h.refused.items()},
+        traded=_traded(history, rule),
     )
+
+
+def _traded(history, rule) -> dict:
+    """The models tried that would have passed but for the rule's guard: {effects joined by "+": components}."""
+    unguarded = dataclasses.replace(rule, guard=False)
+    out = {}
+    for h in history:
+        for key, r in h.tried.items():
+            if (t := rule.traded(r, h.current)) and unguarded.passes(h.tried, h.current, key):
+                out["+".join(key)] = t
+    return out
 
 
 def _final_fit(g, active, P, smooth):
@@ -313,17 +372,26 @@ def _forward(g, pool, active, current, rule, rounds, confirm_top, confirm_batch,
     for _ in range(rounds):
         remaining = [c for c in pool if c not in active]
         order, scores = g.ranked(active, remaining) if remaining else ([], {})
-        leading = order[:confirm_top]
+        leading = _leading(order, scores, confirm_top)
         tried, best, batch = {}, None, max(confirm_batch or len(leading), 1)
+        refused, known = {}, set(g.unphysical(active))
+        choose = functools.partial(_choose, g, rule, active, current, tried, refused, known)
+
         for k in range(0, len(leading), batch):  # in score order, a batch at a time
             tried |= {(c,): g.cv([*active, c]) for c in leading[k : k + batch]}
-            best = rule.chosen(tried, current)
+            best = choose()
             if best is not None:
                 break
         if best is None:  # effects that act together: a pair of the leading candidates, neither enough alone
-            tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(leading) for b in leading[i + 1 :]}
-            best = rule.chosen(tried, current)
-        history.append(Round(active=tuple(active), scores=scores, current=current, tried=tried, added=best))
+            alone = leading[:confirm_top]
+            tried |= {(a, b): g.cv([*active, a, b]) for i, a in enumerate(alone) for b in alone[i + 1 :]}
+            best = choose()
+        locked = tuple(c for c in leading if scores[c].get("locked_out"))
+        history.append(
+            Round(
+                active=tuple(active), scores=scores, current=current, tried=tried, added=best, refused=refused, locked_out=locked
+            )
+        )
         if best is None:
             break
         steps.append(Step("add", "+".join(best), current.error, tried[best].error))
@@ -331,6 +399,24 @@ def _forward(g, pool, active, current, rule, rounds, confirm_top, confirm_batch,
         active = active + list(best)
         current = tried[best]
     return active, current, steps, history
+
+
+def _choose(g, rule, active, current, tried, refused, known):
+    """The best passing model of ``tried`` (``rule.chosen``) among those whose fit has no value a ship
+    cannot have beyond the ``known`` ones of the current model; the others enter ``refused`` (in place)."""
+    for key in [k for k in tried if k not in refused and rule.passes(tried, current, k)]:
+        new = {n: why for n, why in g.unphysical([*active, *key]).items() if n not in known}
+        if new:
+            refused[key] = new
+    return rule.chosen({k: v for k, v in tried.items() if k not in refused}, current)
+
+
+def _leading(order, scores, confirm_top):
+    """The candidates a round cross-validates, in score order: the ``confirm_top`` leading ones, every one
+    with a score of at least :data:`SIGNIFICANT_SCORE`, and every one locked out (:meth:`Grower.ranked`)."""
+    return [
+        c for i, c in enumerate(order) if i < confirm_top or scores[c].get("locked_out") or scores[c]["z"] >= SIGNIFICANT_SCORE
+    ]
 
 
 def _backward(g, active, current, steps, min_gain, say, *, keep):

@@ -39,7 +39,7 @@ from ..model import model_forces, model_inflow
 from ..parameters import ParameterIndex, coefficient_of, constrain
 from ..tables import Table
 from .arrays import bucket
-from .residuals import normalised_rows
+from .residuals import measured_frame, normalised_rows
 
 __all__ = ["ProbePattern", "probe_pass", "hat_weights", "sparsity"]
 
@@ -54,6 +54,29 @@ def _components(coefficient: str) -> tuple:
     return _COMPONENT_ROWS["w_T" if coefficient == "w_T" else coefficient.split(".")[0]]
 
 
+def _source(comps) -> int:
+    """Which of a pass's derivatives a probe of ship components ``comps`` reads, where samples are measured
+    in rudder axes (a turned pair mixes F_X and F_Y): 0 the part from F_X (a longitudinal probe), 1 the part
+    from F_Y and F_Q (a lateral or torque probe), 2 the whole (w_T, which reaches all three)."""
+    if comps == (0,):
+        return 0
+    return 2 if 0 in comps else 1
+
+
+def _reached(comps, row, turned):
+    """Per sample, whether a probe of ship components ``comps`` reaches measured row ``row``: its own rows,
+    and both in-plane rows of a sample measured in rudder axes (``turned``) where it reaches either."""
+    if row in comps:
+        return np.ones(turned.shape, bool)
+    return turned & (row < 2) & any(c < 2 for c in comps)
+
+
+def _turned(pts) -> np.ndarray:
+    """Per sample, whether its in-plane pair is measured in a turned frame (row 5 of ``pts`` nonzero)."""
+    pts = np.asarray(pts)
+    return pts[5] != 0 if pts.shape[0] > 5 else np.zeros(pts.shape[1], bool)
+
+
 def _before_inflow_cut(coefficient: str) -> bool:
     """Whether a coefficient enters the model before its inflow velocities (w_T and the inflow tables,
     eta) or after them (delta0, the torque tables, the jet swirl)."""
@@ -61,9 +84,9 @@ def _before_inflow_cut(coefficient: str) -> bool:
 
 
 def _table_arguments(pts, ship):
-    """The angles the tables are looked up at, per sample of ``pts`` (5 x N), keyed as in
+    """The angles the tables are looked up at, per sample of ``pts`` (5 or 6 x N), keyed as in
     :data:`_TABLE_ARGUMENT`: delta (row 4 of pts), eps*, beta, gamma (the model's own kinematics)."""
-    u, v, r, n, delta = (jnp.asarray(x) for x in np.asarray(pts))
+    u, v, r, n, delta = (jnp.asarray(x) for x in np.asarray(pts)[:5])
     return {
         4: np.asarray(delta),
         "eps": np.asarray(apparent_loading_angle(u, n, D_P=ship.propeller.D_P)),
@@ -89,10 +112,12 @@ def hat_weights(knots, x):
 def sparsity(index: ParameterIndex, pts, ship, smooth, prior=()) -> np.ndarray:
     """Which residual rows each parameter can change: a table value only the samples whose argument
     (delta, eps*, beta or gamma: data, not parameters) lies between its neighbouring knots, in the
-    components its set feeds (longitudinal: F_X; lateral: F_Y, F_Q; torque: F_Q; w_T: all); c_P(alpha),
-    whose argument moves with the parameters, and the scalars every sample of their components."""
+    components its set feeds (longitudinal: F_X; lateral: F_Y, F_Q; torque: F_Q; w_T: all; both
+    in-plane rows of a sample measured in rudder axes for either set); c_P(alpha), whose argument moves
+    with the parameters, and the scalars every sample of their components."""
     args = _table_arguments(pts, ship)
     N = np.shape(pts)[1]
+    turned = _turned(pts)
     prior = np.asarray(prior, int)
     S = np.zeros((3 * N + len(smooth) + prior.size, index.n), bool)
     for coefficient, idx in index.groups.items():
@@ -106,8 +131,8 @@ def sparsity(index: ParameterIndex, pts, ship, smooth, prior=()) -> np.ndarray:
                 width = (hi - lo) % (2 * np.pi)
                 # a tolerance above float32 rounding: a wider support only costs storage, never accuracy
                 support = (args[argument] - lo + 1e-5) % (2 * np.pi) <= width + 2e-5
-            for c in _components(coefficient):
-                S[c * N : (c + 1) * N, i] = support
+            for c in range(3):
+                S[c * N : (c + 1) * N, i] = support & _reached(_components(coefficient), c, turned)
     for row, idx in enumerate(smooth):
         S[3 * N + row, idx] = True
     S[3 * N + len(smooth) :, prior] = True  # the prior rows: a dense block in the prior's columns
@@ -153,6 +178,8 @@ class ProbePattern:
         S[:, ~np.asarray(columns, bool)] = False
         N = np.shape(pts)[1]
         self.N, self.shape = N, S.shape
+        self.turned = _turned(pts)
+        self.sources = 3 if np.shape(pts)[0] > 5 else 1  # the derivatives per pass (probe_pass)
         cols, rows = np.nonzero(S.T)  # column by column: the index arrays of a CSC matrix
         self.rows = rows
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=S.shape[1]))])
@@ -164,16 +191,16 @@ class ProbePattern:
         self.n_passes = sum(counts)
         seeds = np.zeros((len(self.groups), sum(widths)))  # probe (its shift) x pass
         fixed, self.moving = self._entries(index, layout, _table_arguments(pts, ship), probes, passes, seeds)
-        k, c, i, col, wgt = (np.concatenate(a) for a in zip(*fixed)) if fixed else (np.zeros(0, int),) * 5
+        k, src, c, i, col, wgt = (np.concatenate(a) for a in zip(*fixed)) if fixed else (np.zeros(0, int),) * 6
         pos, keep = self._positions(col, c * N + i, wgt)
-        # per stored entry: its index into the probe derivatives (width x 3 x N, then a zero), its
+        # per stored entry: its index into the probe derivatives (width x sources x 3 x N, then a zero), its
         # weight and its column; entries of the moving and smoothness probes point at the zero;
         # padded to a power of two: the compiled pass is shared by patterns of nearby sizes (the ukc
         # of a campaign, the held-out splits)
         size = bucket(self.keys.size)
-        gi = np.full(size, len(seeds[0]) * 3 * N)
+        gi = np.full(size, len(seeds[0]) * self.sources * 3 * N)
         wf, cf = np.zeros(size), np.zeros(size, int)
-        gi[pos], wf[pos], cf[pos] = ((k * 3 + c) * N + i)[keep], wgt[keep], col[keep]
+        gi[pos], wf[pos], cf[pos] = (((k * self.sources + src) * 3 + c) * N + i)[keep], wgt[keep], col[keep]
         self.fixed = (jnp.asarray(gi), jnp.asarray(wf), jnp.asarray(cf))
         rr = 3 * N + np.repeat(np.arange(len(smooth)), 3)
         pos, keep = self._positions(smooth.ravel(), rr, np.ones(rr.size))
@@ -185,8 +212,8 @@ class ProbePattern:
         self.seeds = (jnp.asarray(seeds[:, : widths[0]]), jnp.asarray(seeds[:, widths[0] :]))
 
     def _entries(self, index, layout, args, probes, passes, seeds):
-        """The seeds of each probe's pass (written into ``seeds``), the fixed-weight entries (pass,
-        component, sample, column, weight) and the probes looked up at the model's alpha."""
+        """The seeds of each probe's pass (written into ``seeds``), the fixed-weight entries (pass, source,
+        measured row, sample, column, weight) and the probes looked up at the model's alpha."""
         N, row = self.N, {g: i for i, g in enumerate(self.groups)}
         fixed, moving = [], []
         for g in probes:
@@ -199,9 +226,11 @@ class ProbePattern:
                 continue
             else:
                 j, wgt = hat_weights(np.asarray(coefficient_of(layout, g).knots), args[argument])
-            for c in comps:
+            src = _source(comps) if self.sources > 1 else 0
+            for c in range(3):
+                at = np.flatnonzero(_reached(comps, c, self.turned))
                 for jj, ww in zip(j, wgt):
-                    fixed.append((np.full(N, k), np.full(N, c), np.arange(N), idx[jj], ww))
+                    fixed.append((np.full(at.size, k), np.full(at.size, src), np.full(at.size, c), at, idx[jj][at], ww[at]))
         return fixed, moving
 
     def _positions(self, col, row, wgt):
@@ -217,7 +246,7 @@ class ProbePattern:
     def assemble(self, data, g, alpha, dtheta_dz, smooth_factor, smoothness, prior_U=None) -> sparse.csc_matrix:
         """The sparse Jacobian (in z): ``data`` (at least the stored entries long, writable) holds
         the entries of the data-argument probes (zero elsewhere); the c_P(alpha) entries come from
-        the probe derivatives g (passes x 3 x N) at alpha (N), the smoothness rows from the
+        the probe derivatives g (passes x sources x 3 x N) at alpha (N), the smoothness rows from the
         transform's derivative."""
         data = data[: self.keys.size]
         if self.moving:
@@ -225,10 +254,12 @@ class ProbePattern:
         N = self.N
         for k, comps, idx, knots in self.moving:
             j, wgt = hat_weights(knots, alpha)
-            for c in comps:
+            src = _source(comps) if self.sources > 1 else 0
+            for c in range(3):
+                at = np.flatnonzero(_reached(comps, c, self.turned))
                 for jj, ww in zip(j, wgt):
-                    pos, keep = self._positions(idx[jj], c * N + np.arange(N), ww)
-                    data[pos] = (g[k, c] * ww * dtheta_dz[idx[jj]])[keep]
+                    pos, keep = self._positions(idx[jj][at], c * N + at, ww[at])
+                    data[pos] = (g[k, src, c, at] * ww[at] * dtheta_dz[idx[jj][at]])[keep]
         pos, coef, col = self.smooth
         data[pos] = smoothness * smooth_factor * coef * dtheta_dz[col]
         pos, keep, idx = self.prior
@@ -260,19 +291,21 @@ def probe_pass(ship, z, kind, seeds, fixed, pts, meas, w, scale, *, rebuild, tor
 
     Returns:
         (data, g, alpha, dtheta_dz): the CSC data of the fixed-weight entries, the probe derivatives
-        (passes x 3 x N), the model's inflow angle alpha (N) and d theta / d z.
+        (passes x sources x 3 x N: one source in ship axes; with a frame angle in ``pts``, the parts from
+        F_X, from F_Y and F_Q, and the whole, :func:`_source`), the model's inflow angle alpha (N) and
+        d theta / d z.
     """
     seeds_in, seeds_out = seeds
     c = rebuild(constrain(z, kind))
     s0 = jnp.zeros(len(groups))
-    p, vel = model_inflow(ship, c, *pts)
+    p, vel = model_inflow(ship, c, *pts[:5])
 
     def inflow(s):
-        return model_inflow(ship, _shifted(c, groups, s), *pts)[1]
+        return model_inflow(ship, _shifted(c, groups, s), *pts[:5])[1]
 
     def rows(vel, s):
         out = model_forces(ship, _shifted(c, groups, s), p, vel, torque_model)
-        return normalised_rows(jnp.stack([out.F_X, out.F_Y, out.F_Q]), meas, w, scale, huber), out.flow_y.alpha
+        return jnp.stack([out.F_X, out.F_Y, out.F_Q]), out.flow_y.alpha
 
     (ux, vx), (uy, vy), qx = jax.vmap(lambda t: jax.jvp(inflow, (s0,), (t,))[1])(seeds_in.T)
     # the passes of the second part: along u_R (both sets), along v_R (both sets), along the
@@ -284,11 +317,22 @@ def probe_pass(ship, z, kind, seeds, fixed, pts, meas, w, scale, *, rebuild, tor
     t_vel = ((t_u, t_v), (t_u, t_v), t_q)
     t_s = jnp.concatenate([jnp.zeros((3, len(groups))), seeds_out.T])
     outward = jax.vmap(lambda tv, ts: jax.jvp(rows, (vel, s0), (tv, ts)), out_axes=((None, None), (0, 0)))
-    (_, alpha), (d, _) = outward(t_vel, t_s)
+    (F, alpha), (d, _) = outward(t_vel, t_s)
     # rows 0 (F_X) come from the longitudinal set's velocities and q_jet, rows 1-2 (F_Y, F_Q) from the
     # lateral set's (d[2] is zero on rows 1-2)
     du, dv, dq = jnp.stack([ux, uy, uy], axis=1), jnp.stack([vx, vy, vy], axis=1), jnp.stack([qx, qx, qx], axis=1)
-    g = jnp.concatenate([d[0] * du + d[1] * dv + d[2] * dq, d[3:]])
+    dF = jnp.concatenate([d[0] * du + d[1] * dv + d[2] * dq, d[3:]])  # the forces' derivatives, ship axes
+    Fm = measured_frame(F, pts)
+
+    def normalised(t):  # the residual rows' derivative along the measured-frame tangent t (elementwise)
+        return jax.jvp(lambda f: normalised_rows(f, meas, w, scale, huber), (Fm,), (measured_frame(t, pts),))[1]
+
+    g_all = jax.vmap(normalised)(dF)
+    if pts.shape[0] > 5:  # a turned pair mixes the rows of a pass's probes: their parts apart
+        g_x = jax.vmap(normalised)(dF.at[:, 1:].set(0.0))
+        g = jnp.stack([g_x, g_all - g_x, g_all], axis=1)
+    else:
+        g = g_all[:, None]
     dtheta_dz = jax.vmap(jax.grad(constrain))(z, kind)
     # the CSC data of the entries whose weights are fixed (data arguments), in one gather
     gi, wgt, col = fixed

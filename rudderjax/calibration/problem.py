@@ -113,7 +113,8 @@ class Problem:
         return self._static["rebuild"](constrain(jnp.asarray(z), self._kind))
 
     def model(self, z, pts):
-        """(F_X, F_Y, F_Q) at the operating points ``pts`` (5 x N), 3 x N."""
+        """The model's rows at the operating points ``pts`` (5 x N, or 6 x N with the frame angle), 3 x N:
+        (F_X, F_Y, F_Q), each sample's pair in its measured frame (:func:`measured_frame`)."""
         s = self._static
         return forces(
             self.ship, jnp.asarray(z), self._kind, jnp.asarray(pts), rebuild=s["rebuild"], torque_model=s["torque_model"]
@@ -127,7 +128,7 @@ class Problem:
         return dense_jacobian(self.ship, jnp.asarray(z), self._kind, self._smooth, self._prior, *args, **self._static)
 
     def set_pattern(self, pts, columns):
-        """Prepare the Jacobian for the operating points ``pts`` (5 x N): only ``columns`` (bool) are computed."""
+        """Prepare the Jacobian for the operating points ``pts`` (5 or 6 x N): only ``columns`` (bool) are computed."""
         self.pattern = ProbePattern(self.index, self.layout, pts, self.ship, self.smooth, columns, prior=self.prior_idx)
 
     def jacobian_sparse(self, z, *args) -> sparse.csc_matrix:

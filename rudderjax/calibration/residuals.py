@@ -14,7 +14,17 @@ import jax.numpy as jnp
 from ..model import evaluate
 from ..parameters import constrain
 
-__all__ = ["normalised_rows", "forces", "residuals", "dense_jacobian", "dtheta_dz"]
+__all__ = ["measured_frame", "normalised_rows", "forces", "residuals", "dense_jacobian", "dtheta_dz"]
+
+
+def measured_frame(F, pts):
+    """The model's (F_X, F_Y, F_Q) (3 x N) in each sample's measured frame: turned by the angle in row 5
+    of ``pts`` (delta for a sample measured in rudder axes: F_T = F_X cos + F_Y sin, F_N = -F_X sin +
+    F_Y cos; 0 in ship axes); unchanged where ``pts`` has 5 rows (every sample in ship axes)."""
+    if pts.shape[0] < 6:
+        return F
+    c, s = jnp.cos(pts[5]), jnp.sin(pts[5])
+    return jnp.stack([c * F[0] + s * F[1], c * F[1] - s * F[0], F[2]])
 
 
 def normalised_rows(F, meas, w, scale, huber):
@@ -29,14 +39,14 @@ def normalised_rows(F, meas, w, scale, huber):
 
 @functools.partial(jax.jit, static_argnames=("rebuild", "torque_model"))
 def forces(ship, z, kind, pts, *, rebuild, torque_model):
-    out = evaluate(ship, rebuild(constrain(z, kind)), *pts, torque_model=torque_model)
-    return jnp.stack([out.F_X, out.F_Y, out.F_Q])
+    out = evaluate(ship, rebuild(constrain(z, kind)), *pts[:5], torque_model=torque_model)
+    return measured_frame(jnp.stack([out.F_X, out.F_Y, out.F_Q]), pts)
 
 
 def _residuals_fn(ship, z, kind, smooth, prior, pts, meas, w, scale, smooth_factor, *, rebuild, torque_model, smoothness, huber):
     theta = constrain(z, kind)
-    out = evaluate(ship, rebuild(theta), *pts, torque_model=torque_model)
-    r = normalised_rows(jnp.stack([out.F_X, out.F_Y, out.F_Q]), meas, w, scale, huber)
+    out = evaluate(ship, rebuild(theta), *pts[:5], torque_model=torque_model)
+    r = normalised_rows(measured_frame(jnp.stack([out.F_X, out.F_Y, out.F_Q]), pts), meas, w, scale, huber)
     if smooth.shape[0]:
         reg = smoothness * smooth_factor * (theta[smooth[:, 0]] - 2 * theta[smooth[:, 1]] + theta[smooth[:, 2]])
     else:

@@ -26,6 +26,11 @@ class GrowthSummary:
         folds: the cross-validation's folds; smoothness: the smoothness weight chosen.
         fitted_values: the rank of the data Jacobian along the model's directions (the values the data fix).
         left_at_null: the coefficients the model does not move (no evidence for them).
+        at_bounds: the fitted values no ship has, {name: why} (empty: every value physical).
+        locked_out: candidates the score test could not test at some step (cross-validated all the same).
+        refused: models not added for values no ship has, {effects: {name: why}}.
+        traded: models not added because they raise another component's error beyond its noise floor,
+            {effects: [components]}.
     """
 
     effects: list
@@ -38,6 +43,10 @@ class GrowthSummary:
     smoothness: float
     fitted_values: int
     left_at_null: list
+    at_bounds: dict = dataclasses.field(default_factory=dict)
+    locked_out: tuple = ()
+    refused: dict = dataclasses.field(default_factory=dict)
+    traded: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +72,8 @@ class FitResult:
         traces: per start, per stage: (seconds since the stage's first residual, loss) per accepted step.
         model: for the :class:`~rudderjax.calibration.schedule.Growth` schedule, the chosen model
             (:class:`GrowthSummary`); None otherwise.
+        torque_model: the torque model to evaluate ``coefficients`` with (for the growth under "auto", the
+            one its chosen torque terms amount to: :func:`rudderjax.calibration.schedule.torque_model_of`).
     """
 
     coefficients: Coefficients
@@ -89,11 +100,13 @@ class FitResult:
     seconds: float
     traces: list = dataclasses.field(default_factory=list, repr=False)
     model: GrowthSummary | None = None
+    torque_model: str = "5.3"
 
 
 @dataclasses.dataclass(frozen=True)
 class CampaignFit:
-    """Per-ukc fits of a campaign, with pooled statistics (the paper's Tables 2 and 3)."""
+    """Per-ukc fits of a campaign, with pooled statistics (:func:`rudderjax.calibration.component_statistics`);
+    ``torque_model``: the one to evaluate ``coefficients`` with (the fits' where they agree, else "combined")."""
 
     coefficients: CoefficientsByUKC
     per_ukc: dict

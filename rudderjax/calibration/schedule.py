@@ -87,6 +87,28 @@ set, then the sets apart) reaches the same loss from the null model as from the 
 local minimum, which the second start then reports."""
 
 
+def torque_model_of(effects) -> str:
+    """The torque model a grown model fitted under "combined" amounts to (its other tables are at their
+    null, 0): the (5.3) terms (``cp_loading``: c_P(eps*); ``torque_drift_yaw``, which (5.12) shares),
+    the (5.12) terms (``torque_propulsion``: c_P(alpha), F_Q(eps*)), both ("combined") or none ((2.9))."""
+    effects = set(effects)
+    propulsion, loading = "torque_propulsion" in effects, bool({"cp_loading", "torque_drift_yaw"} & effects)
+    if propulsion:
+        return "combined" if "cp_loading" in effects else "5.12"
+    return "5.3" if loading else "2.9"
+
+
+def resolve_torque_model(torque_model: str, growth: bool) -> str:
+    """The torque model a fit uses: "auto" is "combined" for the growth (the torque terms are then chosen by
+    cross-validation like the effects, :func:`torque_model_of` names the result) and (5.3) for the
+    full-table schedules; any other name as given."""
+    if torque_model == "auto":
+        return "combined" if growth else "5.3"
+    if torque_model not in TORQUE_TABLES:
+        raise ValueError(f"torque_model must be 'auto' or one of {list(TORQUE_TABLES)}, got {torque_model!r}")
+    return torque_model
+
+
 def torque_tables_used(torque_model: str) -> tuple:
     """Coefficients (``"torque.c_P_eps"``, ...) of the torque tables that enter the chosen torque model."""
     return tuple(f"torque.{t}" for t in TORQUE_TABLES[torque_model])

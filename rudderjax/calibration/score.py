@@ -32,8 +32,10 @@ def _wilson_hilferty(x, df):
 def score_tests(problem, z, P_base, candidates, index, args, *, separate):
     """Score (Lagrange-multiplier) statistic of each candidate effect at the fit ``z`` of the model with
     directions ``P_base``: LM = g^T I_eff^-1 g / s^2, g = J_e^T r the gradient along the effect's
-    directions, I_eff the information left after the base directions, s^2 the residual variance;
-    LM ~ chi^2 with df = rank(I_eff) under the null.
+    directions, I_eff the information left after the base directions, s^2 the residual variance (over
+    the data rows less the rank of the base directions' Jacobian); LM ~ chi^2 with df = rank(I_eff) under
+    the null. It depends on the base model only through the space its directions span: a direction the
+    data do not see, a repeated one or another basis of the same directions leave it unchanged.
 
     Returns:
         {candidate: {"statistic", "df", "z" (Wilson-Hilferty normal score), "p_value"}}.
@@ -43,22 +45,24 @@ def score_tests(problem, z, P_base, candidates, index, args, *, separate):
     n_data = int(np.asarray(args[2]).sum())
     rows = 3 * np.asarray(args[0]).shape[1]
     J, r = J[:rows], r[:rows]
-    Jb = J @ P_base
-    s2 = float(r @ r) / max(n_data - P_base.shape[1], 1)
-    Ab = Jb.T @ Jb
-    Ab_inv = np.linalg.pinv(Ab, rcond=1e-12)
-    r_eff = r - Jb @ (Ab_inv @ (Jb.T @ r))  # the efficient score: the residual left after the base directions
+    # an orthonormal basis of the base directions' Jacobian columns (its rank by the singular values):
+    # the projections below then depend on the space the directions span, not on their basis
+    U, sv, _ = np.linalg.svd(J @ P_base, full_matrices=False)
+    Q = U[:, sv > 1e-7 * max(float(sv.max(initial=0.0)), 1e-300)]
+    s2 = float(r @ r) / max(n_data - Q.shape[1], 1)
+    r_eff = r - Q @ (Q.T @ r)  # the efficient score: the residual left after the base directions
     out = {}
     for name in candidates:
         Pe = directions_matrix(effect_directions(name, index, separate=separate), index.n)
         if Pe.shape[1] == 0:
             continue
         Je = J @ Pe
+        raw = float(np.max(np.sum(Je * Je, axis=0)))  # the effect's own information, before the projection
+        Je = Je - Q @ (Q.T @ Je)  # the effect's directions less what the base ones already explain
         g = Je.T @ r_eff
-        C = Je.T @ Jb
-        I_eff = Je.T @ Je - C @ Ab_inv @ C.T
+        I_eff = Je.T @ Je
         evals, evecs = np.linalg.eigh(0.5 * (I_eff + I_eff.T))
-        keep = evals > 1e-10 * max(float(evals.max()), 1e-300)
+        keep = evals > 1e-10 * raw if raw > 0 else np.zeros(evals.shape, bool)
         df = int(keep.sum())
         proj = evecs[:, keep].T @ g
         stat = float(np.sum(proj**2 / evals[keep]) / s2)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy import stats
 
-from ..campaign import FORCES, Campaign
+from ..campaign import Campaign
 from ..kinematics import quadrant
 from ..ship import Ship
 
@@ -79,9 +79,9 @@ def _bins(sub: Campaign, ship: Ship):
 
 
 def _residuals(pred, sub: Campaign):
-    """Per measured component: (name, measured mask, (modelled - measured) / sd, NaN where not measured)."""
-    for i, k in enumerate(FORCES):
-        meas = getattr(sub, k)
+    """Per measured row (:attr:`rudderjax.Campaign.row_names`): (name, measured mask, (modelled - measured)
+    / sd, NaN where not measured); ``pred``: the model's rows, each sample's pair in its measured frame."""
+    for i, (k, meas) in enumerate(zip(sub.row_names, sub.rows())):
         ok = np.isfinite(meas)
         if ok.sum() >= 2:
             yield k, ok, np.where(ok, (pred[i] - np.where(ok, meas, 0.0)) / np.std(meas[ok]), np.nan)

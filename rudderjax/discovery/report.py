@@ -89,6 +89,8 @@ class DiscoveryReport:
             those whose misfit refitting alone does not halve ("own"; none: each fits alone, so one set
             of coefficients cannot fit them together, and all stay unexplained); empty otherwise.
         cv: :class:`DiscoveryCV`.
+        heldout_base, heldout_final: the statistics of the base and the final model's prediction of the
+            held-out tests, per measured component (:func:`rudderjax.calibration.component_statistics`).
         partial: additions the selection made that are not named (:class:`DiscoveryStep` with ``not_named``).
         maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
         samples: the fitting samples.
@@ -108,6 +110,8 @@ class DiscoveryReport:
     samples: Campaign = dataclasses.field(repr=False)
     cv: DiscoveryCV | None = None
     partial: list = dataclasses.field(default_factory=list)
+    heldout_base: dict = dataclasses.field(default_factory=dict)
+    heldout_final: dict = dataclasses.field(default_factory=dict)
     regions_base: list = dataclasses.field(default_factory=list)
     regions_final: list = dataclasses.field(default_factory=list)
     attribution: dict = dataclasses.field(default_factory=dict)

@@ -49,10 +49,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..calibration import campaign_arrays, heldout_mask, start_coefficients
+from ..calibration import campaign_arrays, component_statistics, heldout_mask, start_coefficients
 from ..calibration.crossval import paired_z
 from ..calibration.growth import MIN_Z, Selection, grow
-from ..campaign import FORCES, Campaign
+from ..campaign import Campaign
 from ..effects import EFFECTS
 from ..ship import Ship
 from .localise import gap, localise, regions, unexplained
@@ -142,21 +142,22 @@ def _attribute(grower, active, rows) -> tuple[list, dict]:
     large drift needs them, and that F_Q alone cannot pull back). Where every
     component fits alone, all stay: one set of coefficients cannot fit them together."""
     component = lambda r: r["where"].split(",", 1)[0]  # noqa: E731  (rows are "F_Y, delta in [10, 20) deg")
-    flagged = [k for k in FORCES if any(component(r) == k for r in rows)]
+    names = list(grower.sub.row_names)
+    flagged = [k for k in names if any(component(r) == k for r in rows)]
     if len(flagged) < 2:
         return rows, {}
     removed, share = {}, lambda before, after: 1.0 - after / before if before > 0 else 0.0  # noqa: E731
     for k in flagged:
-        joint, alone = grower.refit(active, [FORCES.index(k)])
-        removed[k] = share(joint[FORCES.index(k)], alone[FORCES.index(k)])
+        joint, alone = grower.refit(active, [names.index(k)])
+        removed[k] = share(joint[names.index(k)], alone[names.index(k)])
     own = [k for k in flagged if removed[k] < OWN_SHARE]
     collateral = [k for k in flagged if k not in own] if own else []
     attribution = {"removed_alone": removed}
     if len(own) > 1:
         without, noise = {}, grower.noise_level(active)
         for k in own:
-            joint, rest = grower.refit(active, [FORCES.index(j) for j in FORCES if j != k])
-            without[k] = {j: share(joint[i] - noise[i], rest[i] - noise[i]) for j in own if j != k for i in [FORCES.index(j)]}
+            joint, rest = grower.refit(active, [names.index(j) for j in names if j != k])
+            without[k] = {j: share(joint[i] - noise[i], rest[i] - noise[i]) for j in own if j != k for i in [names.index(j)]}
         follows = [j for j in own if any(without[k][j] >= OWN_SHARE > without[j][k] for k in own if k != j)]
         if len(follows) < len(own):
             collateral += follows
@@ -269,10 +270,12 @@ def _thrust_check(ship, campaign, g, base, new, ukc, settings) -> list:
 
 
 class _Evaluation(NamedTuple):
-    """A fit's held-out gap and its prediction (3 x N) at the fitting samples."""
+    """A fit's held-out gap, its prediction (3 x N) at the fitting samples, and the statistics of its
+    prediction of the held-out tests (:func:`rudderjax.calibration.component_statistics`)."""
 
     gap: float
     pred: np.ndarray
+    held: dict
 
 
 class _HeldOut:
@@ -281,12 +284,13 @@ class _HeldOut:
     def __init__(self, problem, campaign, fit_mask, held):
         self.problem = problem
         self.pts, _, _, self.sub = campaign_arrays(campaign, fit_mask, int(fit_mask.sum()))
-        self.hpts, _, _, hsub = campaign_arrays(campaign, held, int(held.sum()))
-        self.hmeas = np.stack([getattr(hsub, k) for k in FORCES])
+        self.hpts, _, _, self.hsub = campaign_arrays(campaign, held, int(held.sum()))
+        self.hmeas = self.hsub.rows()
 
     def __call__(self, z) -> _Evaluation:
         pred_held = np.asarray(self.problem.model(z, self.hpts))
-        return _Evaluation(gap(pred_held, self.hmeas), np.asarray(self.problem.model(z, self.pts)))
+        stats = component_statistics(pred_held, self.hsub, np.ones(len(self.hsub), bool)) if len(self.hsub) else {}
+        return _Evaluation(gap(pred_held, self.hmeas), np.asarray(self.problem.model(z, self.pts)), stats)
 
 
 class _Sufficiency(NamedTuple):
@@ -375,6 +379,8 @@ def _report(g, held_out, ship, *, ukc, base, named, steps, partial, maps, base_e
         rejected=rejected,
         final=named,
         gap_final=final.gap,
+        heldout_base=base_eval.held,
+        heldout_final=final.held,
         unexplained=misfits,
         attribution=attribution,
         localisation_final=localise(final.pred, sub, ship),
