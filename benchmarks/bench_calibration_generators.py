@@ -17,7 +17,7 @@ rms) and schedule ("growth", the default, and "graduated"), at each ukc it print
 
 Run:  python benchmarks/bench_calibration_generators.py [--quick] [--seeds 0 1 2 3] [--ukc 1.0]
       [--generators random-tables other-propeller other-open-water] [--schedules growth graduated]
-      [--json results.json] [--save FOLDER]
+      [--torque-model auto] [--json results.json] [--save FOLDER]
 
 ``--save`` pickles each fit (per ukc) so that the estimators can be recomputed without refitting.
 """
@@ -226,6 +226,7 @@ def main(argv=None):
     ap.add_argument("--ukc", type=float, nargs="+", default=[1.0])
     ap.add_argument("--generators", nargs="+", default=list(gen.GENERATORS), choices=list(gen.GENERATORS))
     ap.add_argument("--schedules", nargs="+", default=["growth", "graduated"], choices=["growth", "graduated"])
+    ap.add_argument("--torque-model", default="auto", help="the fit's torque model (default auto, as rudderjax fit)")
     ap.add_argument("--json", default=None, help="write every row to this file")
     ap.add_argument("--save", default=None, help="pickle every fit (per ukc) into this folder, to re-evaluate estimators")
     args = ap.parse_args(argv)
@@ -235,7 +236,9 @@ def main(argv=None):
 
     size = "small" if args.quick else "paper"
     seeds = args.seeds if args.seeds is not None else ([0] if args.quick else [0, 1, 2, 3])
-    opts = dict(smoothness=0.01, knot_step=15.0, torque_model="5.3")
+    from rudderjax.calibration.schedule import resolve_torque_model
+
+    opts = dict(smoothness=0.01, knot_step=15.0)
     estimators = unc.ESTIMATORS
     print(f"size {size}, ukc {args.ukc}, seeds {seeds}, schedules {args.schedules}; reported estimator: {unc.DEFAULT_ESTIMATOR}")
     print("coverage columns (% within 2 SE, over the Gauss-Newton identifiable values): " + ", ".join(estimators))
@@ -260,13 +263,14 @@ def main(argv=None):
                     schedule=rj.calibration.Growth() if schedule == "growth" else rj.calibration.Staged(schedule),
                     smoothness=opts["smoothness"],
                     knot_step_deg=opts["knot_step"],
-                    torque_model=opts["torque_model"],
+                    torque_model=args.torque_model,
                 )
+                fitted_with = resolve_torque_model(args.torque_model, schedule == "growth")
                 seconds = time.perf_counter() - t0
                 for u, res in fit.per_ukc.items():
                     if args.save:
                         _save(args.save, gname, seed, schedule, u, res, args.ukc)
-                    errors = _errors(ship, camp, res, schedule, ukc=u, **opts)
+                    errors = _errors(ship, camp, res, schedule, ukc=u, torque_model=fitted_with, **opts)
                     r = _row(gname, seed, schedule, u, res, errors, truth[u], seconds / len(fit.per_ukc))
                     rows.append(r)
                     _print_row(r, estimators)

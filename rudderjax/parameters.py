@@ -270,25 +270,31 @@ _SLIPSTREAM = {"longitudinal": "F_X sees no slipstream", "lateral": "F_Y and F_Q
 
 
 def unphysical(index: ParameterIndex, theta, moved=None) -> dict:
-    """The values of ``theta`` no ship has, among the parameters ``moved`` (bool; default all): {display
-    name: why}. A share of the rudder in the jet eta below 0.01 (the force component sees no slipstream,
-    and every effect that acts through the jet has a zero gradient there), a wake ratio zeta outside
-    [0.2, 5], a wake fraction w_T of 0.9 or more, a negative jet swirl, an uplift below 0.05."""
+    """The values of ``theta`` no ship has, among the parameters ``moved`` (bool; default all), per
+    coefficient: {coefficient: why}. A share of the rudder in the jet eta below 0.01 (the force
+    component sees no slipstream, and every effect that acts through the jet has a zero gradient there),
+    a wake ratio zeta outside [0.2, 5], a wake fraction w_T outside (-0.5, 0.9), a negative jet swirl, an
+    uplift below 0.05."""
     theta = np.asarray(theta, float)
     moved = np.ones(theta.size, bool) if moved is None else np.asarray(moved, bool)
-    out = {}
+    rules = {
+        "eta": (lambda x: x < 0.01, None),
+        "zeta": (lambda x: not 0.2 <= x <= 5.0, "the rudder's wake that many times the propeller's (zeta outside [0.2, 5])"),
+        "w_T": (lambda x: not -0.5 < x < 0.9, "a wake fraction no ship has (w_T outside (-0.5, 0.9))"),
+        "swirl": (lambda x: x < 0.0, "< 0: the slipstream's swirl would push the rudder aft"),
+        "uplift": (lambda x: x < 0.05, "K_m all but vanishes in quadrant 4"),
+    }
+    bad: dict = {}
     for p, x, m in zip(index.parameters, theta, moved):
-        if not m:
-            continue
-        direction, field, name = p.coefficient.split(".")[0], p.field, p.name
-        if field == "eta" and x < 0.01:
-            out[name] = f"{name} = {x:.3g}: {_SLIPSTREAM.get(direction, 'no slipstream')}"
-        elif field == "zeta" and not 0.2 <= x <= 5.0:
-            out[name] = f"{name} = {x:.3g}: the rudder's wake {x:.3g} times the propeller's (zeta outside [0.2, 5])"
-        elif field == "w_T" and x >= 0.9:
-            out[name] = f"{name} = {x:.3g}: a wake fraction no ship has (w_T >= 0.9)"
-        elif field == "swirl" and x < 0.0:
-            out[name] = f"{name} = {x:.3g} < 0: the slipstream's swirl would push the rudder aft"
-        elif field == "uplift" and x < 0.05:
-            out[name] = f"{name} = {x:.3g}: K_m all but vanishes in quadrant 4"
+        rule = rules.get(p.field)
+        if m and rule is not None and rule[0](x):
+            bad.setdefault(p.coefficient, []).append((p, x))
+    out = {}
+    for coefficient, items in bad.items():
+        field = coefficient.split(".")[-1]
+        worst = max(items, key=lambda t: abs(t[1] - 1.0) if field == "zeta" else (abs(t[1] - 0.2) if field == "w_T" else -t[1]))
+        p, x = worst
+        where = "" if p.knot is None else f" at {p.knot_deg:+g} deg" + (f" ({len(items)} knots)" if len(items) > 1 else "")
+        why = _SLIPSTREAM.get(coefficient.split(".")[0], "no slipstream") if field == "eta" else rules[field][1]
+        out[coefficient] = f"{coefficient} = {x:.3g}{where}: {why}"
     return out

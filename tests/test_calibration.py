@@ -414,15 +414,15 @@ def test_problems_of_the_same_structure_share_one_compilation_and_see_their_own_
 
 
 def test_the_thrust_knots_are_fitted_with_the_thrust_as_prior_rows(kcs, small_1):
-    """The w_T knots the thrust identifies are not held: their prior rows carry the thrust's information
-    (U^T U = its Gauss-Newton matrix there), and the fit moves them from the thrust's values by no more
-    than a few of the thrust's standard errors."""
-    from rudderjax.calibration.wake import thrust_prior
+    """The w_T knots the thrust informs (every one it identifies, and those it knows less well) are not
+    held: their prior rows carry the thrust's information (U^T U = its Gauss-Newton matrix there), and the
+    fit moves them from the thrust's values by no more than a few of the thrust's standard errors."""
+    from rudderjax.calibration.wake import informed, thrust_prior
 
     layout = cal.start_coefficients(kcs, "null")
     table, info = cal.wake_from_thrust(kcs, small_1, layout.w_T)
-    ok = info["identified"]
-    assert ok.sum() >= 2
+    ok = informed(info)
+    assert info["identified"].sum() >= 2 and np.all(ok[info["identified"]]) and ok.sum() > info["identified"].sum()
     idx, U, mu = thrust_prior(table, info, np.arange(ok.size))
     np.testing.assert_allclose(U.T @ U, info["information"][np.ix_(ok, ok)], rtol=1e-9, atol=1e-9 * np.abs(U.T @ U).max())
     assert np.array_equal(idx, np.flatnonzero(ok)) and np.array_equal(mu, np.asarray(table.values)[ok])

@@ -102,19 +102,23 @@ def kvlcc2_fit(tmp_path_factory):
 
 def test_real_kvlcc2_runs_fit_with_a_handful_of_values_and_the_jet_swirl(kvlcc2_fit):
     """The default (growth) on the 29 real runs in the gauge's axes: F_T at delta = 0 is forward; only the
-    jet swirl can make it, and the chosen model has it; cross-validated 1 - SSE/SST F_N >= 0.95 and F_T >=
-    0.90 with < 10 values; the report's verdicts name where the misfit lies."""
+    jet swirl can make it, and the chosen model has it, with < 10 values; w_T stays within the thrust's
+    information where the data reach it (it had run to its bound 1 at eps* 15 deg, which the figures
+    had rested on); the verdicts name where the misfit lies (delta 20-30 deg), F_T not explained."""
     doc = json.loads((kvlcc2_fit / "report.json").read_text())
     model = doc["fit"]["ukc"]["10.0"]["model"]
     assert "jet_swirl" in model["effects"], model
-    assert model["cv_r2"]["F_N"] >= 0.95 and model["cv_r2"]["F_T"] >= 0.90, model["cv_r2"]
-    assert model["cv_base"]["r2"]["F_T"] < 0.5  # the plain model cannot
-    assert set(doc["verdicts"]) == {"F_T", "F_N"} and doc["verdicts"]["F_N"]["noise_triples"] > 20
+    assert model["cv_r2"]["F_N"] > 0.8 and model["cv_r2"]["F_T"] > 0.5, model["cv_r2"]
+    assert model["cv_base"]["r2"]["F_T"] < 0.0  # the plain model is worse than the mean
     assert model["fitted_values"] < 10
+    assert model["at_bounds"] == {}, model["at_bounds"]
     assert doc["components"]["F_Q"] == {"measured": False, "n": 0}  # marked, never NaN
     assert "NaN" not in (kvlcc2_fit / "report.json").read_text()
+    verdicts = doc["verdicts"]
+    assert set(verdicts) == {"F_T", "F_N"} and verdicts["F_N"]["noise_triples"] > 20
+    assert verdicts["F_T"]["verdict"] == "not explained" and verdicts["F_T"]["where"] == "delta in [20, 30) deg"
     md = (kvlcc2_fit / "report.md").read_text()
-    assert "not measured" in md and "jet_swirl" in md
+    assert "not measured" in md and "jet_swirl" in md and "## Verdict per component" in md
 
 
 def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
@@ -123,7 +127,7 @@ def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
     assert main(["predict", EXAMPLE, "--ship", "kvlcc2-hmri", "--coefficients", coefficients, "--out", str(out)]) == 0
     doc = json.loads((out / "report.json").read_text())
     assert doc["components"]["F_Q"] == {"measured": False, "n": 0}
-    assert doc["components"]["F_N"]["cod"] > 0.95 and doc["components"]["F_N"]["n"] == 29
+    assert doc["components"]["F_N"]["cod"] > 0.8 and doc["components"]["F_N"]["n"] == 29
     assert set(doc["other_frame"]) == {"F_X", "F_Y"} and doc["other_frame"]["F_Y"]["n"] == 29
     lines = (out / "prediction.csv").read_text().splitlines()
     assert len(lines) == 30 and lines[0].endswith("F_X_model,F_Y_model,F_T_model,F_N_model,F_Q_model")
@@ -327,6 +331,7 @@ def test_values_no_ship_has_are_named():
     theta[index("swirl")] = -0.1
     flags = unphysical(index, theta)
     assert "F_X sees no slipstream" in flags["longitudinal.eta"] and "swirl" in flags and len(flags) == 4, flags
+    assert flags["w_T"].startswith("w_T = 0.99 at") and "zeta outside" in flags["lateral.zeta"]
     moved = np.zeros(theta.size, bool)
     moved[index("swirl")] = True
     assert list(unphysical(index, theta, moved)) == ["swirl"]
@@ -350,6 +355,7 @@ def test_a_candidate_locked_out_by_a_degenerate_fit_is_still_cross_validated(hmr
     assert "jet_swirl" in order and "straightening_drift" not in order  # no sample has drift: not reachable
     assert "jet_swirl" in _leading(order, scores, confirm_top=1)
     assert "F_X sees no slipstream" in g.unphysical(["separate_xy"])["longitudinal.eta"]
+    assert not g.reached[g.index("torque.c_P_alpha")].any() and g.reached[g.index("longitudinal.eta")].all()
 
 
 def test_every_fit_output_is_accepted_by_the_next_command(kvlcc2_fit, tmp_path):
@@ -394,3 +400,19 @@ def test_one_propeller_operating_point_holds_w_T_and_says_so(kcs):
     assert "thrust fit's values" in g.wake_note and g.w_T_free.size == 0
     w_T = np.asarray(g.problems[-1].forward(g.z0))[g.index("w_T")]
     assert np.all((w_T > -0.5) & (w_T < 0.9)), w_T  # a wake fraction a ship can have, not at the bound 1
+
+
+def test_no_candidate_with_a_significant_score_is_left_untried(hmri, kvlcc2):
+    """The growth on the real runs: at its last round (nothing passed) every candidate with a significant
+    score, and every locked-out one, was cross-validated; the final fit has no value a ship cannot have."""
+    from rudderjax.calibration import grow, start_coefficients
+    from rudderjax.calibration.growth import SIGNIFICANT_SCORE
+
+    layout = start_coefficients(kvlcc2, "null", ukc=10.0)
+    g = grow(kvlcc2, hmri, layout, ukc_mask=np.ones(len(hmri), bool), torque_model="combined", max_iter=30)
+    last = g.history[-1]
+    assert last.added is None
+    tried = {c for key in last.tried for c in key}
+    due = [c for c, s in last.scores.items() if s.get("locked_out") or (s["df"] > 0 and s["z"] >= SIGNIFICANT_SCORE)]
+    assert set(due) <= tried, (due, tried)
+    assert g.at_bounds == {}, g.at_bounds

@@ -114,6 +114,8 @@ def model_dict(m) -> dict:
         "locked_out": list(m.locked_out),
         "refused": dict(m.refused),
         "traded": dict(m.traded),
+        "unreached": list(m.unreached),
+        "beyond_data": dict(m.beyond_data),
     }
 
 
@@ -309,6 +311,15 @@ def _model_section(m) -> list:
             + " at some step (the model's gradient along it vanished at that fit); cross-validated all the same.",
             "",
         ]
+    if m.get("beyond_data"):
+        lines += [
+            "Beyond the data (no sample reaches them; the smoothness extrapolates them, do not use the set there): "
+            + "; ".join(m["beyond_data"].values())
+            + ".",
+            "",
+        ]
+    if m.get("unreached"):
+        lines += ["Could not be tested, no measured sample reaches them: " + ", ".join(m["unreached"]) + ".", ""]
     if m.get("refused"):
         why = "; ".join(f"{k} ({', '.join(v.values())})" for k, v in m["refused"].items())
         lines += [f"Not added for values no ship has: {why}.", ""]

@@ -36,7 +36,7 @@ import numpy as np
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, CoefficientsByUKC, plain_coefficients
 from ..model import select_coefficients
-from ..parameters import parameters, refine_tables, relayout
+from ..parameters import parameters, refine_tables, relayout, unphysical
 from ..ship import Ship
 from .arrays import campaign_arrays, component_scales
 from .growth import grow
@@ -358,7 +358,15 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
         ship_set = start_coefficients(ship, None, ukc=ukc, knot_step_deg=knot_step_deg)
     except (ValueError, KeyError):  # a ship without a set for this ukc: perturbed starts only
         ship_set = None
-    starts, z = grown_starts(problem, g, args, ship_set, solve=levenberg_marquardt, max_iter=max_iter)
+    moved = np.any(g.P != 0, axis=1)
+    known = set(g.at_bounds)
+
+    def new_flags(x):  # values no ship has (where the data reach) that the growth's own fit did not have
+        return {
+            k: v for k, v in unphysical(problem.index, problem.forward(x), moved & g.grower.reached).items() if k not in known
+        }
+
+    starts, z = grown_starts(problem, g, args, ship_set, solve=levenberg_marquardt, max_iter=max_iter, flags=new_flags)
     same = any(s["agrees"] for s in starts)
     losses = [s["loss"] for s in starts]
     stderr, no_gradient = direction_errors(
@@ -371,7 +379,6 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
         clusters=sub.test_id,
         omitted=omitted_directions(problem.index, g.final),
     )
-    moved = np.any(g.P != 0, axis=1)
     theta = problem.forward(z)
     unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
     identifiable, reasons = identifiability(problem.index, theta, stderr, no_gradient & moved, unused, torque_model)
@@ -393,7 +400,11 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
             "source": "thrust identity (4.1)" if has_thrust else "fitted",
             **({"held": g.grower.wake_note} if g.grower.wake_note else {}),
         },
-        model=growth_summary(g, problem),
+        model=dataclasses.replace(
+            growth_summary(g, problem),
+            at_bounds=unphysical(problem.index, theta, moved & g.grower.reached),
+            beyond_data=unphysical(problem.index, theta, moved & ~g.grower.reached),
+        ),
         torque_model=torque_model_of(g.final) if torque_model == "combined" else torque_model,
     )
 
@@ -416,4 +427,5 @@ def growth_summary(g, problem) -> GrowthSummary:
         locked_out=tuple(g.locked_out),
         refused=dict(g.refused),
         traded=dict(g.traded),
+        unreached=tuple(g.unreached),
     )

@@ -7,6 +7,8 @@ to one length so that every fold shares one compilation.
 
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -16,10 +18,11 @@ from ..model import select_coefficients
 from ..parameters import parameters, unphysical
 from .arrays import campaign_arrays, component_scales
 from .crossval import CVSummary, cv_summary, fold_ids, median_over_tests
+from .probes import sparsity
 from .problem import Problem
 from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
-from .wake import thrust_prior, wake_from_thrust
+from .wake import informed, thrust_prior, wake_from_thrust
 
 __all__ = ["Grower", "graduated_fit", "SELECTION_TOL"]
 
@@ -93,9 +96,9 @@ class Grower:
 
     def _wake(self, theta0, layout, smoothness, thrust):
         """(the w_T knots fitted with the forces, the problems' prior rows or None). Where the campaign
-        has T_P, ``theta0`` takes the thrust fit's values at the knots it identifies (in place); with
-        ``thrust="prior"`` every knot is fitted, with the thrust's information on those as prior rows
-        (:func:`thrust_prior`), with ``"hold"`` they are held at the thrust's values and the others fitted.
+        has T_P, with ``thrust="prior"`` every knot is fitted, those the thrust informs starting at its values
+        (in ``theta0``, in place) with its information on them as prior rows (:func:`thrust_prior`); with
+        ``"hold"`` the knots it identifies are held at its values and the others fitted.
 
         Where the samples' loading angles eps* span less than half a knot step, the forces cannot tell
         w_T from the wake ratio zeta (one operating point of the propeller): every knot is then held, at
@@ -123,9 +126,11 @@ class Grower:
             theta0[wi] = np.asarray(table.values)
             self.wake_note = f"w_T held at the thrust fit's values ({span}: the forces cannot tell w_T from zeta)"
             return np.zeros(0, int), None
-        theta0[wi[ok]] = np.asarray(table.values)[ok]
         if thrust == "hold":
+            theta0[wi[ok]] = np.asarray(table.values)[ok]
             return np.flatnonzero(~ok), None
+        known = informed(info)  # every knot the thrust informs starts at its value, with its information
+        theta0[wi[known]] = np.asarray(table.values)[known]
         return every, thrust_prior(table, info, wi)
 
     def directions(self, active) -> np.ndarray:
@@ -230,11 +235,21 @@ class Grower:
         self._cv[key] = cv_summary(sq, self.all.meas, self.all.w > 0, self.test_index, self.sub.row_names)
         return self._cv[key]
 
+    @functools.cached_property
+    def reached(self) -> np.ndarray:
+        """Per parameter, whether any measured sample reaches it (a table knot whose neighbourhood holds
+        data; :func:`rudderjax.calibration.probes.sparsity`): the others move with the smoothness alone."""
+        d = self.all
+        S = sparsity(self.index, d.pts, self.ship, self.problems[-1].smooth)[: 3 * d.pts.shape[1]]
+        rows = (np.asarray(d.w) > 0).ravel()
+        return S[rows].any(axis=0)
+
     def unphysical(self, active, smooth=1.0) -> dict:
         """The values no ship has in the fit of ``active`` on all samples, among those the model moves
-        (:func:`rudderjax.parameters.unphysical`: {name: why})."""
+        and the data reach (:func:`rudderjax.parameters.unphysical`: {name: why}; a knot beyond the data,
+        set by the smoothness alone, is not judged)."""
         z, _ = self.full(active, smooth)
-        moved = np.any(self.directions(active) != 0, axis=1)
+        moved = np.any(self.directions(active) != 0, axis=1) & self.reached
         return unphysical(self.index, self.problems[-1].forward(z), moved)
 
     def _scores(self, active, candidates):

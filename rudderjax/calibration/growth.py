@@ -27,7 +27,7 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
    one-standard-error rule); if it raises no measured component's error beyond that component's noise
    floor (:meth:`Selection.traded`: no component traded for another); and if its fit has no value a
    ship cannot have that the current model did not (:func:`rudderjax.parameters.unphysical`: an eta at
-   0, a zeta outside [0.2, 5], a w_T of 0.9 or more, a negative swirl). Where none does, the pairs of the
+   0, a zeta outside [0.2, 5], a w_T outside (-0.5, 0.9), a negative swirl). Where none does, the pairs of the
    ``confirm_top`` leading candidates are tried: effects that explain a disagreement together, neither
    enough alone, a pair counting only if it also beats each of its effects alone by ``min_gain`` (on the
    HMRI KVLCC2 runs the jet swirl and separate sets together explain the forward force).
@@ -222,6 +222,8 @@ class GrownModel:
         at_bounds: the final fit's values no ship has ({name: why}, :meth:`Grower.unphysical`; empty
             when all are physical).
         locked_out: the candidates some round's score test could not test (cross-validated all the same).
+        unreached: the candidates no measured sample reaches (the score test has no degrees of freedom at
+            the plain model's fit either: a drift effect in a campaign without drift); never tried.
         refused: the models not added for values no ship has, {effects joined by "+": {name: why}}.
         traded: the models not added because they raise another component's error beyond its noise
             floor, {effects joined by "+": [components]} (:meth:`Selection.traded`).
@@ -248,6 +250,7 @@ class GrownModel:
     locked_out: tuple = ()
     refused: dict = dataclasses.field(default_factory=dict)
     traded: dict = dataclasses.field(default_factory=dict)
+    unreached: tuple = ()
 
 
 def _candidates(campaign, torque_model, candidates):
@@ -337,6 +340,9 @@ def grow(
         locked_out=tuple(dict.fromkeys(c for h in history for c in h.locked_out)),
         refused={"+".join(k): v for h in history for k, v in h.refused.items()},
         traded=_traded(history, rule),
+        unreached=tuple(c for c, sc in history[-1].scores.items() if sc["df"] == 0 and not sc.get("locked_out"))
+        if history
+        else (),
     )
 
 

@@ -31,6 +31,9 @@ class GrowthSummary:
         refused: models not added for values no ship has, {effects: {name: why}}.
         traded: models not added because they raise another component's error beyond its noise floor,
             {effects: [components]}.
+        unreached: candidates no measured sample reaches (never tried).
+        beyond_data: values no ship has among those no sample reaches (table knots beyond the data, set
+            by the smoothness's extrapolation alone), {coefficient: why}.
     """
 
     effects: list
@@ -47,6 +50,8 @@ class GrowthSummary:
     locked_out: tuple = ()
     refused: dict = dataclasses.field(default_factory=dict)
     traded: dict = dataclasses.field(default_factory=dict)
+    unreached: tuple = ()
+    beyond_data: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -34,7 +34,7 @@ def _same(a: float, b: float) -> bool:
     return bool(abs(a - b) <= _SAME * max(min(a, b), 1e-12))
 
 
-def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_STARTS):
+def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_STARTS, flags=None):
     """Starts of the grown model's final fit (module docstring), each fitted with the growth's graduated
     smoothing.
 
@@ -43,10 +43,12 @@ def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_
             the residual arguments of all fitting samples.
         ship_set: the ship's coefficient set for this fit (None: perturbed starts only).
         solve: the optimiser, :func:`rudderjax.calibration.levenberg_marquardt`'s signature.
+        flags: None, or a function of z giving the values no ship has that the growth's own fit did not
+            have ({name: why}); a start whose fit has any is reported ("unphysical") and not kept.
 
     Returns:
         (starts, z): per start its name, loss and whether it agrees with an earlier one at the lowest
-        loss of all starts ("agrees"), and z of the lowest loss.
+        loss of the starts kept ("agrees"), and z of the lowest loss among them.
     """
     fits = [("null (plain model, grown)", g.z, g.loss)]
 
@@ -85,9 +87,15 @@ def grown_starts(problem, g, args, ship_set, *, solve, max_iter, max_starts=MAX_
             problem, z0, g.P, lambda f: args[:4] + (f * args[4],), solve=solve, max_iter=max_iter, steps=(1.0,)
         )
         fits.append((f"restart {k} from the lowest", z1, loss))
-    lowest = min(f[2] for f in fits)
-    starts = [
-        {"start": label, "loss": loss, "agrees": _same(loss, lowest) and any(_same(loss, f[2]) for f in fits[:i])}
-        for i, (label, _, loss) in enumerate(fits)
-    ]
-    return starts, min(fits, key=lambda f: f[2])[1]
+    bad = {i: flags(z) for i, (_, z, _) in enumerate(fits) if i > 0} if flags is not None else {}
+    kept = [f for i, f in enumerate(fits) if not bad.get(i)]
+    lowest = min(f[2] for f in kept)
+    starts = []
+    for i, (label, _, loss) in enumerate(fits):
+        record = {"start": label, "loss": loss}
+        if bad.get(i):
+            record |= {"agrees": False, "unphysical": "; ".join(bad[i].values())}
+        else:
+            record["agrees"] = _same(loss, lowest) and any(_same(loss, f[2]) for f in fits[:i] if f in kept)
+        starts.append(record)
+    return starts, min(kept, key=lambda f: f[2])[1]

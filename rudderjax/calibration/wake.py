@@ -196,17 +196,26 @@ class _ThrustFit:
         return theta, r, slope, A, J.T @ J / self.scale
 
 
+def informed(info: dict) -> np.ndarray:
+    """Per w_T knot, whether the thrust fit informs it (a finite standard error in ``info`` of
+    :func:`wake_from_thrust`: less than 1 % of its value from the pull towards the start)."""
+    return np.isfinite(np.asarray(info["stderr"], float))
+
+
 def thrust_prior(table: Table, info: dict, w_T_index) -> tuple:
     """The prior rows of the force fit from the thrust (``prior`` of :class:`rudderjax.calibration.Problem`):
-    ``(idx, U, mu)`` with ``U^T U`` the thrust's information on the knots it identifies (``info["information"]``
-    of :func:`wake_from_thrust`, in the force fit's units: thrust residuals over the spread of the measured
+    ``(idx, U, mu)`` with ``U^T U`` the thrust's information on the knots it informs (a finite standard
+    error: the data, not the pull towards the start, set them; ``info["information"]`` of
+    :func:`wake_from_thrust`, in the force fit's units: thrust residuals over the spread of the measured
     thrust, as the force rows are over the spread of each force) and ``mu`` the thrust fit's values there.
+    Every informed knot, not only those it identifies to 5 %: a knot the thrust knows to +-0.03 must not
+    be free for the forces to push to the bound 1 (the HMRI KVLCC2 runs' w_T at 15 deg did, from 0.39).
 
     The force fit then moves those knots as far as the forces and the thrust together support, instead of
     holding them at the thrust's values: a held knot is known only to its thrust standard error, and at low
     noise the forces resolve that error, which zeta(eps*), nearly confounded with w_T(eps*), then absorbed
     (docs/validation.md, "False alarms on effect-free controls")."""
-    ok = np.asarray(info["identified"], bool)
+    ok = informed(info)
     idx = np.asarray(w_T_index)[ok]
     if not ok.any():
         return idx, np.zeros((0, 0)), np.zeros(0)
