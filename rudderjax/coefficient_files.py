@@ -98,7 +98,7 @@ def _json_to_module(cls, doc, path, where):
     return cls(**kwargs)
 
 
-_OPTIONAL_KEYS = {(Coefficients, "swirl"): 0.0}
+_OPTIONAL_KEYS = {(Coefficients, "swirl"): 0.0, (Coefficients, "suction_loss"): 0.0}
 
 _FIELD_TYPES = {
     **{(InflowCoefficients, n): Table for n in ("K_m", "zeta", "k_Hv", "k_Hr", "uplift")},

@@ -112,6 +112,10 @@ class Coefficients(eqx.Module):
         swirl: the jet-swirl coefficient [-] of the forward force of the slipstream's swirl on the
             rudder, F_X,swirl = swirl 1/2 rho A_R q_jet (docs/model.md, "Jet swirl"); null 0 (the paper's
             model), physically >= 0.
+        suction_loss: the share s of the open-water leading-edge suction that the rudder does not develop
+            (docs/model.md, "Suction loss"): C_L -> C_L (1 - s sin^2 alpha), C_D -> C_D + s C_L sin alpha
+            cos alpha, the normal force to the chord unchanged; null 0 (the open-water table as it is),
+            physically in [0, 1] (1: the force acts normal to the chord, as on a flat plate).
     """
 
     w_T: Table
@@ -119,6 +123,7 @@ class Coefficients(eqx.Module):
     lateral: InflowCoefficients
     torque: TorqueCoefficients
     swirl: jnp.ndarray = 0.0
+    suction_loss: jnp.ndarray = 0.0
 
 
 class CoefficientsByUKC(eqx.Module):
@@ -239,7 +244,7 @@ def plain_coefficients(
     ship, ukc: float = 1.0, *, K_m: float = PLAIN_K_M, zeta: float = PLAIN_ZETA, k_H: float = PLAIN_K_H, w_T=None
 ) -> Coefficients:
     """The plain model of a ship: constant K_m and zeta, one constant k_H for k_Hv and k_Hr, eta = D_P/b,
-    delta0 = 0, no uplift, no torque terms, no swirl, the longitudinal and lateral sets equal.
+    delta0 = 0, no uplift, no torque terms, no swirl, no suction loss, the longitudinal and lateral sets equal.
 
     The model every effect of :mod:`rudderjax.effects` adds to, the truth of the synthetic studies, and
     (with ``K_m=0.6, zeta=1.0, w_T=0.0``, :data:`rudderjax.calibration.fit.NULL_START`) the fit's null start.
@@ -266,6 +271,7 @@ def plain_coefficients(
         lateral=inflow,
         torque=TorqueCoefficients(c_P_eps=zero, c_P_alpha=zero, F_Q_beta=zero, F_Q_gamma=zero, F_Q_eps=zero),
         swirl=np.asarray(0.0),
+        suction_loss=np.asarray(0.0),
     )
 
 
@@ -357,7 +363,9 @@ def default_coefficients(
         uplift=uplift,
     )
     torque = _default_torque(torque)
-    one = Coefficients(w_T=w_T, longitudinal=inflow, lateral=inflow, torque=torque, swirl=np.asarray(0.0))
+    one = Coefficients(
+        w_T=w_T, longitudinal=inflow, lateral=inflow, torque=torque, swirl=np.asarray(0.0), suction_loss=np.asarray(0.0)
+    )
     return CoefficientsByUKC(ukc=UKC_LEVELS, sets=tuple(one for _ in UKC_LEVELS))
 
 
@@ -395,6 +403,11 @@ def mirror_coefficients(c):
             shift=None if t.F_Q_eps.shift is None else -t.F_Q_eps.shift,
         ),
     )
-    return Coefficients(
-        w_T=c.w_T, longitudinal=_mirror_inflow(c.longitudinal), lateral=_mirror_inflow(c.lateral), torque=torque, swirl=c.swirl
-    )  # the swirl's forward force is the same on the mirrored side
+    return Coefficients(  # the swirl's forward force and the open-water suction loss are the same on the mirrored side
+        w_T=c.w_T,
+        longitudinal=_mirror_inflow(c.longitudinal),
+        lateral=_mirror_inflow(c.lateral),
+        torque=torque,
+        swirl=c.swirl,
+        suction_loss=c.suction_loss,
+    )

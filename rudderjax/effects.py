@@ -222,6 +222,11 @@ def _ex_swirl(c, A, S):
     return eqx.tree_at(lambda x: x.swirl, c, np.asarray(0.1 * A * abs(S.scalar())))
 
 
+def _ex_suction(c, A, S):
+    # nominal: s = 0.5 A (half the leading-edge suction lost); a random size is 0.7-1.3 times it
+    return eqx.tree_at(lambda x: x.suction_loss, c, np.asarray(min(0.5 * A * abs(S.scalar()), 1.0)))
+
+
 def effect_names() -> list:
     return list(EFFECTS)
 
@@ -415,6 +420,18 @@ def _fq_prop(index, separate):
 )
 def _swirl(index, separate):
     return _scalar_of(index, "swirl")
+
+
+@register(
+    "suction_loss",
+    "beyond the paper (docs/model.md, 'Suction loss')",
+    "the rudder develops only part of the open-water leading-edge suction: C_L (1 - s sin^2 alpha), "
+    "C_D + s C_L sin alpha cos alpha",
+    "F_X (or the tangential force F_T) at large rudder angles, the normal force unchanged",
+    example=_ex_suction,
+)
+def _suction(index, separate):
+    return _scalar_of(index, "suction_loss")
 
 
 def _scalar_of(index, coefficient):

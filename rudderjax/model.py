@@ -18,6 +18,7 @@ from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients
 from .forces import FlowAtRudder, flow_at_rudder, rudder_force
 from .inflow import inflow_components, lateral_inflow
 from .kinematics import apparent_loading_angle, drift_angle, loading_angle, yaw_angle
+from .openwater import with_suction_loss
 from .ship import Ship, mirror_ship
 from .tables import evaluate_tables
 from .torque import TORQUE_MODELS, rudder_torque
@@ -225,8 +226,15 @@ def _thrust_and_inflow(L_pp, D_P, C_T_table, cx, cy, p: _Point):
     return _stage_inflow(L_pp, D_P, cx, cy, p, _stage_thrust(C_T_table, p.eps))
 
 
-def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y, swirl, q_jet):
-    ow_values = _stage_open_water(rudder.open_water, flow_x.alpha, flow_y.alpha)
+def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y, beyond, q_jet):
+    """Open water, forces and torque; ``beyond`` is (swirl, suction_loss), the two scalars beyond the paper."""
+    swirl, suction = beyond
+    C_L_x, C_D_x, C_L_y, C_D_y, c_P_y = _stage_open_water(rudder.open_water, flow_x.alpha, flow_y.alpha)
+    ow_values = (
+        *with_suction_loss(C_L_x, C_D_x, flow_x.alpha, suction),
+        *with_suction_loss(C_L_y, C_D_y, flow_y.alpha, suction),
+        c_P_y,
+    )
     F_X, F_Y, F_Q = _stage_forces(hull, rudder, t, torque_model, p, flow_x, flow_y, ow_values)
     return F_X + _swirl_force(swirl, hull[0], rudder.A_R, q_jet), F_Y, F_Q
 
@@ -243,7 +251,9 @@ def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_
     p = stage(_stage_kinematics)(L_pp, D_P, c.w_T, u, v, r, n, delta)
     flow_x, flow_y, q_jet = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
     hull = (ship.rho, L_pp, D_P)
-    F_X, F_Y, F_Q = stage(_open_water_and_forces)(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, c.swirl, q_jet)
+    F_X, F_Y, F_Q = stage(_open_water_and_forces)(
+        hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, (c.swirl, c.suction_loss), q_jet
+    )
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 
@@ -261,7 +271,9 @@ def model_forces(ship: Ship, c: Coefficients, p: _Point, velocities, torque_mode
     coefficients only through delta0 and the torque tables."""
     flow_x, flow_y = _flows(c.longitudinal, c.lateral, p, velocities)
     hull = (ship.rho, ship.L_pp, ship.propeller.D_P)
-    F_X, F_Y, F_Q = _open_water_and_forces(hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, c.swirl, velocities[2])
+    F_X, F_Y, F_Q = _open_water_and_forces(
+        hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, (c.swirl, c.suction_loss), velocities[2]
+    )
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
 

@@ -17,12 +17,13 @@ from importlib import resources
 from pathlib import Path
 
 import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 
 from .io import InputError, read_numeric_csv
 from .tables import Table
 
-__all__ = ["OpenWater", "load_open_water", "builtin_open_water_path"]
+__all__ = ["OpenWater", "load_open_water", "builtin_open_water_path", "with_suction_loss"]
 
 
 class OpenWater(eqx.Module):
@@ -41,6 +42,24 @@ class OpenWater(eqx.Module):
             c_P=self.c_P.mirrored(),
             name=self.name + ":mirrored",
         )
+
+
+def with_suction_loss(C_L, C_D, alpha, s):
+    """C_L, C_D of a rudder that develops only the share 1 - s of the open-water leading-edge suction.
+
+    In the rudder's chord axes the open-water force has the normal coefficient C_N = C_L cos alpha +
+    C_D sin alpha and the tangential (forward along the chord) C_T = C_L sin alpha - C_D cos alpha, whose
+    C_L sin alpha is the leading-edge suction. A rudder that loses the share s of it (a horn rudder's
+    movable part behind the horn's gap, a separated leading edge at model-scale Reynolds numbers) keeps
+    C_N and has C_T - s C_L sin alpha; back in the inflow's axes
+
+        C_L' = C_L (1 - s sin^2 alpha),    C_D' = C_D + s C_L sin alpha cos alpha.
+
+    s = 0 is the table as it is (exactly); s = 1 a force normal to the chord, as on a flat plate. Both
+    stay odd and even in alpha as C_L and C_D are, and periodic.
+    """
+    sin, cos = jnp.sin(alpha), jnp.cos(alpha)
+    return C_L * (1.0 - s * sin * sin), C_D + s * C_L * sin * cos
 
 
 def builtin_open_water_path() -> Path:

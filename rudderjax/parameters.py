@@ -44,6 +44,7 @@ __all__ = [
     "refine_tables",
     "relayout",
     "coefficient_of",
+    "BEYOND_PAPER",
     "constrain",
     "unconstrain",
     "identifiable",
@@ -72,7 +73,7 @@ class Parameter:
 
     Attributes:
         coefficient: the coefficient it belongs to, as ``set.field`` (``"lateral.K_m"``,
-            ``"torque.F_Q_beta"``), ``"w_T"`` or ``"swirl"``.
+            ``"torque.F_Q_beta"``), ``"w_T"``, ``"swirl"`` or ``"suction_loss"``.
         knot: the knot angle [rad] of a table value; None for a scalar (eta, delta0).
     """
 
@@ -174,7 +175,14 @@ def _paths(c: Coefficients):
     for f in dataclasses.fields(TorqueCoefficients):
         out.append((f"torque.{f.name}", lambda x, n=f.name: getattr(x.torque, n).values))
     out.append(("swirl", lambda x: x.swirl))
+    out.append(("suction_loss", lambda x: x.suction_loss))
     return out
+
+
+BEYOND_PAPER = ("swirl", "suction_loss")
+"""The scalar coefficients beyond the paper's model (the jet swirl, the open-water suction loss): null 0,
+added by the growth where cross-validation supports them, held at their start value by the full-table
+schedules."""
 
 
 def coefficient_of(c: Coefficients, coefficient: str):
@@ -273,15 +281,16 @@ def unphysical(index: ParameterIndex, theta, moved=None) -> dict:
     """The values of ``theta`` no ship has, among the parameters ``moved`` (bool; default all), per
     coefficient: {coefficient: why}. A share of the rudder in the jet eta below 0.01 (the force
     component sees no slipstream, and every effect that acts through the jet has a zero gradient there),
-    a wake ratio zeta outside [0.2, 5], a wake fraction w_T outside (-0.5, 0.9), a negative jet swirl, an
-    uplift below 0.05."""
+    a wake ratio zeta outside [0.2, 5], a wake fraction w_T of 0.9 or more, a negative jet swirl, a
+    suction loss outside [0, 1], an uplift below 0.05."""
     theta = np.asarray(theta, float)
     moved = np.ones(theta.size, bool) if moved is None else np.asarray(moved, bool)
     rules = {
         "eta": (lambda x: x < 0.01, None),
         "zeta": (lambda x: not 0.2 <= x <= 5.0, "the rudder's wake that many times the propeller's (zeta outside [0.2, 5])"),
-        "w_T": (lambda x: not -0.5 < x < 0.9, "a wake fraction no ship has (w_T outside (-0.5, 0.9))"),
+        "w_T": (lambda x: x >= 0.9, "a wake fraction no ship has (w_T >= 0.9: next to no inflow to the propeller)"),
         "swirl": (lambda x: x < 0.0, "< 0: the slipstream's swirl would push the rudder aft"),
+        "suction_loss": (lambda x: not 0.0 <= x <= 1.0, "a share of the leading-edge suction outside [0, 1]"),
         "uplift": (lambda x: x < 0.05, "K_m all but vanishes in quadrant 4"),
     }
     bad: dict = {}

@@ -312,7 +312,7 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber, 
     U = np.triu(np.random.default_rng(1).uniform(0.5, 2.0, (4, 4)))
     prob = cal.Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber, prior=(wi, U, prob.forward(z)[wi] + 0.01))
     prob.set_pattern(pts, columns)
-    assert prob.pattern.n_passes <= 13  # far fewer forward passes than parameters
+    assert prob.pattern.n_passes <= 14  # far fewer forward passes than parameters (the suction loss: one more)
     dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args)) * columns[None, :]
     assert np.all(np.isfinite(dense)) and np.abs(dense[:, prob.index.matches(["torque.c_P_alpha"])]).max() > 0
     J = prob.jacobian_sparse(z, *args)

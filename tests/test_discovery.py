@@ -37,6 +37,7 @@ NAMES = [
     "torque_drift_yaw",
     "torque_propulsion",
     "jet_swirl",
+    "suction_loss",
 ]
 
 

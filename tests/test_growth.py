@@ -82,6 +82,33 @@ def test_jet_swirl_is_a_forward_force_behind_a_working_propeller_only(kcs):
     np.testing.assert_array_equal(np.asarray(f1.F_Q), np.asarray(f0.F_Q))
 
 
+def test_suction_loss_keeps_the_normal_force_and_takes_the_leading_edge_suction(kcs):
+    """The null reproduces the model exactly; s > 0 leaves the force normal to the chord as it is and
+    lowers the tangential force by s 1/2 rho A_R V_R^2 C_L sin(alpha), linear in s, the same on a
+    mirrored rudder; at s = 1 the tangential force is the drag's alone, -1/2 rho A_R V_R^2 C_D cos(alpha)."""
+    import equinox as eqx
+
+    from rudderjax.campaign import to_rudder_frame
+
+    c0 = rj.plain_coefficients(kcs)  # one inflow set: F_X and F_Y from the same V_R and alpha
+    c1, c2 = (eqx.tree_at(lambda c: c.suction_loss, c0, np.asarray(s)) for s in (0.5, 1.0))
+    d = np.array([-30.0, -10.0, 0.0, 5.0, 20.0, 35.0])
+    f0, f1, f2 = (rj.evaluate(kcs, c, 0.8, 0.0, 0.0, 6.0, np.deg2rad(d)) for c in (c0, c1, c2))
+    (T0, N0), (T1, N1), (T2, N2) = (to_rudder_frame(d, np.asarray(f.F_X), np.asarray(f.F_Y)) for f in (f0, f1, f2))
+    np.testing.assert_allclose(N1, N0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(N2, N0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(T2 - T0, 2 * (T1 - T0), rtol=1e-10, atol=1e-12)
+    ow, a = kcs.rudder.open_water, np.asarray(f0.alpha)
+    q = 0.5 * kcs.rho * kcs.rudder.A_R * np.asarray(f0.flow_y.V_R) ** 2
+    np.testing.assert_allclose(T0 - T2, q * np.asarray(ow.C_L(a)) * np.sin(a), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(T2, -q * np.asarray(ow.C_D(a)) * np.cos(a), rtol=1e-10, atol=1e-12)
+    assert np.all(T2[d != 0] < T0[d != 0]) and T2[d == 0] == pytest.approx(T0[d == 0], abs=1e-12)
+    m = rj.mirror_ship(kcs)
+    fm = rj.evaluate(m, rj.mirror_coefficients(c2), 0.8, 0.0, 0.0, 6.0, -np.deg2rad(d))
+    np.testing.assert_allclose(np.asarray(fm.F_X), np.asarray(f2.F_X), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(fm.F_Y), -np.asarray(f2.F_Y), rtol=1e-12, atol=1e-12)
+
+
 def test_folds_are_whole_tests_stratified_by_type(kcs):
     c = rj.generate_campaign(kcs, size="small", noise=0.0, ukc=(1.0,))
     f = fold_ids(c, 5, seed=2)
@@ -102,13 +129,15 @@ def kvlcc2_fit(tmp_path_factory):
 
 def test_real_kvlcc2_runs_fit_with_a_handful_of_values_and_the_jet_swirl(kvlcc2_fit):
     """The default (growth) on the 29 real runs in the gauge's axes: F_T at delta = 0 is forward; only the
-    jet swirl can make it, and the chosen model has it, with < 10 values; w_T stays within the thrust's
+    jet swirl can make it; F_T falls at large |delta| where the open-water table's leading-edge suction
+    would raise it: the suction loss. The chosen model has both, with < 10 values, and reaches the
+    issue-33 targets (cross-validated 1 - SSE/SST F_T >= 0.95, F_N >= 0.98); w_T stays within the thrust's
     information where the data reach it (it had run to its bound 1 at eps* 15 deg, which the figures
-    had rested on); the verdicts name where the misfit lies (delta 20-30 deg), F_T not explained."""
+    had rested on); the verdicts name where the misfit lies (delta 20-30 deg)."""
     doc = json.loads((kvlcc2_fit / "report.json").read_text())
     model = doc["fit"]["ukc"]["10.0"]["model"]
-    assert "jet_swirl" in model["effects"], model
-    assert model["cv_r2"]["F_N"] > 0.8 and model["cv_r2"]["F_T"] > 0.5, model["cv_r2"]
+    assert {"jet_swirl", "suction_loss"} <= set(model["effects"]), model
+    assert model["cv_r2"]["F_N"] > 0.98 and model["cv_r2"]["F_T"] > 0.95, model["cv_r2"]
     assert model["cv_base"]["r2"]["F_T"] < 0.0  # the plain model is worse than the mean
     assert model["fitted_values"] < 10
     assert model["at_bounds"] == {}, model["at_bounds"]
@@ -116,7 +145,7 @@ def test_real_kvlcc2_runs_fit_with_a_handful_of_values_and_the_jet_swirl(kvlcc2_
     assert "NaN" not in (kvlcc2_fit / "report.json").read_text()
     verdicts = doc["verdicts"]
     assert set(verdicts) == {"F_T", "F_N"} and verdicts["F_N"]["noise_triples"] > 20
-    assert verdicts["F_T"]["verdict"] == "not explained" and verdicts["F_T"]["where"] == "delta in [20, 30) deg"
+    assert verdicts["F_N"]["verdict"].startswith("explained") and verdicts["F_T"]["where"] == "delta in [20, 30) deg"
     md = (kvlcc2_fit / "report.md").read_text()
     assert "not measured" in md and "jet_swirl" in md and "## Verdict per component" in md
 
@@ -303,6 +332,13 @@ def test_a_gain_bought_with_another_components_loss_is_not_an_addition():
     assert rule.traded(trade, current) == ["F_Y"] and rule.traded(fair, current) == []
     assert not rule.passes({("x",): trade}, current) and rule.passes({("x",): fair}, current)
     assert Selection(guard=False).passes({("x",): trade}, current)
+    # a pair must beat each of its effects alone, even one refused (for a value no ship has): a partner
+    # that keeps the single's values physical without lowering the error is not chosen
+    pair = CVSummary(error=0.145, r2={"F_Y": 0.9, "F_Q": 0.91}, per_test=per_test * 0.48, floor=0.02)
+    tried = {("x",): fair, ("x", "y"): pair}
+    assert rule.chosen(tried, current) == ("x",) and rule.chosen(tried, current, exclude={("x",)}) is None
+    better = CVSummary(error=0.1, r2={"F_Y": 0.9, "F_Q": 0.95}, per_test=per_test * 0.3, floor=0.02)
+    assert rule.chosen({("x",): fair, ("x", "y"): better}, current, exclude={("x",)}) == ("x", "y")
 
 
 def test_torque_terms_chosen_with_the_effects_name_their_torque_model():
@@ -319,7 +355,7 @@ def test_torque_terms_chosen_with_the_effects_name_their_torque_model():
 
 def test_values_no_ship_has_are_named():
     """unphysical: eta at 0 (the component sees no slipstream), zeta far from 1, w_T near 1, a negative
-    swirl; only among the parameters the model moves."""
+    swirl, a suction loss beyond [0, 1]; only among the parameters the model moves."""
     from rudderjax.parameters import parameters, unphysical
 
     theta, index, _ = parameters(rj.plain_coefficients(rj.load_ship("kcs"), 1.0))
@@ -329,8 +365,10 @@ def test_values_no_ship_has_are_named():
     theta[index("lateral.zeta")[0]] = 35.0
     theta[index("w_T")[2]] = 0.99
     theta[index("swirl")] = -0.1
+    theta[index("suction_loss")] = 1.3
     flags = unphysical(index, theta)
-    assert "F_X sees no slipstream" in flags["longitudinal.eta"] and "swirl" in flags and len(flags) == 4, flags
+    assert "F_X sees no slipstream" in flags["longitudinal.eta"] and "swirl" in flags and len(flags) == 5, flags
+    assert "outside [0, 1]" in flags["suction_loss"]
     assert flags["w_T"].startswith("w_T = 0.99 at") and "zeta outside" in flags["lateral.zeta"]
     moved = np.zeros(theta.size, bool)
     moved[index("swirl")] = True

@@ -23,7 +23,8 @@ class CVSummary:
         r2: per measured component, 1 - its error (the cross-validated R^2).
         per_test: each test's share of ``error`` (they sum to it), to compare two models test by test.
         floor: the error the noise alone would leave (per component the median over tests of the mean
-            squared held-out residual, times the samples, over the SS about the mean; then the mean).
+            squared held-out residual, times the samples, over the SS about the mean, or the campaign's own
+            noise where :func:`cv_summary` is given it and it is larger; then the mean).
         floors: that per component (keyed as ``r2``).
     """
 
@@ -59,10 +60,12 @@ def median_over_tests(sq, ok, test_index) -> float:
     return float(np.median(np.bincount(test_index, sq, tests)[counts > 0] / counts[counts > 0]))
 
 
-def cv_summary(sq, meas, ok, test_index, names=FORCES) -> CVSummary:
+def cv_summary(sq, meas, ok, test_index, names=FORCES, noise=None) -> CVSummary:
     """The cross-validated error (:class:`CVSummary`) of held-out squared residuals ``sq`` (3 x samples; 0
     where not measured) of the measurements ``meas`` (``ok`` where measured; ``test_index`` per sample);
-    ``names``: the rows' names (:attr:`rudderjax.Campaign.row_names`)."""
+    ``names``: the rows' names (:attr:`rudderjax.Campaign.row_names`); ``noise``: per name, the error the
+    measurements' own noise leaves (n sigma^2 / SS about the mean), a lower bound of that row's floor (the
+    median over tests is the residual itself where every test is one sample)."""
     sst = np.array([np.sum((meas[i][ok[i]] - meas[i][ok[i]].mean()) ** 2) if ok[i].sum() > 1 else 0.0 for i in range(3)])
     measured = np.flatnonzero(sst > 0)
     tests = test_index.max() + 1
@@ -70,6 +73,7 @@ def cv_summary(sq, meas, ok, test_index, names=FORCES) -> CVSummary:
     for i in measured:
         per_test += np.bincount(test_index, sq[i], tests) / sst[i] / measured.size
         floor[names[i]] = float(median_over_tests(sq[i], ok[i], test_index) * ok[i].sum() / sst[i])
+        floor[names[i]] = max(floor[names[i]], (noise or {}).get(names[i], 0.0))
         err[names[i]] = float(sq[i].sum() / sst[i])
     return CVSummary(
         error=float(np.mean(list(err.values()))),

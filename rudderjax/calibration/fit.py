@@ -36,7 +36,7 @@ import numpy as np
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, CoefficientsByUKC, plain_coefficients
 from ..model import select_coefficients
-from ..parameters import parameters, refine_tables, relayout, unphysical
+from ..parameters import BEYOND_PAPER, parameters, refine_tables, relayout, unphysical
 from ..ship import Ship
 from .arrays import campaign_arrays, component_scales
 from .growth import grow
@@ -181,9 +181,9 @@ def _fit_staged(ship, campaign, sel, held, schedule: Staged, *, ukc, t0, knot_st
     wT_table, wake_info, prior = _wake(ship, sub, c_start, schedule.wake, smoothness, parameters(c_start)[1]("w_T"))
     problem = Problem(ship, c_start, torque_model=torque_model, smoothness=smoothness, huber=schedule.huber, prior=prior)
     unused = problem.index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
-    # the full-table schedules fit the paper's model: the jet swirl (beyond the paper) is held at its
-    # start value (the growth schedule adds it where cross-validation supports it)
-    held_swirl = problem.index.matches(["swirl"])
+    # the full-table schedules fit the paper's model: the jet swirl and the suction loss (beyond the
+    # paper) are held at their start values (the growth schedule adds them where cross-validation supports them)
+    held_swirl = problem.index.matches(list(BEYOND_PAPER))
     base_free = ~unused & ~held_swirl
 
     # the starts through the stages

@@ -27,9 +27,10 @@ and reaches only part of the four quadrants: fitting every table value (the "gra
    one-standard-error rule); if it raises no measured component's error beyond that component's noise
    floor (:meth:`Selection.traded`: no component traded for another); and if its fit has no value a
    ship cannot have that the current model did not (:func:`rudderjax.parameters.unphysical`: an eta at
-   0, a zeta outside [0.2, 5], a w_T outside (-0.5, 0.9), a negative swirl). Where none does, the pairs of the
-   ``confirm_top`` leading candidates are tried: effects that explain a disagreement together, neither
-   enough alone, a pair counting only if it also beats each of its effects alone by ``min_gain`` (on the
+   0, a zeta outside [0.2, 5], a w_T of 0.9 or more, a negative swirl, a suction loss outside [0, 1]).
+   Where none does, the pairs of the ``confirm_top`` leading candidates are tried: effects that explain
+   a disagreement together, neither enough alone, a pair counting only if it also beats each of its
+   effects alone (refused ones included) by ``min_gain`` (on the
    HMRI KVLCC2 runs the jet swirl and separate sets together explain the forward force).
    The error is the mean over the measured components of the held-out sum of squared residuals
    over the sum of squares about the mean (1 - cross-validated R^2). Under the torque model "combined"
@@ -195,9 +196,10 @@ class Selection:
             return False
         return self.min_z <= 0 or paired_z(current, best) >= self.min_z
 
-    def chosen(self, tried: dict, current: CVSummary) -> tuple | None:
-        """The model of lowest cross-validated error among the ``tried`` ones that pass, or None."""
-        passing = [key for key in tried if self.passes(tried, current, key)]
+    def chosen(self, tried: dict, current: CVSummary, exclude=()) -> tuple | None:
+        """The model of lowest cross-validated error among the ``tried`` ones that pass, or None; those in
+        ``exclude`` are not chosen but still count as the singles a pair must beat."""
+        passing = [key for key in tried if key not in exclude and self.passes(tried, current, key)]
         return min(passing, key=lambda c: tried[c].error) if passing else None
 
 
@@ -409,12 +411,14 @@ def _forward(g, pool, active, current, rule, rounds, confirm_top, confirm_batch,
 
 def _choose(g, rule, active, current, tried, refused, known):
     """The best passing model of ``tried`` (``rule.chosen``) among those whose fit has no value a ship
-    cannot have beyond the ``known`` ones of the current model; the others enter ``refused`` (in place)."""
+    cannot have beyond the ``known`` ones of the current model; the others enter ``refused`` (in place).
+    A refused single still counts as the effect a pair with it must beat: a partner that only keeps the
+    single's values physical, without lowering the error, is not named."""
     for key in [k for k in tried if k not in refused and rule.passes(tried, current, k)]:
         new = {n: why for n, why in g.unphysical([*active, *key]).items() if n not in known}
         if new:
             refused[key] = new
-    return rule.chosen({k: v for k, v in tried.items() if k not in refused}, current)
+    return rule.chosen(tried, current, exclude=refused)
 
 
 def _leading(order, scores, confirm_top):

@@ -36,7 +36,7 @@ from scipy import sparse
 
 from ..kinematics import apparent_loading_angle, drift_angle, yaw_angle
 from ..model import model_forces, model_inflow
-from ..parameters import ParameterIndex, coefficient_of, constrain
+from ..parameters import BEYOND_PAPER, ParameterIndex, coefficient_of, constrain
 from ..tables import Table
 from .arrays import bucket
 from .residuals import measured_frame, normalised_rows
@@ -46,7 +46,14 @@ __all__ = ["ProbePattern", "probe_pass", "hat_weights", "sparsity"]
 # the argument each table is looked up at: delta (row 4 of the points), eps*, beta, gamma; None: the model's alpha
 _TABLE_ARGUMENT = {"K_m": 4, "zeta": "eps", "uplift": "eps", "w_T": "eps", "c_P_eps": "eps", "F_Q_eps": "eps"}
 _TABLE_ARGUMENT.update({"k_Hv": "beta", "F_Q_beta": "beta", "k_Hr": "gamma", "F_Q_gamma": "gamma", "c_P_alpha": None})
-_COMPONENT_ROWS = {"w_T": (0, 1, 2), "longitudinal": (0,), "lateral": (1, 2), "torque": (2,), "swirl": (0,)}
+_COMPONENT_ROWS = {
+    "w_T": (0, 1, 2),
+    "longitudinal": (0,),
+    "lateral": (1, 2),
+    "torque": (2,),
+    "swirl": (0,),
+    "suction_loss": (0, 1, 2),
+}
 
 
 def _components(coefficient: str) -> tuple:
@@ -79,8 +86,8 @@ def _turned(pts) -> np.ndarray:
 
 def _before_inflow_cut(coefficient: str) -> bool:
     """Whether a coefficient enters the model before its inflow velocities (w_T and the inflow tables,
-    eta) or after them (delta0, the torque tables, the jet swirl)."""
-    return not (coefficient.startswith("torque.") or coefficient.endswith(".delta0") or coefficient == "swirl")
+    eta) or after them (delta0, the torque tables, the jet swirl, the suction loss)."""
+    return not (coefficient.startswith("torque.") or coefficient.endswith(".delta0") or coefficient in BEYOND_PAPER)
 
 
 def _table_arguments(pts, ship):

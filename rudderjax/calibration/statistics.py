@@ -114,6 +114,8 @@ def noise_sd(campaign: Campaign, component: str) -> tuple[float, int]:
     """
     y = getattr(campaign, component)
     ok = np.isfinite(y)
+    if not ok.any():
+        return float("nan"), 0
     var = np.stack([campaign.u, campaign.v, campaign.r, campaign.n, campaign.delta, campaign.ukc])[:, ok]
     y = y[ok]
     scale = np.maximum(np.abs(var).max(axis=1, keepdims=True), 1e-12)

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..coefficients import Coefficients, CoefficientsByUKC
 from ..model import evaluate, select_coefficients
-from ..parameters import parameters, refine_tables
+from ..parameters import BEYOND_PAPER, parameters, refine_tables
 from ..programme import CaptiveTest, programme
 from ..ship import Ship
 from ..synthetic import captive_programme
@@ -214,7 +214,7 @@ def candidate_information(
     problem = Problem(ship, layout, torque_model=torque_model, smoothness=smoothness)
     index = problem.index
     unused = index.matches([t for t in _TORQUE if t not in torque_tables_used(torque_model)])
-    free = ~unused & ~index.matches(["swirl", "w_T"])
+    free = ~unused & ~index.matches([*BEYOND_PAPER, "w_T"])
     theta_all = np.asarray(parameters(layout)[0])
     z = problem.inverse(theta_all)
 
