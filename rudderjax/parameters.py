@@ -45,6 +45,7 @@ __all__ = [
     "relayout",
     "coefficient_of",
     "BEYOND_PAPER",
+    "at_range_edge",
     "constrain",
     "unconstrain",
     "identifiable",
@@ -275,6 +276,34 @@ def identifiable(stderr, theta) -> np.ndarray:
 
 
 _SLIPSTREAM = {"longitudinal": "F_X sees no slipstream", "lateral": "F_Y and F_Q see no slipstream"}
+
+_EDGES = {
+    ("eta", 1): "the whole rudder in the slipstream (eta trades with K_m: the slipstream's share of the span "
+    "against its strength)",
+    ("K_m", 1): "no contraction of the slipstream",
+    ("K_m", 0): "the slipstream adds nothing",
+}
+
+
+def at_range_edge(index: ParameterIndex, theta, moved=None, tol: float = 1e-6) -> dict:
+    """The values of ``theta`` at an edge of their parametrisation's range, among the parameters ``moved``
+    (default all), per coefficient: {coefficient: why}: a value in (0, 1) (eta, K_m) within ``tol`` of 0 or
+    1, a positive one (zeta, k_Hv, k_Hr) within ``tol`` of 0, w_T within ``tol`` of 1. The data pushed the
+    value as far as its range lets it go; the figures that rest on it deserve a second look. (eta at 0 is
+    also a value no ship has: :func:`unphysical`.)"""
+    theta = np.asarray(theta, float)
+    moved = np.ones(theta.size, bool) if moved is None else np.asarray(moved, bool)
+    out: dict = {}
+    for p, x, m in zip(index.parameters, theta, moved):
+        kind = p.constraint
+        top = kind in (UNIT_INTERVAL, BELOW_ONE) and x >= 1.0 - tol
+        bottom = kind in (UNIT_INTERVAL, POSITIVE) and x <= tol
+        if m and (top or bottom) and p.coefficient not in out:
+            edge = 1 if top else 0
+            why = _EDGES.get((p.field, edge), f"at the {'top' if top else 'bottom'} of its range")
+            where = "" if p.knot is None else f" at {p.knot_deg:+g} deg"
+            out[p.coefficient] = f"{p.coefficient} = {x:.3g}{where}: {why}"
+    return out
 
 
 def unphysical(index: ParameterIndex, theta, moved=None) -> dict:

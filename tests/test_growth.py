@@ -141,6 +141,10 @@ def test_real_kvlcc2_runs_fit_with_a_handful_of_values_and_the_jet_swirl(kvlcc2_
     assert model["cv_base"]["r2"]["F_T"] < 0.0  # the plain model is worse than the mean
     assert model["fitted_values"] < 10
     assert model["at_bounds"] == {}, model["at_bounds"]
+    # eta and K_m trade: eta goes to the top of its range, and the report says so
+    assert set(model["at_edge"]) <= {"longitudinal.eta", "lateral.eta"}, model["at_edge"]
+    if model["at_edge"]:
+        assert "At an edge of their range" in (kvlcc2_fit / "report.md").read_text()
     assert doc["components"]["F_Q"] == {"measured": False, "n": 0}  # marked, never NaN
     assert "NaN" not in (kvlcc2_fit / "report.json").read_text()
     verdicts = doc["verdicts"]
@@ -373,6 +377,14 @@ def test_values_no_ship_has_are_named():
     moved = np.zeros(theta.size, bool)
     moved[index("swirl")] = True
     assert list(unphysical(index, theta, moved)) == ["swirl"]
+    # at an edge of the parametrisation's range: eta at 1, a K_m knot at 0; not a value inside it
+    from rudderjax.parameters import at_range_edge
+
+    theta[index("lateral.eta")] = 1.0 - 1e-12
+    theta[index("lateral.K_m")[0]] = 1e-9
+    edges = at_range_edge(index, theta)
+    assert "whole rudder in the slipstream" in edges["lateral.eta"] and "adds nothing" in edges["lateral.K_m"]
+    assert "longitudinal.eta" in edges and "lateral.zeta" not in edges and "w_T" not in edges, edges
 
 
 def test_a_candidate_locked_out_by_a_degenerate_fit_is_still_cross_validated(hmri, kvlcc2):

@@ -116,6 +116,7 @@ def model_dict(m) -> dict:
         "traded": dict(m.traded),
         "unreached": list(m.unreached),
         "beyond_data": dict(m.beyond_data),
+        "at_edge": dict(m.at_edge),
     }
 
 
@@ -304,6 +305,11 @@ def _model_section(m) -> list:
     lines += ["", "Left at their null value for lack of evidence: " + (", ".join(m["left_at_null"]) or "none") + ".", ""]
     if m.get("at_bounds"):
         lines += ["**Values no ship has in the final fit:** " + "; ".join(m["at_bounds"].values()) + ".", ""]
+    if m.get("at_edge"):
+        lines += [
+            "**At an edge of their range** (the data push them as far as it goes): " + "; ".join(m["at_edge"].values()) + ".",
+            "",
+        ]
     if m.get("locked_out"):
         lines += [
             "The score test could not test "

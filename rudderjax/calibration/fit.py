@@ -36,7 +36,7 @@ import numpy as np
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, CoefficientsByUKC, plain_coefficients
 from ..model import select_coefficients
-from ..parameters import BEYOND_PAPER, parameters, refine_tables, relayout, unphysical
+from ..parameters import BEYOND_PAPER, at_range_edge, parameters, refine_tables, relayout, unphysical
 from ..ship import Ship
 from .arrays import campaign_arrays, component_scales
 from .growth import grow
@@ -404,6 +404,7 @@ def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, s
             growth_summary(g, problem),
             at_bounds=unphysical(problem.index, theta, moved & g.grower.reached),
             beyond_data=unphysical(problem.index, theta, moved & ~g.grower.reached),
+            at_edge=at_range_edge(problem.index, theta, moved & g.grower.reached),
         ),
         torque_model=torque_model_of(g.final) if torque_model == "combined" else torque_model,
     )

@@ -34,6 +34,8 @@ class GrowthSummary:
         unreached: candidates no measured sample reaches (never tried).
         beyond_data: values no ship has among those no sample reaches (table knots beyond the data, set
             by the smoothness's extrapolation alone), {coefficient: why}.
+        at_edge: fitted values the data reach at an edge of their range (:func:`rudderjax.parameters.
+            at_range_edge`: an eta of 1, a K_m of 0 or 1, ...), {coefficient: why}.
     """
 
     effects: list
@@ -52,6 +54,7 @@ class GrowthSummary:
     traded: dict = dataclasses.field(default_factory=dict)
     unreached: tuple = ()
     beyond_data: dict = dataclasses.field(default_factory=dict)
+    at_edge: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
