@@ -43,6 +43,7 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
     from rudderjax import calibration as cal
     from rudderjax.calibration.wake import thrust_prior
     from rudderjax.effects import base_directions, effect_directions
+    from rudderjax.parameters import BEYOND_PAPER
 
     problem = cal.Problem(ship, res.coefficients, torque_model=torque_model, smoothness=smoothness)
     index = problem.index
@@ -68,7 +69,8 @@ def _reconstruct(ship, campaign, res, schedule, *, ukc, smoothness, knot_step, t
         factor = res.model.smoothness / smoothness
         problem.set_pattern(pts, np.ones(index.n, bool))
     else:
-        free = ~unused & ~index.matches(["swirl"])  # the full-table schedules hold the jet swirl at its start value
+        # the full-table schedules hold the scalars beyond the paper (jet swirl, suction loss) at their start values
+        free = ~unused & ~index.matches(list(BEYOND_PAPER))
         if res.wake.get("identified") is not None:  # the thrust's information on the knots it identifies
             table = cal.wake_from_thrust(
                 ship, sub, cal.start_coefficients(ship, None, ukc=ukc, knot_step_deg=knot_step).w_T, smoothness=smoothness
@@ -87,6 +89,7 @@ def _errors(ship, campaign, res, schedule, **opts):
     import numpy as np
 
     from rudderjax.calibration import uncertainty as unc
+    from rudderjax.parameters import BEYOND_PAPER
 
     problem, z, P, args, rows, clusters, unused, fixed = _reconstruct(ship, campaign, res, schedule, **opts)
     out = {}
@@ -96,7 +99,7 @@ def _errors(ship, campaign, res, schedule, **opts):
             omitted = unc.omitted_directions(problem.index, res.model.effects)
             se, no_grad = unc.direction_errors(problem, z, P, args, rows, estimator=e, clusters=clusters, omitted=omitted)
         else:  # the bias-aware ones with the selection bias of the jet swirl, which the full-table schedules hold
-            held = problem.index.matches(["swirl"])
+            held = problem.index.matches(list(BEYOND_PAPER))
             se, no_grad = unc.standard_errors(problem, z, moved, args, rows, estimator=e, clusters=clusters, omitted=held)
         for i, s in fixed.items():
             se[i] = s

@@ -77,7 +77,7 @@ def main(argv=None):
         table = cal.wake_from_thrust(ship, sub, c0.w_T, smoothness=0.01)[0]
         c0 = rj.Coefficients(w_T=table, longitudinal=c0.longitudinal, lateral=c0.lateral, torque=c0.torque)
     names = problem.names
-    free = ~problem.index.matches(["torque.c_P_alpha", "torque.F_Q_eps", "swirl"])  # as fit_ukc frees them
+    free = ~problem.index.matches(["torque.c_P_alpha", "torque.F_Q_eps", "swirl", "suction_loss"])  # as fit_ukc frees them
     if res.wake["source"].startswith("thrust"):
         wi = problem.index("w_T")
         free[wi[res.wake["identified"]]] = False

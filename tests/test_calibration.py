@@ -270,6 +270,13 @@ def test_fit_command_writes_report_and_a_coefficient_file_forcemap_accepts(kcs, 
         == 0
     )
     assert (tmp_path / "fm" / "forcemap.nc").is_file()
+    # and predict takes it on the campaign it came from (every output accepted by the next command)
+    pred = tmp_path / "pred"
+    assert (
+        main(["predict", str(camp_file), "--ship", "kcs", "--coefficients", str(out / "coefficients.json"), "--out", str(pred)])
+        == 0
+    )
+    assert json.loads((pred / "report.json").read_text())["components"]["F_Y"]["cod"] > 0.99
 
 
 def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
