@@ -334,3 +334,35 @@ def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_t_unexplaine
     assert f_t and f_t[0]["cv_r2"] < 0.5, without.unexplained
     region = next(r for r in without.regions_final if r["component"] == "F_T")
     assert f_t[0]["where"] == f"F_T, {region['where']}" and region["lo"] <= 0 < region["hi"], (f_t, region)
+
+
+def test_term_search_writes_a_planted_term_outside_the_library_and_nothing_on_a_control(kcs):
+    """A drag asymmetric in delta (not a library effect) planted in F_X of a small campaign: the term search
+    writes it (or a term the samples cannot tell from it) first, with its amplitude, and closes more than
+    half the cross-validated gap; on the campaign without it, it writes nothing. Every candidate is a
+    part of the model (a force) times a multiplier; the columns are in each sample's measured frame."""
+    import dataclasses
+
+    from rudderjax.campaign import reframed, to_rudder_frame
+    from rudderjax.discovery.terms import Term, candidate_terms, search_terms, term_columns
+
+    truth = plain_coefficients(kcs)
+    camp = _campaign(kcs, truth, seed=4)
+    planted = Term("drag", "delta", "sign")
+    col, _ = term_columns(kcs, truth, camp, [planted], torque_model="combined")
+    with_term = dataclasses.replace(camp, F_X=camp.F_X + 0.3 * col[0, 0])
+    found = search_terms(kcs, truth, with_term, "F_X", torque_model="combined", bootstrap=10)
+    assert found.candidates == len(candidate_terms()) > 100
+    first = found.terms[0]
+    assert first == planted or planted.formula in found.ambiguous[0], (found.formula, found.ambiguous)
+    assert found.amplitudes[0] == pytest.approx(0.3, rel=0.15) and found.cv_after < 0.5 * found.cv_before
+    assert found.frequency[0] >= 0.8
+    control = search_terms(kcs, truth, camp, "F_X", torque_model="combined", bootstrap=0)
+    assert control.terms == () and control.cv_after == control.cv_before
+    # in rudder axes the columns are the ship-axis ones turned by delta
+    turned = reframed(camp, "rudder")
+    cols_ship, _ = term_columns(kcs, truth, camp, [Term("lift"), planted])
+    cols_rudder, _ = term_columns(kcs, truth, turned, [Term("lift"), planted])
+    T, N = to_rudder_frame(camp.delta, cols_ship[:, 0], cols_ship[:, 1])
+    np.testing.assert_allclose(cols_rudder[:, 0], T, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cols_rudder[:, 1], N, rtol=1e-12, atol=1e-12)

@@ -5,7 +5,8 @@
 - :mod:`.localise`: the held-out gap, the noise level, residuals by bin;
 - :func:`score_tests` (from :mod:`rudderjax.calibration.score`): score tests of candidate effects at the base fit;
 - :mod:`.workflow`: :func:`discover`, the loop of fit, localise, rank, confirm;
-- :mod:`.report`: :class:`DiscoveryReport`.
+- :mod:`.report`: :class:`DiscoveryReport`;
+- :mod:`.terms`: :func:`search_terms`, the term search for what the library lacks.
 """
 
 from ..calibration import directions_matrix as directions_matrix
@@ -28,4 +29,5 @@ from .report import DiscoveryCV as DiscoveryCV
 from .report import DiscoveryReport as DiscoveryReport
 from .report import DiscoveryStep as DiscoveryStep
 from .report import DiscoveryTrial as DiscoveryTrial
+from .terms import search_terms as search_terms
 from .workflow import discover as discover
