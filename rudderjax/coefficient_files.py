@@ -20,6 +20,7 @@ import numpy as np
 from .coefficients import Coefficients, CoefficientsByUKC, InflowCoefficients, TorqueCoefficients
 from .io import InputError, read_text
 from .tables import Table
+from .written_terms import Term, WrittenTerms
 
 __all__ = ["save_coefficients", "load_coefficients", "file_torque_model", "to_json"]
 
@@ -42,6 +43,10 @@ def _host_module_to_json(m):
     out = {}
     for f in dataclasses.fields(m):
         v = getattr(m, f.name)
+        if f.name == "terms":
+            if v is not None:
+                out["terms"] = [{**_term_json(t), "amplitude": float(np.asarray(a))} for t, a in zip(v.specs, v.amplitudes)]
+            continue
         if isinstance(v, eqx.Module):
             out[f.name] = _host_module_to_json(v)
         elif f.name in _SCALARS_DEG:
@@ -49,6 +54,32 @@ def _host_module_to_json(m):
         else:
             out[f.name] = float(np.asarray(v))
     return out
+
+
+def _term_json(t: Term) -> dict:
+    return {"component": t.component, "part": t.part, "angle": t.angle, "kind": t.kind}
+
+
+def _json_to_terms(doc, path, where):
+    """The written terms of a set: a list of {"component", "part", "angle", "kind", "amplitude"}."""
+    if not isinstance(doc, list):
+        raise InputError(f"{path}: key {where} must be a list of terms, got {type(doc).__name__}")
+    specs, amplitudes = [], []
+    for i, d in enumerate(doc):
+        at = f"{where}[{i}]"
+        if not isinstance(d, dict) or set(d) != {"component", "part", "angle", "kind", "amplitude"}:
+            raise InputError(f"{path}: key {at} must have the keys component, part, angle, kind, amplitude")
+        a = d["amplitude"]
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a):
+            raise InputError(f"{path}: key {at}.amplitude must be a finite number, got {a!r}")
+        try:
+            specs.append(Term(part=d["part"], angle=d["angle"], kind=d["kind"], component=d["component"]))
+        except (TypeError, ValueError) as e:
+            raise InputError(f"{path}: key {at}: {e}") from None
+        amplitudes.append(np.asarray(float(a)))
+    if len(set(specs)) < len(specs):
+        raise InputError(f"{path}: key {where}: a term appears twice")
+    return WrittenTerms(specs=tuple(specs), amplitudes=tuple(amplitudes)) if specs else None
 
 
 def save_coefficients(path, coefficients: CoefficientsByUKC, *, torque_model: str | None = None) -> Path:
@@ -78,6 +109,9 @@ def _json_to_module(cls, doc, path, where):
             raise InputError(f"{path}: key {where}: {e}") from None
     kwargs = {}
     for f in dataclasses.fields(cls):
+        if cls is Coefficients and f.name == "terms":  # optional: a set without written terms
+            kwargs["terms"] = _json_to_terms(doc["terms"], path, f"{where}.terms") if "terms" in doc else None
+            continue
         sub = _FIELD_TYPES.get((cls, f.name))
         key = f.name + "_deg" if f.name in _SCALARS_DEG else f.name
         if key not in doc and (cls, f.name) in _OPTIONAL_KEYS:

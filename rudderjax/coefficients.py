@@ -116,6 +116,8 @@ class Coefficients(eqx.Module):
             (docs/model.md, "Suction loss"): C_L -> C_L (1 - s sin^2 alpha), C_D -> C_D + s C_L sin alpha
             cos alpha, the normal force to the chord unchanged; null 0 (the open-water table as it is),
             physically in [0, 1] (1: the force acts normal to the chord, as on a flat plate).
+        terms: the written terms (:class:`rudderjax.written_terms.WrittenTerms`), force terms beyond the
+            effect library with fitted amplitudes; None (the default): none.
     """
 
     w_T: Table
@@ -124,6 +126,7 @@ class Coefficients(eqx.Module):
     torque: TorqueCoefficients
     swirl: jnp.ndarray = 0.0
     suction_loss: jnp.ndarray = 0.0
+    terms: object = None
 
 
 class CoefficientsByUKC(eqx.Module):
@@ -391,6 +394,10 @@ def mirror_coefficients(c):
     """
     if isinstance(c, CoefficientsByUKC):
         return CoefficientsByUKC(ukc=c.ukc, sets=tuple(mirror_coefficients(s) for s in c.sets))
+    if c.terms is not None:
+        raise ValueError(
+            "mirror_coefficients: a set with written terms cannot be mirrored yet (the terms' symmetry is not defined)"
+        )
     t = c.torque
     torque = TorqueCoefficients(
         c_P_eps=t.c_P_eps,

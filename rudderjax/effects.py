@@ -440,7 +440,10 @@ def _scalar_of(index, coefficient):
 
 
 def effect_directions(name, index, *, separate=False):
-    """The directions of effect ``name`` as (parameter indices, weights) pairs."""
+    """The directions of effect ``name`` as (parameter indices, weights) pairs; a written term's name
+    (:func:`rudderjax.written_terms.term_effect`) is the one direction of its amplitude."""
+    if name.startswith("term.") and name in index.groups:
+        return _scalar_of(index, name)
     if name not in EFFECTS:
         raise ValueError(f"unknown effect {name!r}; the library has {list(EFFECTS)}")
     return EFFECTS[name].build(index, separate)

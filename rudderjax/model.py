@@ -22,6 +22,7 @@ from .openwater import with_suction_loss
 from .ship import Ship, mirror_ship
 from .tables import evaluate_tables
 from .torque import TORQUE_MODELS, rudder_torque
+from .written_terms import term_forces, term_parts
 
 __all__ = [
     "RudderForces",
@@ -227,8 +228,9 @@ def _thrust_and_inflow(L_pp, D_P, C_T_table, cx, cy, p: _Point):
 
 
 def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flow_y, beyond, q_jet):
-    """Open water, forces and torque; ``beyond`` is (swirl, suction_loss), the two scalars beyond the paper."""
-    swirl, suction = beyond
+    """Open water, forces and torque; ``beyond`` is (swirl, suction_loss, terms): the two scalars beyond the
+    paper and the written terms (:mod:`rudderjax.written_terms`; None: none)."""
+    swirl, suction, terms = beyond
     C_L_x, C_D_x, C_L_y, C_D_y, c_P_y = _stage_open_water(rudder.open_water, flow_x.alpha, flow_y.alpha)
     ow_values = (
         *with_suction_loss(C_L_x, C_D_x, flow_x.alpha, suction),
@@ -236,7 +238,14 @@ def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flo
         c_P_y,
     )
     F_X, F_Y, F_Q = _stage_forces(hull, rudder, t, torque_model, p, flow_x, flow_y, ow_values)
-    return F_X + _swirl_force(swirl, hull[0], rudder.A_R, q_jet), F_Y, F_Q
+    F_X = F_X + _swirl_force(swirl, hull[0], rudder.A_R, q_jet)
+    if terms is None:
+        return F_X, F_Y, F_Q
+    rho, A_R = hull[0], rudder.A_R
+    parts = term_parts(flow_y, ow_values[2], ow_values[3], q_jet, delta=p.delta, rho=rho, A_R=A_R, chord=rudder.chord)
+    angles = {"alpha": flow_y.alpha, "delta": p.delta, "eps_star": p.eps_star, "beta": p.beta, "gamma": p.gamma}
+    dX, dY, dQ = term_forces(terms, parts, angles)
+    return F_X + dX, F_Y + dY, F_Q + dQ
 
 
 def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_identity) -> RudderForces:
@@ -252,7 +261,7 @@ def _model(ship: Ship, c: Coefficients, u, v, r, n, delta, torque_model, stage=_
     flow_x, flow_y, q_jet = stage(_thrust_and_inflow)(L_pp, D_P, ship.propeller.C_T.jet, c.longitudinal, c.lateral, p)
     hull = (ship.rho, L_pp, D_P)
     F_X, F_Y, F_Q = stage(_open_water_and_forces)(
-        hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, (c.swirl, c.suction_loss), q_jet
+        hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, (c.swirl, c.suction_loss, c.terms), q_jet
     )
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 
@@ -272,7 +281,7 @@ def model_forces(ship: Ship, c: Coefficients, p: _Point, velocities, torque_mode
     flow_x, flow_y = _flows(c.longitudinal, c.lateral, p, velocities)
     hull = (ship.rho, ship.L_pp, ship.propeller.D_P)
     F_X, F_Y, F_Q = _open_water_and_forces(
-        hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, (c.swirl, c.suction_loss), velocities[2]
+        hull, ship.rudder, c.torque, torque_model, p, flow_x, flow_y, (c.swirl, c.suction_loss, c.terms), velocities[2]
     )
     return RudderForces(F_X=F_X, F_Y=F_Y, F_Q=F_Q, flow_x=flow_x, flow_y=flow_y, eps_star=p.eps_star, eps=p.eps)
 

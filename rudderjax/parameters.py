@@ -177,6 +177,8 @@ def _paths(c: Coefficients):
         out.append((f"torque.{f.name}", lambda x, n=f.name: getattr(x.torque, n).values))
     out.append(("swirl", lambda x: x.swirl))
     out.append(("suction_loss", lambda x: x.suction_loss))
+    if c.terms is not None:  # the written terms' amplitudes, "term.F_X += drag x sign delta", ...
+        out += [(f"term.{t.name}", lambda x, i=i: x.terms.amplitudes[i]) for i, t in enumerate(c.terms.specs)]
     return out
 
 
@@ -187,7 +189,10 @@ schedules."""
 
 
 def coefficient_of(c: Coefficients, coefficient: str):
-    """The table or scalar ``coefficient`` (``"lateral.K_m"``, ``"w_T"``) of the set ``c``."""
+    """The table or scalar ``coefficient`` (``"lateral.K_m"``, ``"w_T"``, ``"term.F_X += drag x sign delta"``:
+    a written term's amplitude) of the set ``c``."""
+    if coefficient.startswith("term."):
+        return c.terms.amplitude(coefficient[len("term.") :])
     return functools.reduce(getattr, coefficient.split("."), c)
 
 
@@ -243,6 +248,10 @@ def relayout(layout: Coefficients, source: Coefficients) -> Coefficients:
         t = coefficient_of(layout, name)
         if isinstance(t, Table):
             values.append(jnp.asarray(coefficient_of(source, name)(jnp.asarray(t.knots))))
+        elif name.startswith("term.") and (source.terms is None or source.terms.amplitude(name[5:]) is None):
+            values.append(jnp.asarray(get(layout)))  # a term the source does not have keeps the layout's amplitude
+        elif name.startswith("term."):
+            values.append(jnp.asarray(source.terms.amplitude(name[5:])))
         else:
             values.append(jnp.asarray(get(source)))
     return with_parameters(layout, values)

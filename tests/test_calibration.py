@@ -292,7 +292,14 @@ def test_fit_campaign_pools_the_ukc_sets(kcs, tmp_path):
 
 @pytest.mark.parametrize(
     "torque_model, huber, frames",
-    [("5.3", None, "ship"), ("5.12", 0.05, "ship"), ("combined", None, "both"), ("2.9", 0.05, "ship"), ("5.3", 0.05, "both")],
+    [
+        ("5.3", None, "ship"),
+        ("5.12", 0.05, "ship"),
+        ("combined", None, "both"),
+        ("2.9", 0.05, "ship"),
+        ("5.3", 0.05, "both"),
+        ("5.3", None, "terms"),
+    ],
 )
 def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber, frames):
     """The sparse Jacobian the fit uses (looked-up-value probes, hat weights) equals jax.jacfwd,
@@ -302,14 +309,23 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber, 
 
     from rudderjax.campaign import reframed
 
-    if frames == "both":
+    if frames in ("both", "terms"):
         tests = np.unique(small_1.test_id)
         small_1 = reframed(small_1, "rudder", np.isin(small_1.test_id, tests[::2]))
         assert set(small_1.frame) == {"ship", "rudder"}
     c = cal.start_coefficients(kcs, None)
+    if frames == "terms":  # written terms on a ship-axis, a rudder-axis component and the torque
+        from rudderjax.written_terms import Term, with_terms
+
+        terms = [
+            Term("drag", "delta", "sign", "F_X"),
+            Term("lift", "alpha", "cos", "F_T"),
+            Term("q_torque", "eps_star", "sin", "F_Q"),
+        ]
+        c = with_terms(c, terms, [0.2, -0.3, 0.01])
     prob = cal.Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber)
     pts, meas, w, sub = cal.campaign_arrays(small_1, np.ones(len(small_1), bool), len(small_1) + 7)
-    assert pts.shape[0] == (6 if frames == "both" else 5)
+    assert pts.shape[0] == (5 if frames == "ship" else 6)
     scale = cal.component_scales(sub)
     args = tuple(jnp.asarray(a) for a in (pts, meas, w, scale, 3.0))
     z = prob.inverse(np.asarray(parameters(c)[0])) + 0.1 * np.random.default_rng(0).standard_normal(len(prob.names))
@@ -319,7 +335,10 @@ def test_probe_jacobian_equals_the_dense_one(kcs, small_1, torque_model, huber, 
     U = np.triu(np.random.default_rng(1).uniform(0.5, 2.0, (4, 4)))
     prob = cal.Problem(kcs, c, torque_model=torque_model, smoothness=0.01, huber=huber, prior=(wi, U, prob.forward(z)[wi] + 0.01))
     prob.set_pattern(pts, columns)
-    assert prob.pattern.n_passes <= 14  # far fewer forward passes than parameters (the suction loss: one more)
+    # far fewer forward passes than parameters (the suction loss: one more); with written terms the two
+    # inflow sets no longer share passes (a term reads both on any row), and each term has its own
+    bound = 14 if c.terms is None else 24
+    assert prob.pattern.n_passes <= bound < len(prob.names) / 10
     dense = np.asarray(prob.jacobian_dense(jnp.asarray(z), *args)) * columns[None, :]
     assert np.all(np.isfinite(dense)) and np.abs(dense[:, prob.index.matches(["torque.c_P_alpha"])]).max() > 0
     J = prob.jacobian_sparse(z, *args)

@@ -348,9 +348,9 @@ def test_term_search_writes_a_planted_term_outside_the_library_and_nothing_on_a_
 
     truth = plain_coefficients(kcs)
     camp = _campaign(kcs, truth, seed=4)
-    planted = Term("drag", "delta", "sign")
+    planted = Term("drag", "delta", "sign", "F_X")
     col, _ = term_columns(kcs, truth, camp, [planted], torque_model="combined")
-    with_term = dataclasses.replace(camp, F_X=camp.F_X + 0.3 * col[0, 0])
+    with_term = dataclasses.replace(camp, F_X=camp.F_X + 0.3 * col[0])
     found = search_terms(kcs, truth, with_term, "F_X", torque_model="combined", bootstrap=10)
     assert found.candidates == len(candidate_terms()) > 100
     first = found.terms[0]
@@ -359,10 +359,17 @@ def test_term_search_writes_a_planted_term_outside_the_library_and_nothing_on_a_
     assert found.frequency[0] >= 0.8
     control = search_terms(kcs, truth, camp, "F_X", torque_model="combined", bootstrap=0)
     assert control.terms == () and control.cv_after == control.cv_before
-    # in rudder axes the columns are the ship-axis ones turned by delta
+    # the written term in the model gives the same force: the campaign from the set with the term
+    from rudderjax.written_terms import with_terms
+
+    c1 = with_terms(truth, [planted], [0.3])
+    u, v, r, n, d = (np.asarray(getattr(camp, k), float) for k in ("u", "v", "r", "n", "delta"))
+    dX = rj.evaluate(kcs, c1, u, v, r, n, np.deg2rad(d), torque_model="combined").F_X
+    dX = np.asarray(dX) - np.asarray(rj.evaluate(kcs, truth, u, v, r, n, np.deg2rad(d), torque_model="combined").F_X)
+    np.testing.assert_allclose(dX, 0.3 * col[0], rtol=1e-10, atol=1e-12)
+    # a term on F_T is the F_X and F_Y terms turned by delta
     turned = reframed(camp, "rudder")
-    cols_ship, _ = term_columns(kcs, truth, camp, [Term("lift"), planted])
-    cols_rudder, _ = term_columns(kcs, truth, turned, [Term("lift"), planted])
-    T, N = to_rudder_frame(camp.delta, cols_ship[:, 0], cols_ship[:, 1])
-    np.testing.assert_allclose(cols_rudder[:, 0], T, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(cols_rudder[:, 1], N, rtol=1e-12, atol=1e-12)
+    cols, _ = term_columns(kcs, truth, turned, [planted, planted.on("F_Y"), planted.on("F_T"), planted.on("F_N")])
+    T, N = to_rudder_frame(camp.delta, cols[0], cols[1])
+    np.testing.assert_allclose(cols[2], T, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cols[3], N, rtol=1e-12, atol=1e-12)

@@ -187,6 +187,9 @@ def test_predict_checks_a_fit_on_a_campaign(kvlcc2_fit, tmp_path, hmri):
         (["--start", "null"], "--start applies to the full-table schedules"),
         (["--no-second-start"], "--no-second-start applies"),
         (["--huber", "0.5"], "--huber applies"),
+        (["--term", "F_X = drag"], "--term 'F_X = drag': a term is written"),
+        (["--term", "F_X += thrust x sign delta"], "part must be one of"),
+        (["--schedule", "joint", "--term", "F_X += drag"], "--term applies to the growth"),
     ],
 )
 def test_bad_fit_settings_are_one_line_errors_before_any_work(tmp_path, capsys, bad, culprit):
@@ -466,3 +469,23 @@ def test_no_candidate_with_a_significant_score_is_left_untried(hmri, kvlcc2):
     due = [c for c, s in last.scores.items() if s.get("locked_out") or (s["df"] > 0 and s["z"] >= SIGNIFICANT_SCORE)]
     assert set(due) <= tried, (due, tried)
     assert g.at_bounds == {}, g.at_bounds
+
+
+def test_the_growth_adds_a_written_term_and_fits_its_amplitude(kcs):
+    """A written term (a drag asymmetric in delta, outside the library) planted in F_X: given to the growth
+    as a candidate (``Growth(terms=...)``, the term search's output), it is added, alone, with its
+    amplitude, and the held-out F_X is explained."""
+    from rudderjax.calibration import Growth, fit_ukc
+    from rudderjax.discovery.terms import term_columns
+    from rudderjax.written_terms import Term, term_effect
+
+    truth = rj.plain_coefficients(kcs)
+    by_ukc = rj.CoefficientsByUKC(ukc=(1.0,), sets=(truth,))
+    camp = rj.generate_campaign(kcs, by_ukc, size="small", noise=0.02, seed=4, ukc=(1.0,), torque_model="5.3")
+    planted = Term("drag", "delta", "sign", "F_X")
+    col, _ = term_columns(kcs, truth, camp, [planted])
+    camp = dataclasses.replace(camp, F_X=camp.F_X + 0.3 * col[0])
+    res = fit_ukc(kcs, camp, schedule=Growth(terms=(planted,)), torque_model="5.3", heldout=rj.heldout_mask(camp, 0.2, 0))
+    assert res.model.effects == [term_effect(planted)], res.model.effects
+    assert float(res.coefficients.terms.amplitude(planted.name)) == pytest.approx(0.3, rel=0.05)
+    assert res.stats_heldout["F_X"]["cod"] > 0.99

@@ -8,6 +8,19 @@ from ..io import InputError
 __all__ = ["fit_command", "predict_command", "discover_command"]
 
 
+def _terms(texts) -> list:
+    """The ``--term`` texts as written terms; a one-line error naming the option for a bad one."""
+    from ..written_terms import Term
+
+    out = []
+    for text in texts:
+        try:
+            out.append(Term.parse(text))
+        except ValueError as e:
+            raise InputError(f"--term {text!r}: {e}") from None
+    return out
+
+
 def _fit_schedule(args, load_coefficients):
     """``--schedule`` and the options of a full-table schedule as :class:`rudderjax.calibration.Growth` or
     :class:`~rudderjax.calibration.Staged`; an option the growth does not take is a one-line error."""
@@ -19,7 +32,9 @@ def _fit_schedule(args, load_coefficients):
         ]
         if given:
             raise InputError(f"{given[0]} applies to the full-table schedules (--schedule graduated, paper or joint), not growth")
-        return Growth()
+        return Growth(terms=tuple(_terms(args.term)))
+    if args.term:
+        raise InputError("--term applies to the growth (--schedule growth), not the full-table schedules")
     start = args.start or "ship"
     start = {"null": "null", "ship": None}[start] if start in ("null", "ship") else load_coefficients(start)
     return Staged(args.schedule, start=start, second_start=not args.no_second_start, huber=args.huber)

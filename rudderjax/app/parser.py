@@ -179,6 +179,14 @@ def _fit_options(sub, fmt) -> None:
         help="torque model of F_Q (auto: the growth chooses the (5.3) and (5.12) terms by cross-validation; "
         "the full-table schedules fit (5.3))",
     )
+    fi.add_argument(
+        "--term",
+        action="append",
+        default=[],
+        metavar="TERM",
+        help="growth: a written term the growth may add beside the library's effects, e.g. "
+        "'F_X += drag x sign delta' (docs/guides/discovery.md); repeatable",
+    )
 
 
 def _predict_options(sub, fmt) -> None:

@@ -35,9 +35,11 @@ import numpy as np
 
 from ..campaign import FORCES, Campaign
 from ..coefficients import Coefficients, CoefficientsByUKC, plain_coefficients
+from ..effects import EFFECTS
 from ..model import select_coefficients
 from ..parameters import BEYOND_PAPER, at_range_edge, parameters, refine_tables, relayout, unphysical
 from ..ship import Ship
+from ..written_terms import term_effect, with_terms
 from .arrays import campaign_arrays, component_scales
 from .growth import grow
 from .problem import Problem
@@ -163,7 +165,7 @@ def fit_ukc(
         ukc=ukc, t0=t0, knot_step_deg=knot_step_deg, smoothness=smoothness, torque_model=torque_model, max_iter=max_iter
     )
     if isinstance(schedule, Growth):
-        return _fit_grown(ship, campaign, sel, held, progress=progress, **options)
+        return _fit_grown(ship, campaign, sel, held, progress=progress, terms=tuple(schedule.terms), **options)
     return _fit_staged(ship, campaign, sel, held, schedule, **options)
 
 
@@ -336,15 +338,19 @@ def _one_torque_model(models) -> str:
     return models[0] if len(set(models)) == 1 else "combined"
 
 
-def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, smoothness, torque_model, max_iter):
-    """fit_ukc with the "growth" schedule: :func:`grow`, a second start, the uncertainty, the statistics."""
+def _fit_grown(ship, campaign, sel, held, *, ukc, t0, progress, knot_step_deg, smoothness, torque_model, max_iter, terms=()):
+    """fit_ukc with the "growth" schedule: :func:`grow`, a second start, the uncertainty, the statistics;
+    the written ``terms`` are candidates beside the library's effects."""
     fit_mask = sel & ~held
     layout = start_coefficients(ship, "null", ukc=ukc, knot_step_deg=knot_step_deg)
+    if terms:
+        layout = with_terms(layout, terms)
     g = grow(
         ship,
         campaign,
         layout,
         ukc_mask=fit_mask,
+        candidates=[*EFFECTS, *(term_effect(t) for t in terms)] if terms else None,
         torque_model=torque_model,
         smoothness=smoothness,
         max_iter=max_iter,

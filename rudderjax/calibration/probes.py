@@ -53,12 +53,23 @@ _COMPONENT_ROWS = {
     "torque": (2,),
     "swirl": (0,),
     "suction_loss": (0, 1, 2),
+    "term": (0, 1, 2),  # a written term acts on one component; which one is its own, all three here
 }
 
 
-def _components(coefficient: str) -> tuple:
-    """The force components (0 F_X, 1 F_Y, 2 F_Q) a coefficient ("lateral.K_m", "w_T", ...) reaches."""
-    return _COMPONENT_ROWS["w_T" if coefficient == "w_T" else coefficient.split(".")[0]]
+def _components(coefficient: str, written: bool = False) -> tuple:
+    """The force components (0 F_X, 1 F_Y, 2 F_Q) a coefficient ("lateral.K_m", "w_T", ...) reaches; with
+    ``written`` terms in the set, both inflow sets reach all three (a term's part reads the lateral set's
+    inflow and the longitudinal set's q_jet, on any component)."""
+    group = "w_T" if coefficient == "w_T" else coefficient.split(".")[0]
+    if written and group in ("longitudinal", "lateral"):
+        return (0, 1, 2)
+    return _COMPONENT_ROWS[group]
+
+
+def _written(names) -> bool:
+    """Whether the coefficients ``names`` hold a written term's amplitude ("term.F_X += drag x sign delta", ...)."""
+    return any(g.startswith("term.") for g in names)
 
 
 def _source(comps) -> int:
@@ -86,8 +97,9 @@ def _turned(pts) -> np.ndarray:
 
 def _before_inflow_cut(coefficient: str) -> bool:
     """Whether a coefficient enters the model before its inflow velocities (w_T and the inflow tables,
-    eta) or after them (delta0, the torque tables, the jet swirl, the suction loss)."""
-    return not (coefficient.startswith("torque.") or coefficient.endswith(".delta0") or coefficient in BEYOND_PAPER)
+    eta) or after them (delta0, the torque tables, the jet swirl, the suction loss, the written terms)."""
+    after = coefficient.startswith(("torque.", "term.")) or coefficient.endswith(".delta0")
+    return not (after or coefficient in BEYOND_PAPER)
 
 
 def _table_arguments(pts, ship):
@@ -127,6 +139,7 @@ def sparsity(index: ParameterIndex, pts, ship, smooth, prior=()) -> np.ndarray:
     turned = _turned(pts)
     prior = np.asarray(prior, int)
     S = np.zeros((3 * N + len(smooth) + prior.size, index.n), bool)
+    written = _written(index.groups)
     for coefficient, idx in index.groups.items():
         argument = _TABLE_ARGUMENT.get(coefficient.split(".")[-1])
         knots = index.knots(coefficient)
@@ -139,7 +152,7 @@ def sparsity(index: ParameterIndex, pts, ship, smooth, prior=()) -> np.ndarray:
                 # a tolerance above float32 rounding: a wider support only costs storage, never accuracy
                 support = (args[argument] - lo + 1e-5) % (2 * np.pi) <= width + 2e-5
             for c in range(3):
-                S[c * N : (c + 1) * N, i] = support & _reached(_components(coefficient), c, turned)
+                S[c * N : (c + 1) * N, i] = support & _reached(_components(coefficient, written), c, turned)
     for row, idx in enumerate(smooth):
         S[3 * N + row, idx] = True
     S[3 * N + len(smooth) :, prior] = True  # the prior rows: a dense block in the prior's columns
@@ -151,13 +164,14 @@ def _passes(probes):
     cut at the inflow velocities and those after it have passes apart, each set padded to a multiple of
     4 (one compilation for nearby pass counts). Returns ({coefficient: pass}, pass counts, widths)."""
     passes, counts, widths = {}, [], []
+    written = _written(probes)
     for before in (True, False):
         offset = sum(widths)
         used = []
         for g in probes:
             if _before_inflow_cut(g) != before:
                 continue
-            comps = set(_components(g))
+            comps = set(_components(g, written))
             for k, taken in enumerate(used):
                 if not taken & comps:
                     taken |= comps
@@ -223,8 +237,9 @@ class ProbePattern:
         measured row, sample, column, weight) and the probes looked up at the model's alpha."""
         N, row = self.N, {g: i for i, g in enumerate(self.groups)}
         fixed, moving = [], []
+        written = _written(index.groups)
         for g in probes:
-            k, comps, idx = passes[g], _components(g), index(g)
+            k, comps, idx = passes[g], _components(g, written), index(g)
             seeds[row[g], k] = 1.0
             if not index.is_table(g):  # a scalar
                 j, wgt = np.zeros((1, N), int), np.ones((1, N))
@@ -292,6 +307,25 @@ def _shifted(c, groups, s):
     return eqx.tree_at(nodes, c, new, is_leaf=lambda x: x is None)
 
 
+def _outward(rows, vel, s0, seeds_out, slots, k):
+    """The forward derivatives of ``rows`` along ``k`` unit tangents of the inflow velocities (``slots``:
+    the tangent index of ((u_R, v_R) longitudinal, (u_R, v_R) lateral, q_jet)), then along each column of
+    ``seeds_out`` (velocities held): ((F, alpha), d) with d (k + columns) x 3 x N."""
+    n = vel[2].size
+    m = k + seeds_out.shape[1]
+    unit = jnp.eye(m, k)
+
+    def tangent(j):
+        return jnp.broadcast_to(unit[:, j : j + 1], (m, n))
+
+    (a, b), (e, f), q = slots
+    t_vel = ((tangent(a), tangent(b)), (tangent(e), tangent(f)), tangent(q))
+    t_s = jnp.concatenate([jnp.zeros((k, s0.size)), seeds_out.T])
+    outward = jax.vmap(lambda tv, ts: jax.jvp(rows, (vel, s0), (tv, ts)), out_axes=((None, None), (0, 0)))
+    (F, alpha), (d, _) = outward(t_vel, t_s)
+    return (F, alpha), d
+
+
 @functools.partial(jax.jit, static_argnames=("rebuild", "torque_model", "huber", "groups"))
 def probe_pass(ship, z, kind, seeds, fixed, pts, meas, w, scale, *, rebuild, torque_model, huber, groups):
     """The probes' forward passes (module docstring) at z.
@@ -315,20 +349,19 @@ def probe_pass(ship, z, kind, seeds, fixed, pts, meas, w, scale, *, rebuild, tor
         return jnp.stack([out.F_X, out.F_Y, out.F_Q]), out.flow_y.alpha
 
     (ux, vx), (uy, vy), qx = jax.vmap(lambda t: jax.jvp(inflow, (s0,), (t,))[1])(seeds_in.T)
-    # the passes of the second part: along u_R (both sets), along v_R (both sets), along the
-    # longitudinal set's jet pressure q_jet (the swirl term), then one per column of seeds_out
-    # (velocities held)
-    n_out = seeds_out.shape[1]
-    unit = jnp.zeros((3 + n_out, 3)).at[0, 0].set(1.0).at[1, 1].set(1.0).at[2, 2].set(1.0)
-    t_u, t_v, t_q = (jnp.broadcast_to(unit[:, j : j + 1], (3 + n_out, p.u.size)) for j in (0, 1, 2))
-    t_vel = ((t_u, t_v), (t_u, t_v), t_q)
-    t_s = jnp.concatenate([jnp.zeros((3, len(groups))), seeds_out.T])
-    outward = jax.vmap(lambda tv, ts: jax.jvp(rows, (vel, s0), (tv, ts)), out_axes=((None, None), (0, 0)))
-    (F, alpha), (d, _) = outward(t_vel, t_s)
-    # rows 0 (F_X) come from the longitudinal set's velocities and q_jet, rows 1-2 (F_Y, F_Q) from the
-    # lateral set's (d[2] is zero on rows 1-2)
-    du, dv, dq = jnp.stack([ux, uy, uy], axis=1), jnp.stack([vx, vy, vy], axis=1), jnp.stack([qx, qx, qx], axis=1)
-    dF = jnp.concatenate([d[0] * du + d[1] * dv + d[2] * dq, d[3:]])  # the forces' derivatives, ship axes
+    if c.terms is None:
+        # the passes of the second part: along u_R (both sets), along v_R (both sets), along the
+        # longitudinal set's jet pressure q_jet (the swirl term), then one per column of seeds_out
+        # (velocities held)
+        (F, alpha), d = _outward(rows, vel, s0, seeds_out, ((0, 1), (0, 1), 2), 3)
+        # rows 0 (F_X) come from the longitudinal set's velocities and q_jet, rows 1-2 (F_Y, F_Q) from the
+        # lateral set's (d[2] is zero on rows 1-2)
+        du, dv, dq = jnp.stack([ux, uy, uy], axis=1), jnp.stack([vx, vy, vy], axis=1), jnp.stack([qx, qx, qx], axis=1)
+        dF = jnp.concatenate([d[0] * du + d[1] * dv + d[2] * dq, d[3:]])  # the forces' derivatives, ship axes
+    else:  # written terms read both sets on any row: each set's velocities apart
+        (F, alpha), d = _outward(rows, vel, s0, seeds_out, ((0, 1), (2, 3), 4), 5)
+        inner = (ux, vx, uy, vy, qx)
+        dF = jnp.concatenate([sum(d[j][None] * inner[j][:, None] for j in range(5)), d[5:]])
     Fm = measured_frame(F, pts)
 
     def normalised(t):  # the residual rows' derivative along the measured-frame tangent t (elementwise)

@@ -138,7 +138,15 @@ class Growth:
     """The default schedule: the plain model grown by cross-validated effects
     (:mod:`rudderjax.calibration.growth`), then refitted from further starts until two agree
     (:func:`rudderjax.calibration.starts.grown_starts`). Its starts and its w_T (the thrust's information
-    where T_P is measured) are its own: it takes no ``start``, ``huber`` or ``wake``."""
+    where T_P is measured) are its own: it takes no ``start``, ``huber`` or ``wake``.
+
+    Attributes:
+        terms: written terms (:class:`rudderjax.written_terms.Term`) the growth may add beside the library's
+            effects, each a candidate of its own (its amplitude starts at 0), e.g. those the term search
+            wrote (:func:`rudderjax.discovery.terms.search_terms`).
+    """
+
+    terms: tuple = ()
 
     @property
     def name(self) -> str:

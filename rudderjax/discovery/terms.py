@@ -1,17 +1,10 @@
 """The term search: force terms the effect library lacks, built from the model's own parts and chosen by
 sparse regression on a fitted model's residuals with cross-validation by test.
 
-A candidate term is a *part* of the model times a *multiplier*, so every candidate is a force (or, on
-F_Q, a moment) by construction:
-
-- parts, per sample, as ship-axis vectors (F_X, F_Y, F_Q) from the lateral set's inflow (the set F_Y and
-  the torque are computed with), with q = 1/2 rho A_R V_R^2: the ``lift`` q C_L and the ``drag`` q C_D, each
-  along its own direction (forces.py); the dynamic pressure along the chord (``q_chord``, (cos delta,
-  sin delta)) and normal to it (``q_normal``, (-sin delta, cos delta)); the slipstream's pressure
-  1/2 rho A_R q_jet along the chord (``jet_chord``, the longitudinal set's q_jet as in the jet swirl); and
-  a moment q c on the stock (``q_torque``, F_Q only);
-- multipliers: 1, sin(k theta), cos(k theta) (k = 1, 2) and sign(theta) for theta one of alpha (the lateral
-  set's inflow angle), delta, eps*, beta, gamma.
+The candidates are the written terms of :mod:`rudderjax.written_terms` on the component searched: a part
+of the model (the lift, the drag, the dynamic pressure along and normal to the chord, the slipstream's
+pressure, a moment q c) times a multiplier (1, sin k theta, cos k theta, sign theta of theta = alpha,
+delta, eps*, beta, gamma), each a force (a moment on F_Q) by construction; 156 by default.
 
 :func:`search_terms` fits, for one measured component, the amplitude of each candidate to the residual
 of the given coefficients (measured minus modelled, in the frame it was measured in) on the training
@@ -19,100 +12,42 @@ folds, and scores it by the held-out error over the folds (:func:`rudderjax.cali
 tests); then adds terms greedily (sequential least squares, the amplitudes refitted together) while each
 lowers the cross-validated error by ``min_gain`` (relative) consistently over the tests (the signed-rank
 score :func:`rudderjax.calibration.crossval.paired_z` >= ``min_z``). Bootstrap resamples of the tests give
-each chosen term's selection frequency (its stability). The amplitudes are linear on top of the given
-fit: a screen of the residuals, not a refit of the model with the term in it.
+each chosen term's selection frequency (its stability), and the candidates whose columns the samples
+cannot tell from a chosen one are named with it. The amplitudes are linear on top of the given fit: a
+screen of the residuals; :func:`rudderjax.written_terms.with_terms` puts the chosen terms into a set.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 import jax.numpy as jnp
 import numpy as np
 
 from ..calibration.crossval import CVSummary, fold_ids, paired_z
 from ..campaign import Campaign
-from ..forces import rudder_force
-from ..kinematics import drift_angle, yaw_angle
 from ..model import evaluate, model_inflow, select_coefficients
 from ..openwater import with_suction_loss
+from ..written_terms import Term, candidate_terms, term_parts
 
-__all__ = ["PARTS", "ANGLES", "MULTIPLIERS", "Term", "TermSearch", "candidate_terms", "term_columns", "search_terms"]
+__all__ = ["Term", "TermSearch", "candidate_terms", "term_columns", "search_terms"]
 
-PARTS = ("lift", "drag", "q_chord", "q_normal", "jet_chord", "q_torque")
-ANGLES = ("alpha", "delta", "eps_star", "beta", "gamma")
-MULTIPLIERS = ("sin", "cos", "sin2", "cos2", "sign")
 _ROWS = {"F_X": 0, "F_T": 0, "F_Y": 1, "F_N": 1, "F_Q": 2}
-_SYMBOL = {"alpha": "alpha", "delta": "delta", "eps_star": "eps*", "beta": "beta", "gamma": "gamma"}
-
-
-@dataclasses.dataclass(frozen=True)
-class Term:
-    """One candidate: ``part`` times a multiplier (``kind`` of ``angle``; both None: the constant 1)."""
-
-    part: str
-    angle: str | None = None
-    kind: str | None = None
-
-    @property
-    def formula(self) -> str:
-        if self.angle is None:
-            return self.part
-        a = _SYMBOL[self.angle]
-        f = {"sin": f"sin {a}", "cos": f"cos {a}", "sin2": f"sin 2{a}", "cos2": f"cos 2{a}", "sign": f"sign {a}"}
-        return f"{self.part} x {f[self.kind]}"
-
-    def multiplier(self, angles: dict) -> np.ndarray:
-        if self.angle is None:
-            return 1.0
-        x = angles[self.angle]
-        return {
-            "sin": np.sin(x),
-            "cos": np.cos(x),
-            "sin2": np.sin(2 * x),
-            "cos2": np.cos(2 * x),
-            "sign": np.sign(x),
-        }[self.kind]
-
-
-def candidate_terms(parts=PARTS, angles=ANGLES, multipliers=MULTIPLIERS) -> list:
-    """Every part alone and times every multiplier of every angle (6 x 26 = 156 by default)."""
-    out = [Term(p) for p in parts]
-    out += [Term(p, a, k) for p, a, k in itertools.product(parts, angles, multipliers)]
-    return out
 
 
 def _parts(ship, c, campaign: Campaign, torque_model):
-    """The parts (name -> 3 x N ship-axis array), the angles (name -> N) and the model (3 x N) at every sample."""
-    u, v, r, n = (np.asarray(getattr(campaign, k), float) for k in ("u", "v", "r", "n"))
-    delta = np.deg2rad(np.asarray(campaign.delta, float))
+    """The parts and the angles at every sample (:func:`rudderjax.written_terms.term_parts`), and the
+    model's (F_X, F_Y, F_Q) (3 x N, ship axes)."""
+    u, v, r, n = (jnp.asarray(getattr(campaign, k), float) for k in ("u", "v", "r", "n"))
+    delta = jnp.deg2rad(jnp.asarray(campaign.delta, float))
     f = evaluate(ship, c, u, v, r, n, delta, torque_model=torque_model)
     flow = f.flow_y
     ow = ship.rudder.open_water
     C_L, C_D = with_suction_loss(ow.C_L(flow.alpha), ow.C_D(flow.alpha), flow.alpha, c.suction_loss)
+    p, velocities = model_inflow(ship, c, u, v, r, n, delta)
     rho, A_R = ship.rho, ship.rudder.A_R
-    lift = rudder_force(flow, C_L=C_L, C_D=0.0, rho=rho, A_R=A_R)
-    drag = rudder_force(flow, C_L=0.0, C_D=C_D, rho=rho, A_R=A_R)
-    q = 0.5 * rho * A_R * np.asarray(flow.V_R) ** 2
-    q_jet = 0.5 * rho * A_R * np.asarray(model_inflow(ship, c, u, v, r, n, delta)[1][2])
-    zero = np.zeros_like(q)
-    cd, sd = np.cos(delta), np.sin(delta)
-    parts = {
-        "lift": np.stack([np.asarray(lift[0]), np.asarray(lift[1]), zero]),
-        "drag": np.stack([np.asarray(drag[0]), np.asarray(drag[1]), zero]),
-        "q_chord": np.stack([q * cd, q * sd, zero]),
-        "q_normal": np.stack([-q * sd, q * cd, zero]),
-        "jet_chord": np.stack([q_jet * cd, q_jet * sd, zero]),
-        "q_torque": np.stack([zero, zero, q * ship.rudder.chord]),
-    }
-    angles = {
-        "alpha": np.asarray(flow.alpha),
-        "delta": delta,
-        "eps_star": np.asarray(f.eps_star),
-        "beta": np.asarray(drift_angle(jnp.asarray(u), jnp.asarray(v))),
-        "gamma": np.asarray(yaw_angle(jnp.asarray(u), jnp.asarray(r), L_pp=ship.L_pp)),
-    }
+    parts = term_parts(flow, C_L, C_D, velocities[2], delta=p.delta, rho=rho, A_R=A_R, chord=ship.rudder.chord)
+    angles = {"alpha": flow.alpha, "delta": p.delta, "eps_star": p.eps_star, "beta": p.beta, "gamma": p.gamma}
     return parts, angles, np.stack([np.asarray(f.F_X), np.asarray(f.F_Y), np.asarray(f.F_Q)])
 
 
@@ -122,15 +57,15 @@ def _measured_frame(F, angle):
 
 
 def term_columns(ship, coefficients, campaign: Campaign, terms, *, torque_model: str = "5.3") -> tuple:
-    """(columns, model): each term's value (len(terms) x 3 x N) and the model's (3 x N, with
-    ``torque_model``), in each sample's measured frame (F_T, F_N where it was measured in rudder axes).
-    ``coefficients``: one set, or a per-ukc collection (the set of the campaign's first ukc)."""
+    """(columns, model): each term's value at amplitude 1 in its own component (len(terms) x N), and the
+    model's rows (3 x N, with ``torque_model``) in each sample's measured frame (F_T, F_N where it was
+    measured in rudder axes). ``coefficients``: one set, or a per-ukc collection (the set of the
+    campaign's first ukc)."""
     ukc = float(np.asarray(campaign.ukc)[0]) if hasattr(coefficients, "sets") else None
     c = select_coefficients(coefficients, ukc)
     parts, angles, model = _parts(ship, c, campaign, torque_model)
-    turn = campaign.frame_angle()
-    cols = np.stack([_measured_frame(parts[t.part] * t.multiplier(angles), turn) for t in terms])
-    return cols, _measured_frame(model, turn)
+    cols = np.stack([np.asarray(t.value(parts, angles) * jnp.ones_like(angles["delta"])) for t in terms])
+    return cols, _measured_frame(model, campaign.frame_angle())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,7 +165,7 @@ def search_terms(
     docstring says how. One ukc at a time (``mask``)."""
     if component not in _ROWS:
         raise ValueError(f"component must be one of {list(_ROWS)}, got {component!r}")
-    terms = candidate_terms() if terms is None else list(terms)
+    terms = candidate_terms(component) if terms is None else [t.on(component) for t in terms]
     meas = np.asarray(getattr(campaign, component), float)
     ok = np.isfinite(meas) & (np.ones(len(campaign), bool) if mask is None else np.asarray(mask, bool))
     if component in ("F_X", "F_Y"):
@@ -243,9 +178,8 @@ def search_terms(
     if np.unique(sub.ukc).size > 1:
         raise ValueError(f"{component}: the samples hold {np.unique(sub.ukc).size} ukc; search one at a time (mask)")
     cols, model = term_columns(ship, coefficients, sub, terms, torque_model=torque_model)
-    row = _ROWS[component]
-    y = meas[ok] - model[row]
-    X = cols[:, row, :]
+    y = meas[ok] - model[_ROWS[component]]
+    X = cols
     sst = float(np.sum((meas[ok] - meas[ok].mean()) ** 2))
     test_index = np.unique(sub.test_id, return_inverse=True)[1].ravel()
     fold = fold_ids(sub, folds, seed)
