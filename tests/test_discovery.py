@@ -334,6 +334,12 @@ def test_real_kvlcc2_runs_name_the_jet_swirl_and_without_it_leave_f_t_unexplaine
     assert f_t and f_t[0]["cv_r2"] < 0.5, without.unexplained
     region = next(r for r in without.regions_final if r["component"] == "F_T")
     assert f_t[0]["where"] == f"F_T, {region['where']}" and region["lo"] <= 0 < region["hi"], (f_t, region)
+    # the term search runs on the unexplained component and reports what it writes (here: nothing passes,
+    # the plain model's F_T misfit is the jet swirl and the suction loss together) and its best singles
+    assert [w["component"] for w in without.written] == ["F_T"], without.written
+    w = without.written[0]
+    assert w["cv_after"] <= w["cv_before"] and w["ranking"] and len(w["terms"]) == len(w["amplitudes"])
+    assert rep.written == [] or all(x["component"] != "F_T" for x in rep.written)
 
 
 def test_term_search_writes_a_planted_term_outside_the_library_and_nothing_on_a_control(kcs):

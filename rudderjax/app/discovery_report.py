@@ -178,6 +178,7 @@ def _markdown(report: dict) -> str:
             lines.append(f"- {r['effect']}: cross-validated error {r['cv_before']:.4g} -> {r['cv_after']:.4g}")
     lines += ["", f"Final model: plain + {report['final'] or 'nothing'}; held-out gap {report['gap_final']:.4f}.", ""]
     lines += _unexplained_section(report)
+    lines += _written_section(report)
     if not report["unexplained"]:
         lines += [
             f"No bin's mean squared residual is above 5 x the noise level ({LARGE_BIN[1]:g} x in bins of {LARGE_BIN[0]} samples "
@@ -251,6 +252,30 @@ def _not_named_section(report: dict) -> list:
             "thrust's values, not with them fitted within the thrust's information (their standard errors); "
             "the forces saw the thrust fit's error, not a missing effect.",
         ]
+    return lines
+
+
+def _written_section(report: dict) -> list:
+    """What the term search writes for each unexplained component (report.json "written")."""
+    rows = report.get("written") or []
+    if not rows:
+        return []
+    lines = ["", "## Terms the library lacks (the term search on the final model's residual)", ""]
+    for w in rows:
+        if not w["terms"]:
+            best = w["ranking"][0][0] if w["ranking"] else "none"
+            lines.append(f"- {w['component']}: no written term passes (best single: {best}).")
+            continue
+        terms = " ".join(f'--term "{t}"' for t in w["terms"])
+        stability = ", ".join(f"{f:.0%}" for f in w["frequency"])
+        lines.append(
+            f"- {w['component']}: {w['formula']}; cross-validated error of the residual {w['cv_before']:.4g} -> "
+            f"{w['cv_after']:.4g}; chosen in {stability} of the bootstrap resamples of the tests. To refit it inside the "
+            f"model: `rudderjax fit CAMPAIGN {terms}`."
+        )
+        for t, same in zip(w["terms"], w["ambiguous"]):
+            if same:
+                lines.append(f"  - {t} cannot be told apart from: {', '.join(same[:6])}" + (" ..." if len(same) > 6 else ""))
     return lines
 
 

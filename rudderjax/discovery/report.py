@@ -94,6 +94,10 @@ class DiscoveryReport:
         partial: additions the selection made that are not named (:class:`DiscoveryStep` with ``not_named``).
         maps: (label, predicted 3 x N) of the fitting samples after each step, for residual maps;
         samples: the fitting samples.
+        written: per component left unexplained, what the term search (:func:`rudderjax.discovery.terms.
+            search_terms`) writes on the final model's residual: {"component", "terms" (each a written
+            term's name, for ``rudderjax fit --term``), "amplitudes", "formula", "cv_before", "cv_after",
+            "frequency", "ambiguous", "ranking"}; empty where nothing is unexplained.
     """
 
     ukc: float
@@ -115,3 +119,4 @@ class DiscoveryReport:
     regions_base: list = dataclasses.field(default_factory=list)
     regions_final: list = dataclasses.field(default_factory=list)
     attribution: dict = dataclasses.field(default_factory=dict)
+    written: list = dataclasses.field(default_factory=list)

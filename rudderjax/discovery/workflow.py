@@ -57,6 +57,7 @@ from ..effects import EFFECTS
 from ..ship import Ship
 from .localise import gap, localise, regions, unexplained
 from .report import DiscoveryCV, DiscoveryReport, DiscoveryStep, DiscoveryTrial
+from .terms import search_terms
 
 __all__ = ["discover"]
 
@@ -368,6 +369,8 @@ def _report(g, held_out, ship, *, ukc, base, named, steps, partial, maps, base_e
     regions_final = regions(final.pred, sub, ship)
     misfits = _component_misfits(cv_named, final.pred, sub, ship, regions_final) + unexplained(final.pred, sub, ship)
     misfits, attribution = _attribute(g.grower, named, misfits)
+    z_named = g.z if set(named) == set(base) | set(g.final) else g.grower.full(named)[0]
+    written = _written(ship, g.grower.problems[-1].coefficients(z_named), sub, misfits)
     return DiscoveryReport(
         ukc=ukc,
         regions_base=regions(base_eval.pred, sub, ship),
@@ -390,4 +393,32 @@ def _report(g, held_out, ship, *, ukc, base, named, steps, partial, maps, base_e
             base=cv.first.error, grown=g.cv_final.error, final=cv_named.error, floor=g.cv_final.floor, closed=cv.closed
         ),
         partial=partial,
+        written=written,
     )
+
+
+def _written(ship, coefficients, sub, misfits) -> list:
+    """The term search on each component left unexplained (module :mod:`rudderjax.discovery.terms`)."""
+    out = []
+    components = dict.fromkeys(u["where"].split(",")[0] for u in misfits)
+    for k in components:
+        if k not in ("F_X", "F_Y", "F_Q", "F_T", "F_N"):
+            continue
+        try:
+            found = search_terms(ship, coefficients, sub, k, torque_model="combined", bootstrap=20)
+        except ValueError:  # too few samples of that component for the search's cross-validation
+            continue
+        out.append(
+            {
+                "component": k,
+                "terms": [t.name for t in found.terms],
+                "amplitudes": list(found.amplitudes),
+                "formula": found.formula,
+                "cv_before": found.cv_before,
+                "cv_after": found.cv_after,
+                "frequency": list(found.frequency),
+                "ambiguous": [list(a) for a in found.ambiguous],
+                "ranking": [list(r) for r in found.ranking[:5]],
+            }
+        )
+    return out
