@@ -22,7 +22,7 @@ from .openwater import with_suction_loss
 from .ship import Ship, mirror_ship
 from .tables import evaluate_tables
 from .torque import TORQUE_MODELS, rudder_torque
-from .written_terms import term_forces, term_parts
+from .written_terms import term_angles, term_forces, term_parts
 
 __all__ = [
     "RudderForces",
@@ -243,8 +243,7 @@ def _open_water_and_forces(hull, rudder, t, torque_model, p: _Point, flow_x, flo
         return F_X, F_Y, F_Q
     rho, A_R = hull[0], rudder.A_R
     parts = term_parts(flow_y, ow_values[2], ow_values[3], q_jet, delta=p.delta, rho=rho, A_R=A_R, chord=rudder.chord)
-    angles = {"alpha": flow_y.alpha, "delta": p.delta, "eps_star": p.eps_star, "beta": p.beta, "gamma": p.gamma}
-    dX, dY, dQ = term_forces(terms, parts, angles)
+    dX, dY, dQ = term_forces(terms, parts, term_angles(flow_y.alpha, p))
     return F_X + dX, F_Y + dY, F_Q + dQ
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "with_terms",
     "term_effect",
     "term_parts",
+    "term_angles",
     "term_forces",
 ]
 
@@ -181,6 +182,12 @@ def term_effect(term: Term) -> str:
     """The name of ``term`` as a candidate of the growth and the discovery, ``"term.F_X += drag x sign
     delta"``: the name of its amplitude's coefficient (:func:`rudderjax.effects.effect_directions` knows it)."""
     return f"term.{term.name}"
+
+
+def term_angles(alpha, point) -> dict:
+    """The multipliers' angles [rad]: the lateral set's inflow angle ``alpha`` and the operating point's
+    delta, eps*, beta, gamma (``point``: the model's kinematics)."""
+    return {"alpha": alpha, "delta": point.delta, "eps_star": point.eps_star, "beta": point.beta, "gamma": point.gamma}
 
 
 def term_parts(flow, C_L, C_D, q_jet, *, delta, rho, A_R, chord) -> dict:

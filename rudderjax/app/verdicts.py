@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..calibration.statistics import ROW_OF, noise_sd
+from ..calibration.statistics import ROW_OF, noise_error
 from ..campaign import Campaign
 from ..discovery.localise import localise
 
@@ -20,7 +20,7 @@ NOISE_RATIO = 2.0
 
 def component_verdicts(stats: dict, campaign: Campaign, pred, ship, *, basis: str, mask=None) -> dict:
     """Per measured component of ``stats`` (:func:`rudderjax.calibration.component_statistics`, marked):
-    its verdict, the noise (:func:`rudderjax.calibration.statistics.noise_sd`), the 1 - SSE/SST the noise
+    its verdict, the noise (:func:`rudderjax.calibration.statistics.noise_error`), the 1 - SSE/SST the noise
     allows, and the bin that holds most of its squared error (:func:`rudderjax.discovery.localise`).
 
     ``pred``: the model's rows (3 x samples, measured frames) at every sample of ``campaign``; ``mask``: the
@@ -34,10 +34,8 @@ def component_verdicts(stats: dict, campaign: Campaign, pred, ship, *, basis: st
     for k, s in stats.items():
         if not s.get("measured"):
             continue
-        sigma, triples = noise_sd(campaign, k)
-        values = getattr(campaign, k)[campaign.measured(k)]
-        var = float(np.var(values)) if values.size > 1 else float("nan")
-        floor = 1.0 - sigma**2 / var if triples and var > 0 else float("nan")
+        error, sigma, triples = noise_error(campaign, k)
+        floor = 1.0 - error
         ratio = s["rmse"] ** 2 / sigma**2 if triples and sigma > 0 else float("nan")
         if np.isfinite(ratio) and ratio <= NOISE_RATIO:
             verdict = "explained to the noise"

@@ -22,7 +22,7 @@ from .probes import sparsity
 from .problem import Problem
 from .score import directions_matrix, score_tests
 from .solver import levenberg_marquardt
-from .statistics import noise_sd
+from .statistics import noise_error
 from .wake import informed, thrust_prior, wake_from_thrust
 
 __all__ = ["Grower", "graduated_fit", "SELECTION_TOL"]
@@ -242,19 +242,10 @@ class Grower:
     def noise_errors(self) -> dict:
         """Per measured row name, the cross-validated error the campaign's own noise would leave: n sigma^2
         over the sum of squares about the mean, sigma from the neighbouring and repeated samples
-        (:func:`rudderjax.calibration.statistics.noise_sd`; rows of mixed frames and campaigns without such
+        (:func:`rudderjax.calibration.statistics.noise_error`; rows of mixed frames and campaigns without such
         samples have none)."""
-        out = {}
-        for name in self.sub.row_names:
-            if not hasattr(self.sub, name):
-                continue
-            sigma, triples = noise_sd(self.sub, name)
-            y = getattr(self.sub, name)
-            y = y[np.isfinite(y)]
-            sst = float(np.sum((y - y.mean()) ** 2)) if y.size > 1 else 0.0
-            if triples and np.isfinite(sigma) and sst > 0:
-                out[name] = float(y.size * sigma**2 / sst)
-        return out
+        errors = {name: noise_error(self.sub, name)[0] for name in self.sub.row_names if hasattr(self.sub, name)}
+        return {name: e for name, e in errors.items() if np.isfinite(e)}
 
     @functools.cached_property
     def reached(self) -> np.ndarray:

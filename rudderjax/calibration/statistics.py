@@ -134,3 +134,15 @@ def noise_sd(campaign: Campaign, component: str) -> tuple[float, int]:
     if not terms:
         return float("nan"), 0
     return float(np.sqrt(np.median(terms) / 0.455)), len(terms)
+
+
+def noise_error(campaign: Campaign, component: str) -> tuple[float, float, int]:
+    """(error, sigma, triples): the share of the sum of squares about the mean of ``component`` that the
+    campaign's own noise (:func:`noise_sd`) would leave, n sigma^2 / SS = sigma^2 / variance (NaN without
+    an estimate or with fewer than two measurements), sigma and the triples it rests on."""
+    sigma, triples = noise_sd(campaign, component)
+    y = getattr(campaign, component)
+    y = y[np.isfinite(y)]
+    var = float(np.var(y)) if y.size > 1 else 0.0
+    error = sigma**2 / var if triples and np.isfinite(sigma) and var > 0 else float("nan")
+    return error, sigma, triples

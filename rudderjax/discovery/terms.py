@@ -25,10 +25,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..calibration.crossval import CVSummary, fold_ids, paired_z
-from ..campaign import Campaign
-from ..model import evaluate, model_inflow, select_coefficients
+from ..campaign import Campaign, to_rudder_frame
+from ..model import model_forces, model_inflow, select_coefficients
 from ..openwater import with_suction_loss
-from ..written_terms import Term, candidate_terms, term_parts
+from ..written_terms import Term, candidate_terms, term_angles, term_parts
 
 __all__ = ["Term", "TermSearch", "candidate_terms", "term_columns", "search_terms"]
 
@@ -40,20 +40,21 @@ def _parts(ship, c, campaign: Campaign, torque_model):
     model's (F_X, F_Y, F_Q) (3 x N, ship axes)."""
     u, v, r, n = (jnp.asarray(getattr(campaign, k), float) for k in ("u", "v", "r", "n"))
     delta = jnp.deg2rad(jnp.asarray(campaign.delta, float))
-    f = evaluate(ship, c, u, v, r, n, delta, torque_model=torque_model)
+    p, velocities = model_inflow(ship, c, u, v, r, n, delta)  # the model cut in two: one inflow pass
+    f = model_forces(ship, c, p, velocities, torque_model)
     flow = f.flow_y
     ow = ship.rudder.open_water
     C_L, C_D = with_suction_loss(ow.C_L(flow.alpha), ow.C_D(flow.alpha), flow.alpha, c.suction_loss)
-    p, velocities = model_inflow(ship, c, u, v, r, n, delta)
     rho, A_R = ship.rho, ship.rudder.A_R
     parts = term_parts(flow, C_L, C_D, velocities[2], delta=p.delta, rho=rho, A_R=A_R, chord=ship.rudder.chord)
-    angles = {"alpha": flow.alpha, "delta": p.delta, "eps_star": p.eps_star, "beta": p.beta, "gamma": p.gamma}
-    return parts, angles, np.stack([np.asarray(f.F_X), np.asarray(f.F_Y), np.asarray(f.F_Q)])
+    return parts, term_angles(flow.alpha, p), np.stack([np.asarray(f.F_X), np.asarray(f.F_Y), np.asarray(f.F_Q)])
 
 
-def _measured_frame(F, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * F[0] + s * F[1], c * F[1] - s * F[0], F[2]])
+def _measured_frame(F, campaign: Campaign):
+    """Model rows (3 x N, ship axes) in each sample's measured frame (:func:`rudderjax.campaign.to_rudder_frame`)."""
+    T, N = to_rudder_frame(campaign.delta, F[0], F[1])
+    rudder = campaign.frame == "rudder"
+    return np.stack([np.where(rudder, T, F[0]), np.where(rudder, N, F[1]), F[2]])
 
 
 def term_columns(ship, coefficients, campaign: Campaign, terms, *, torque_model: str = "5.3") -> tuple:
@@ -65,7 +66,7 @@ def term_columns(ship, coefficients, campaign: Campaign, terms, *, torque_model:
     c = select_coefficients(coefficients, ukc)
     parts, angles, model = _parts(ship, c, campaign, torque_model)
     cols = np.stack([np.asarray(t.value(parts, angles) * jnp.ones_like(angles["delta"])) for t in terms])
-    return cols, _measured_frame(model, campaign.frame_angle())
+    return cols, _measured_frame(model, campaign)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,9 +119,10 @@ def _summary(sq, per_test, sst) -> CVSummary:
 
 
 def _forward(cols, y, test_index, fold, sst, max_terms, min_gain, min_z):
-    """Greedy forward selection on the columns (candidates x N): the chosen indices and their summaries."""
+    """Greedy forward selection on the columns (candidates x N): the chosen indices, the summaries without
+    and with them, and each candidate's error alone."""
     chosen = []
-    current = _summary(*_cv(np.zeros((y.size, 0)), y, test_index, fold), sst)
+    current = base = _summary(*_cv(np.zeros((y.size, 0)), y, test_index, fold), sst)
     first_errors = None
     while len(chosen) < max_terms:
         trials = {}
@@ -139,7 +141,7 @@ def _forward(cols, y, test_index, fold, sst, max_terms, min_gain, min_z):
             break
         chosen.append(j)
         current = best
-    return chosen, current, first_errors or {}
+    return chosen, base, current, first_errors or {}
 
 
 def search_terms(
@@ -183,8 +185,7 @@ def search_terms(
     sst = float(np.sum((meas[ok] - meas[ok].mean()) ** 2))
     test_index = np.unique(sub.test_id, return_inverse=True)[1].ravel()
     fold = fold_ids(sub, folds, seed)
-    chosen, final, first = _forward(X, y, test_index, fold, sst, max_terms, min_gain, min_z)
-    base = _summary(*_cv(np.zeros((y.size, 0)), y, test_index, fold), sst)
+    chosen, base, final, first = _forward(X, y, test_index, fold, sst, max_terms, min_gain, min_z)
     amplitudes = np.linalg.lstsq(X[chosen].T, y, rcond=None)[0] if chosen else np.zeros(0)
     same = [_collinear(X, j) for j in chosen]
     frequency = _frequency(X, y, test_index, same, folds, seed, sst, min_gain, min_z, bootstrap)
@@ -194,7 +195,7 @@ def search_terms(
         terms=tuple(terms[j] for j in chosen),
         amplitudes=tuple(float(a) for a in amplitudes),
         cv_before=base.error,
-        cv_after=final.error if chosen else base.error,
+        cv_after=final.error,
         frequency=frequency,
         ambiguous=tuple(tuple(terms[i].formula for i in idx if i != j) for j, idx in zip(chosen, same)),
         ranking=ranking,
@@ -224,6 +225,6 @@ def _frequency(X, y, test_index, same, folds, seed, sst, min_gain, min_z, bootst
         idx = np.concatenate([np.flatnonzero(test_index == t) for t in draw])
         new_test = np.concatenate([np.full((test_index == t).sum(), i) for i, t in enumerate(draw)])
         fold = new_test % folds
-        picked, _, _ = _forward(X[:, idx], y[idx], new_test, fold, sst * idx.size / y.size, len(same), min_gain, min_z)
+        picked, _, _, _ = _forward(X[:, idx], y[idx], new_test, fold, sst * idx.size / y.size, len(same), min_gain, min_z)
         firsts.append(picked)
     return tuple(float(np.mean([np.isin(p, group).any() for p in firsts])) for group in same)
