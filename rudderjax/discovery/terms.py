@@ -124,10 +124,11 @@ def _forward(cols, y, test_index, fold, sst, max_terms, min_gain, min_z):
     chosen = []
     current = base = _summary(*_cv(np.zeros((y.size, 0)), y, test_index, fold), sst)
     first_errors = None
+    live = _nonzero(cols)
     while len(chosen) < max_terms:
         trials = {}
-        for j in range(cols.shape[0]):
-            if j in chosen or not np.any(cols[j]):
+        for j in np.flatnonzero(live):
+            if j in chosen:
                 continue
             X = cols[[*chosen, j]].T
             trials[j] = _summary(*_cv(X, y, test_index, fold), sst)
@@ -203,10 +204,18 @@ def search_terms(
     )
 
 
+def _nonzero(X, rtol=1e-9):
+    """Per candidate, whether its column is not zero: above ``rtol`` times the largest column's norm. A
+    part whose row vanishes in the component's frame (``q_normal`` on F_T: -q sin delta cos delta + q cos
+    delta sin delta) leaves round-off, which least squares would fit with a huge amplitude."""
+    norms = np.linalg.norm(X, axis=1)
+    return norms > rtol * max(float(norms.max(initial=0.0)), 1e-300)
+
+
 def _collinear(X, j, threshold=0.99):
     """The candidates whose column correlates with column ``j`` by at least ``threshold`` (``j`` included)."""
     norms = np.linalg.norm(X, axis=1)
-    ok = norms > 0
+    ok = _nonzero(X)
     rho = np.zeros(X.shape[0])
     rho[ok] = np.abs(X[ok] @ X[j]) / (norms[ok] * norms[j])
     return tuple(int(i) for i in np.flatnonzero(rho >= threshold))
