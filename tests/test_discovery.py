@@ -379,3 +379,10 @@ def test_term_search_writes_a_planted_term_outside_the_library_and_nothing_on_a_
     T, N = to_rudder_frame(camp.delta, cols[0], cols[1])
     np.testing.assert_allclose(cols[2], T, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(cols[3], N, rtol=1e-12, atol=1e-12)
+    # a part that vanishes in the component's frame (q_normal on F_T) leaves round-off: not a candidate
+    from rudderjax.discovery.terms import _nonzero
+
+    on_t = candidate_terms("F_T")
+    live = _nonzero(term_columns(kcs, truth, turned, on_t)[0])
+    assert not any(live[i] for i, t in enumerate(on_t) if t.part == "q_normal")
+    assert all(live[i] for i, t in enumerate(on_t) if t.part == "lift" and t.angle is None)
